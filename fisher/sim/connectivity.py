@@ -2,6 +2,9 @@
 algebraic connectivity (second-smallest eigenvalue)."""
 from __future__ import annotations
 
+import math
+
+import numba
 import numpy as np
 
 from fisher.sim.sonar import SonarParams, pairwise_snr_db
@@ -40,3 +43,42 @@ def algebraic_connectivity(positions_xy, sonar: SonarParams = SonarParams()):
     eig = np.linalg.eigvalsh(snr_laplacian(p, sonar))
     lam = eig[..., 1]
     return float(lam) if lam.ndim == 0 else lam
+
+
+@numba.njit(cache=True)
+def lambda2_of_laplacian(lap):
+    """Second-smallest eigenvalue of a graph Laplacian ``lap`` (N, N), N >= 2.
+
+    The all-ones vector is always an eigenvector with eigenvalue 0, so lambda_2
+    is the smallest eigenvalue of L projected onto its orthogonal complement
+    (Helmert basis).  For N <= 4 that (N-1)-square matrix has a closed-form
+    spectrum, which keeps the simulator's per-step cost flat; larger swarms use
+    LAPACK.  Equals ``np.linalg.eigvalsh(lap)[1]`` (tested).
+    """
+    n = lap.shape[0]
+    m = n - 1
+    q = np.zeros((n, m))
+    for k in range(m):
+        c = 1.0 / math.sqrt((k + 1.0) * (k + 2.0))
+        for i in range(k + 1):
+            q[i, k] = c
+        q[k + 1, k] = -(k + 1.0) * c
+    p = q.T @ lap @ q
+    if m == 1:
+        return p[0, 0]
+    if m == 2:
+        a, b, d = p[0, 0], p[0, 1], p[1, 1]
+        return 0.5 * (a + d - math.sqrt((a - d) * (a - d) + 4.0 * b * b))
+    if m == 3:
+        off = p[0, 1] ** 2 + p[0, 2] ** 2 + p[1, 2] ** 2
+        if off == 0.0:
+            return min(p[0, 0], min(p[1, 1], p[2, 2]))
+        tr3 = (p[0, 0] + p[1, 1] + p[2, 2]) / 3.0
+        s = math.sqrt(((p[0, 0] - tr3) ** 2 + (p[1, 1] - tr3) ** 2 + (p[2, 2] - tr3) ** 2 + 2.0 * off) / 6.0)
+        b00, b11, b22 = (p[0, 0] - tr3) / s, (p[1, 1] - tr3) / s, (p[2, 2] - tr3) / s
+        b01, b02, b12 = p[0, 1] / s, p[0, 2] / s, p[1, 2] / s
+        det = b00 * (b11 * b22 - b12 * b12) - b01 * (b01 * b22 - b12 * b02) + b02 * (b01 * b12 - b11 * b02)
+        r = min(max(0.5 * det, -1.0), 1.0)
+        phi = math.acos(r) / 3.0
+        return tr3 + 2.0 * s * math.cos(phi + 2.0 * math.pi / 3.0)
+    return np.linalg.eigvalsh(p)[0]

@@ -1,0 +1,235 @@
+"""A batch of B tracking episodes of N AUVs, stepped by one compiled call.
+
+This is the engine behind every environment: the PettingZoo envs wrap a batch
+of one, the learners step thousands.  Each episode owns its seed: the layout
+(randomised scenario, current direction) comes from ``np.random.default_rng(seed)``
+and the per-step noise from a counter-based hash of the seed, so an episode
+evolves identically alone or in any batch.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from fisher.sim import kernel as K
+from fisher.sim.config import EnvConfig
+from fisher.sim.noise import episode_key
+from fisher.sim.scenarios import Scenario, get_scenario, sample_layout
+from fisher.sim.sonar import detection_radius, thorp_alpha_db_per_km
+
+
+@dataclass
+class WorldState:
+    """True world state of one episode (SI units), what experts and metrics use.
+
+    auv_state (N, 6) [x_m, y_m, psi_rad, u_mps, v_mps, r_radps] with u, v
+    body-frame velocity through the water; auv_vel_xy (N, 2) over-ground
+    world-frame velocity; target_pos (2,), target_vel (2,); obstacles (M, 3)
+    [cx_m, cy_m, radius_m]; current_xy (2,) m/s; time_s; step.
+    """
+
+    time_s: float
+    step: int
+    auv_state: np.ndarray
+    auv_vel_xy: np.ndarray
+    target_pos: np.ndarray
+    target_vel: np.ndarray
+    obstacles: np.ndarray
+    current_xy: np.ndarray
+
+
+def _kernel_config(cfg: EnvConfig, n_agents: int) -> K.KernelConfig:
+    s, r = cfg.sonar, cfg.reward
+    a, b = r.ab
+    mode = K.MODE_FOSSEN if cfg.sim == "sim2" else (
+        K.MODE_VELOCITY if cfg.action_mode == "velocity" else K.MODE_UNICYCLE)
+    phi, sig = cfg.effective_current.ar_coefficients(cfg.dt_s)
+    noisy = cfg.noisy
+    return K.KernelConfig(
+        mode=mode, v_max=cfg.v_max_mps, w_max=cfg.w_max_radps, d_min=r.d_min_m, d_safe=r.d_safe_m,
+        collision_m=cfg.auv_collision_distance_m, lambda0=r.lambda0_per_agent * n_agents,
+        lambda_max=r.lambda_max_per_agent * n_agents, w1=r.w1, w2=r.w2, w3=r.w3_times_n / n_agents,
+        ra=a, rb=b, r_c=detection_radius(s), lost_limit_steps=int(round(cfg.lost_time_s / cfg.dt_s)),
+        n_obs=cfg.n_obstacles_observed, sl=s.source_level_db, ts=s.target_strength_db,
+        di=s.directivity_index_db, dt_db=s.detection_threshold_db, nl=s.noise_level_db,
+        alpha=thorp_alpha_db_per_km(s.frequency_khz),
+        sigma_range=cfg.sigma_range_m if noisy else 0.0, sigma_bearing=cfg.sigma_bearing_rad if noisy else 0.0,
+        sigma_vel=cfg.sigma_velocity_mps if noisy else 0.0, cur_phi=phi, cur_sig=sig)
+
+
+class BatchEnv:
+    """B episodes of one scenario with N AUVs.
+
+    ``step(actions)`` takes (B, N, 2) and returns
+    ``(obs (B, N, 4N+2N_o) float32, reward (B, N), terminated (B,), truncated (B,), info)``.
+    Finished episodes are frozen (their rows stop changing) until
+    :meth:`reset` or, with ``autoreset=True``, are reset on the next step with
+    the next seed of their row (seed + B); the observation that ended them is
+    then in ``info["final_obs"]``.
+    """
+
+    def __init__(self, scenario, n_agents: int, batch_size: int, config: EnvConfig = EnvConfig(),
+                 autoreset: bool = False):
+        if isinstance(n_agents, bool) or not isinstance(n_agents, (int, np.integer)) or n_agents < 2:
+            raise ValueError(f"n_agents must be an integer >= 2, got {n_agents!r}")
+        if not isinstance(batch_size, (int, np.integer)) or batch_size < 1:
+            raise ValueError(f"batch_size must be an integer >= 1, got {batch_size!r}")
+        self.scenario: Scenario = scenario if isinstance(scenario, Scenario) else get_scenario(scenario)
+        self.n_agents, self.batch_size, self.config = int(n_agents), int(batch_size), config
+        self.autoreset = autoreset
+        self.obs_dim = config.obs_dim(self.n_agents)
+        self.kcfg = _kernel_config(config, self.n_agents)
+        self._step_kernel, self._sense_kernel = K.build_kernels(
+            config.vehicle, config.lowlevel, float(config.dt_s), config.integrator)
+        self.seeds = np.zeros(batch_size, dtype=np.int64)
+        self._allocated_m = -1
+        self.layouts = [None] * batch_size
+
+    # ------------------------------------------------------------ reset
+    def _allocate(self, m: int) -> None:
+        B, N, P = self.batch_size, self.n_agents, self.config.n_path_points
+        self.auv = np.zeros((B, N, 6))
+        self.vel_xy = np.zeros((B, N, 2))
+        self.cur = np.zeros((B, 2))
+        self.cur_mean = np.zeros((B, 2))
+        self.tgt_s = np.zeros(B)
+        self.tgt_pos = np.zeros((B, 2))
+        self.tgt_vel = np.zeros((B, 2))
+        self.path = np.zeros((B, P, 2))
+        self.path_len = np.ones(B)
+        self.speed = np.zeros(B)
+        # Padding obstacles sit far away with zero radius: never seen, never near.
+        self.obst = np.zeros((B, m, 3))
+        self.obst[:, :, 0] = 1e9
+        self.key = np.zeros(B, dtype=np.uint64)
+        self.step_idx = np.zeros(B, dtype=np.int64)
+        self.max_steps = np.zeros(B, dtype=np.int64)
+        self.lost = np.zeros(B, dtype=np.int64)
+        self.clip_count = np.zeros((B, N), dtype=np.int64)
+        self.status = np.zeros(B, dtype=np.int8)
+        self.lam = np.zeros(B)
+        self.rew = np.zeros((B, N))
+        self.terms = np.zeros((B, N, 4))
+        self.meas = np.zeros((B, N, 3))
+        self.obs = np.zeros((B, N, self.obs_dim), dtype=np.float32)
+        self._allocated_m = m
+
+    def _reset_row(self, b: int, seed: int) -> None:
+        cfg = self.config
+        rng = np.random.default_rng(seed)
+        lay = sample_layout(self.scenario, self.n_agents, rng, randomize=cfg.randomize,
+                            randomization=cfg.randomization, n_path_points=cfg.n_path_points)
+        self.layouts[b] = lay
+        self.seeds[b] = seed
+        self.key[b] = episode_key(seed)
+        self.auv[b] = 0.0
+        self.auv[b, :, :2] = lay.auv_starts_xy
+        self.auv[b, :, 2] = lay.start_heading_rad
+        self.vel_xy[b] = 0.0
+        self.cur_mean[b] = cfg.effective_current.mean_vector(rng)
+        self.cur[b] = self.cur_mean[b]
+        self.tgt_s[b] = 0.0
+        self.path[b] = lay.target_path_xy
+        self.path_len[b] = lay.path_length_m
+        self.speed[b] = lay.target_speed_mps
+        d0 = lay.target_path_xy[1] - lay.target_path_xy[0]
+        self.tgt_pos[b] = lay.target_path_xy[0]
+        self.tgt_vel[b] = lay.target_speed_mps * d0 / max(np.linalg.norm(d0), 1e-12)
+        self.obst[b, :, :] = 0.0
+        self.obst[b, :, 0] = 1e9
+        m = len(lay.obstacles)
+        self.obst[b, :m] = lay.obstacles
+        self.step_idx[b] = 0
+        self.max_steps[b] = int(np.ceil(lay.duration_s / cfg.dt_s - 1e-9))
+        self.lost[b] = 0
+        self.clip_count[b] = 0
+        self.status[b] = K.STATUS_RUNNING
+
+    def _obstacle_capacity(self, seeds) -> int:
+        if self.scenario.generator is None:
+            return max(len(self.scenario.obstacles), 1)
+        return 8  # generated layouts (G1, G2) hold at most 4 obstacles; spare room for user generators
+
+    def reset(self, seed=None):
+        """Reset every episode.  ``seed``: int (row b gets seed + b), a sequence of B ints, or None.
+
+        Returns (obs (B, N, D) float32, info).
+        """
+        B = self.batch_size
+        if seed is None:
+            seeds = np.random.SeedSequence().generate_state(B, dtype=np.uint32).astype(np.int64)
+        elif np.ndim(seed) == 0:
+            if int(seed) < 0:
+                raise ValueError(f"seed must be >= 0, got {seed}")
+            seeds = int(seed) + np.arange(B, dtype=np.int64)
+        else:
+            seeds = np.asarray(seed, dtype=np.int64)
+            if seeds.shape != (B,) or np.any(seeds < 0):
+                raise ValueError(f"seed must be None, an int >= 0 or {B} ints >= 0; got shape {seeds.shape}")
+        m = self._obstacle_capacity(seeds)
+        if m != self._allocated_m:
+            self._allocate(m)
+        for b in range(B):
+            self._reset_row(b, int(seeds[b]))
+        self._sense(np.ones(B, dtype=bool))
+        return self.obs.copy(), self._info()
+
+    def _sense(self, rows: np.ndarray) -> None:
+        self._sense_kernel(self.kcfg, rows, self.auv, self.vel_xy, self.tgt_pos, self.tgt_vel, self.obst,
+                           self.key, self.step_idx, self.obs, self.rew, self.terms, self.lam, self.meas)
+
+    # ------------------------------------------------------------- step
+    def step(self, actions):
+        """Advance all running episodes by dt.  actions: (B, N, 2) float."""
+        act = np.array(actions, dtype=np.float64)  # a copy: the kernel writes the clipped action into it
+        if act.shape != (self.batch_size, self.n_agents, 2):
+            raise ValueError(f"actions must have shape {(self.batch_size, self.n_agents, 2)}, got {act.shape}")
+        if not np.isfinite(act).all():
+            raise ValueError("actions must be finite (got NaN or inf); allowed: "
+                             + self._action_range_text())
+        final_obs = None
+        if self.autoreset and np.any(self.status != K.STATUS_RUNNING):
+            done = np.flatnonzero(self.status != K.STATUS_RUNNING)
+            final_obs = self.obs.copy()
+            for b in done:
+                self._reset_row(b, int(self.seeds[b]) + self.batch_size)
+            rows = np.zeros(self.batch_size, dtype=bool)
+            rows[done] = True
+            self._sense(rows)
+        active = self.status == K.STATUS_RUNNING
+        self._step_kernel(self.kcfg, active, act, self.clip_count, self.auv, self.vel_xy, self.cur, self.cur_mean,
+                          self.tgt_s, self.tgt_pos, self.tgt_vel, self.path, self.path_len, self.speed, self.obst,
+                          self.key, self.step_idx, self.max_steps, self.lost, self.obs, self.rew, self.terms,
+                          self.lam, self.meas, self.status)
+        self.last_actions = act
+        terminated = (self.status == K.STATUS_COLLISION) | (self.status == K.STATUS_LOST)
+        truncated = self.status == K.STATUS_TIME_LIMIT
+        rew = np.where(active[:, None], self.rew, 0.0)
+        info = self._info()
+        info["stepped"] = active
+        if final_obs is not None:
+            info["final_obs"] = final_obs
+        return self.obs.copy(), rew, terminated, truncated, info
+
+    def _action_range_text(self) -> str:
+        c = self.config
+        if c.sim == "sim1" and c.action_mode == "velocity":
+            return f"world-frame velocity with norm <= {c.v_max_mps} m/s"
+        return f"v_des in [0, {c.v_max_mps}] m/s, w_des in [-{c.w_max_radps}, {c.w_max_radps}] rad/s"
+
+    def _info(self) -> dict:
+        return {
+            "status": self.status.copy(), "lambda": self.lam.copy(), "reward_terms": self.terms.copy(),
+            "action_clip_count": self.clip_count.copy(), "step": self.step_idx.copy(),
+            "target_measurement": self.meas.copy(),
+        }
+
+    # ----------------------------------------------------------- world
+    def world(self, b: int = 0) -> WorldState:
+        """A copy of the true world state of episode ``b``."""
+        m = len(self.layouts[b].obstacles)
+        return WorldState(time_s=float(self.step_idx[b] * self.config.dt_s), step=int(self.step_idx[b]),
+                          auv_state=self.auv[b].copy(), auv_vel_xy=self.vel_xy[b].copy(),
+                          target_pos=self.tgt_pos[b].copy(), target_vel=self.tgt_vel[b].copy(),
+                          obstacles=self.obst[b, :m].copy(), current_xy=self.cur[b].copy())

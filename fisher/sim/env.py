@@ -1,0 +1,151 @@
+"""PettingZoo parallel environments for multi-AUV target tracking (sim1 and sim2).
+
+Both are a :class:`~fisher.sim.batch.BatchEnv` of one episode behind the
+``ParallelEnv`` API; the configuration decides whether the AUVs are particles
+(sim1) or Fossen vehicles under current with sonar noise (sim2).
+"""
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+from gymnasium import spaces
+from pettingzoo import ParallelEnv
+
+from fisher.sim import kernel as K
+from fisher.sim.batch import BatchEnv, WorldState
+from fisher.sim.config import EnvConfig, config_with_overrides
+
+
+class TrackingEnv(ParallelEnv):
+    """N AUVs track a moving target among obstacles.
+
+    Observation of AUV i (4N + 2 N_o, float32, in i's heading frame): target
+    relative position and velocity, every other AUV's relative position and
+    velocity (ascending index), then the N_o nearest detected obstacles as
+    (EM cos theta, EM sin theta), EM the active echo margin in dB, 0 when fewer
+    are detected.  Action: sim2 and sim1-"unicycle" [v_des_mps, w_des_radps] in
+    [0, v_max] x [-w_max, w_max]; sim1-"velocity" a world-frame velocity (vx, vy)
+    with norm <= v_max.  Out-of-range actions are clipped (counted in
+    ``infos[a]["action_clip_count"]``), NaN raises.
+
+    Episode end: a collision (an AUV on an obstacle surface or two AUVs within
+    ``auv_collision_distance_m``) or losing the target (no AUV within the sonar
+    detection radius for ``lost_time_s``) terminate; the scenario's time limit
+    (the target reaching the end of its path) truncates.  Each agent's info
+    holds ``absorbing`` (terminated, not truncated: the transition into an
+    absorbing state for DAC-style learners), ``termination_reason``, the raw
+    reward terms, lambda, and ``world``: the true world state (a
+    :class:`WorldState`) that experts and metrics read.
+    """
+
+    metadata = {"name": "fisher_tracking_v0", "render_modes": ["rgb_array"], "is_parallelizable": True}
+
+    def __init__(self, scenario, n_agents: int, config: EnvConfig = EnvConfig(), seed=None,
+                 render_mode: str | None = None):
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        self.config = config
+        self.render_mode = render_mode
+        self._batch = BatchEnv(scenario, n_agents, 1, config)
+        self.scenario = self._batch.scenario
+        self.n_agents = self._batch.n_agents
+        self.possible_agents = [f"auv_{i}" for i in range(self.n_agents)]
+        self.agents: list[str] = []
+        self._default_seed = seed
+        self._episode = -1
+        d = self._batch.obs_dim
+        self._obs_space = spaces.Box(-np.inf, np.inf, (d,), np.float32)
+        vm, wm = config.v_max_mps, config.w_max_radps
+        if config.sim == "sim1" and config.action_mode == "velocity":
+            self._act_box = (np.array([-vm, -vm], np.float32), np.array([vm, vm], np.float32))
+        else:
+            self._act_box = (np.array([0.0, -wm], np.float32), np.array([vm, wm], np.float32))
+
+    # PettingZoo asks for the same space object on every call.
+    @functools.lru_cache(maxsize=None)
+    def observation_space(self, agent):
+        return self._obs_space
+
+    @functools.lru_cache(maxsize=None)
+    def action_space(self, agent):
+        return spaces.Box(self._act_box[0], self._act_box[1], dtype=np.float32)
+
+    @property
+    def batch(self) -> BatchEnv:
+        return self._batch
+
+    def reset(self, seed=None, options=None):
+        """Reset; with ``seed`` None the env's construction seed is used for the first
+        episode and consecutive seeds after it (unseeded envs draw fresh entropy)."""
+        self._episode += 1
+        if seed is None and self._default_seed is not None:
+            seed = int(self._default_seed) + self._episode
+        obs, info = self._batch.reset(seed=seed)
+        self.agents = list(self.possible_agents)
+        self._world = None
+        return self._obs_dict(obs), self._info_dicts(info, False, False)
+
+    def step(self, actions):
+        if not self.agents:
+            raise RuntimeError("step() called on a finished episode; call reset() first")
+        try:
+            act = np.array([actions[a] for a in self.possible_agents], dtype=np.float64)[None]
+        except KeyError as e:
+            raise ValueError(f"actions must hold one action per agent {self.possible_agents}; missing {e}") from None
+        obs, rew, term, trunc, info = self._batch.step(act)
+        t, tr = bool(term[0]), bool(trunc[0])
+        agents = self.possible_agents
+        r = rew[0]
+        rewards = {a: float(r[i]) for i, a in enumerate(agents)}
+        terminations = {a: t for a in agents}
+        truncations = {a: tr for a in agents}
+        infos = self._info_dicts(info, t, tr)
+        obs_d = self._obs_dict(obs)
+        if t or tr:
+            self.agents = []
+        return obs_d, rewards, terminations, truncations, infos
+
+    def _obs_dict(self, obs):
+        o = obs[0]
+        return {a: o[i] for i, a in enumerate(self.possible_agents)}
+
+    def _info_dicts(self, info, terminated: bool, truncated: bool):
+        world = self._batch.world(0)
+        shared = {"absorbing": terminated and not truncated,
+                  "termination_reason": K.STATUS_NAMES[int(info["status"][0])], "lambda": float(info["lambda"][0]),
+                  "world": world, "step": int(info["step"][0])}
+        terms, clips, meas = info["reward_terms"][0], info["action_clip_count"][0], info["target_measurement"][0]
+        return {a: dict(shared, reward_terms=terms[i], action_clip_count=int(clips[i]), target_measurement=meas[i])
+                for i, a in enumerate(self.possible_agents)}
+
+    def world(self) -> WorldState:
+        """The true world state now (a copy)."""
+        return self._batch.world(0)
+
+    @property
+    def layout(self):
+        """The geometry of the current episode (target path, obstacles, starts)."""
+        return self._batch.layouts[0]
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        from fisher.eval.plots import render_world
+        return render_world(self.world(), self.layout)
+
+    def close(self):
+        pass
+
+
+def make_env(scenario, n_agents: int, sim: str = "sim2", seed=None, render_mode=None, **overrides) -> TrackingEnv:
+    """Build a tracking environment.
+
+    scenario: "1".."5", "G1", "G2", "2-cw", "2-ccw", an int, a Scenario, or the
+    path of a scenario JSON file; n_agents: 2 or more; sim: "sim1" (particles)
+    or "sim2" (Fossen AUVs, current, sonar noise); seed: the first episode's
+    seed.  ``overrides`` are :class:`EnvConfig` fields (e.g. ``randomize=True``,
+    ``integrator="euler"``) or ``reward_setting`` ("cooperative", "mixed", "split").
+    """
+    config = config_with_overrides(sim, overrides)
+    return TrackingEnv(scenario, n_agents, config, seed=seed, render_mode=render_mode)
