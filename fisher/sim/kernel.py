@@ -19,6 +19,8 @@ import numba
 import numpy as np
 
 from fisher.dynamics.discretize import make_step
+from types import SimpleNamespace
+
 from fisher.dynamics.fossen import MATH_OPS, make_lowlevel, make_rhs
 from fisher.dynamics.params import LowLevelParams, VehicleParams
 from fisher.sim import reward as _rw
@@ -36,6 +38,9 @@ KernelConfig = namedtuple("KernelConfig", [
     "sl", "ts", "di", "dt_db", "nl", "alpha", "sigma_range", "sigma_bearing", "sigma_vel",
     "cur_phi", "cur_sig",
 ])
+
+# Scalar ops for the model closures; numba needs its own compiled clip.
+NUMBA_OPS = SimpleNamespace(cos=MATH_OPS.cos, sin=MATH_OPS.sin, abs=MATH_OPS.abs, clip=numba.njit(MATH_OPS.clip))
 
 _tl = numba.njit(_sonar.transmission_loss_db)
 _active = numba.njit(_sonar.active_margin_db)
@@ -179,8 +184,8 @@ def sense_episode(cfg, b, auv, vel_xy, tgt_pos, tgt_vel, obst, key, step_idx,
 @lru_cache(maxsize=None)
 def build_kernels(params: VehicleParams, ll: LowLevelParams, dt_s: float, method: str):
     """Compile (step, sense) for one vehicle, controller, period and integrator."""
-    rhs = numba.njit(make_rhs(params, MATH_OPS))
-    lowlevel = numba.njit(make_lowlevel(params, ll, MATH_OPS))
+    rhs = numba.njit(make_rhs(params, NUMBA_OPS))
+    lowlevel = numba.njit(make_lowlevel(params, ll, NUMBA_OPS))
     integrate = numba.njit(make_step(rhs, dt_s, method))
     dt = float(dt_s)
 

@@ -1,0 +1,58 @@
+"""Run a policy for one episode and record it.
+
+A policy is any object with ``name``, ``reset(env)`` and
+``act(obs (N, D), world: WorldState) -> actions (N, 2)``: experts read the
+world state, learned policies the observations; this loop does not care.
+"""
+from __future__ import annotations
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from fisher.sim.env import TrackingEnv
+from fisher.sim.record import EpisodeRecord, RecordBuilder
+
+
+def _add_state(builder: RecordBuilder, world) -> None:
+    builder.add_state(world.auv_state, world.auv_vel_xy, world.target_pos, world.target_vel, world.time_s)
+
+
+def rollout(env: TrackingEnv, policy, seed: int | None = None, progress: bool = False) -> EpisodeRecord:
+    """One episode of ``policy`` in ``env`` from ``reset(seed)``; returns its record.
+
+    The record stores the applied (clipped) actions, the rewards of the env's
+    setting and the raw reward terms; ``extras`` hold the action clip count
+    per AUV and the current at every state.
+    """
+    obs, _ = env.reset(seed=seed)
+    agents = env.possible_agents
+    policy.reset(env)
+    world = env.world()
+    cfg = env.config
+    builder = RecordBuilder(dt_s=cfg.dt_s, scenario=env.scenario.name,
+                            seed=-1 if seed is None else int(seed), sim=cfg.sim,
+                            reward_setting=cfg.reward.setting, controller=getattr(policy, "name", ""),
+                            obstacles=env.layout.obstacles)
+    _add_state(builder, world)
+    currents = [world.current_xy]
+    total = int(env.batch.max_steps[0])
+    bar = tqdm(total=total, desc=f"{getattr(policy, 'name', 'policy')} on {env.scenario.name}",
+               disable=not progress, leave=False)
+    infos = {}
+    while env.agents:
+        o = np.stack([obs[a] for a in agents])
+        act = np.asarray(policy.act(o, world), dtype=float)
+        obs, rew, term, trunc, infos = env.step({a: act[i] for i, a in enumerate(agents)})
+        world = infos[agents[0]]["world"]
+        builder.add_step(env.batch.last_actions[0], [rew[a] for a in agents],
+                         np.stack([infos[a]["reward_terms"] for a in agents]))
+        _add_state(builder, world)
+        currents.append(world.current_xy)
+        bar.update(1)
+    bar.close()
+    first = infos[agents[0]]
+    reason = first["termination_reason"]
+    extras = {"action_clip_count": np.array([infos[a]["action_clip_count"] for a in agents]),
+              "current_xy": np.array(currents)}
+    return builder.finish(terminated=bool(term[agents[0]]), truncated=bool(trunc[agents[0]]),
+                          reason=reason, extras=extras)
