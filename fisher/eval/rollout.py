@@ -3,6 +3,8 @@
 A policy is any object with ``name``, ``reset(env)`` and
 ``act(obs (N, D), world: WorldState) -> actions (N, 2)``: experts read the
 world state, learned policies the observations; this loop does not care.
+Optionally ``episode_extras() -> dict[str, array]`` adds per-episode arrays
+(solver failures, tracking errors) to the record.
 """
 from __future__ import annotations
 
@@ -54,5 +56,8 @@ def rollout(env: TrackingEnv, policy, seed: int | None = None, progress: bool = 
     reason = first["termination_reason"]
     extras = {"action_clip_count": np.array([infos[a]["action_clip_count"] for a in agents]),
               "current_xy": np.array(currents)}
+    # A policy may report its own per-episode arrays (e.g. MPC solver failures).
+    if hasattr(policy, "episode_extras"):
+        extras.update({k: np.asarray(v) for k, v in policy.episode_extras().items()})
     return builder.finish(terminated=bool(term[agents[0]]), truncated=bool(trunc[agents[0]]),
                           reason=reason, extras=extras)

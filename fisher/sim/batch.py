@@ -19,6 +19,10 @@ from fisher.sim.scenarios import Scenario, get_scenario, sample_layout
 from fisher.sim.sonar import detection_radius, thorp_alpha_db_per_km
 
 
+# Below this many episodes, thread start-up costs more than it saves (measured).
+PARALLEL_MIN_BATCH = 256
+
+
 @dataclass
 class WorldState:
     """True world state of one episode (SI units), what experts and metrics use.
@@ -81,7 +85,8 @@ class BatchEnv:
         self.obs_dim = config.obs_dim(self.n_agents)
         self.kcfg = _kernel_config(config, self.n_agents)
         self._step_kernel, self._sense_kernel = K.build_kernels(
-            config.vehicle, config.lowlevel, float(config.dt_s), config.integrator)
+            config.vehicle, config.lowlevel, float(config.dt_s), config.integrator,
+            parallel=self.batch_size >= PARALLEL_MIN_BATCH)
         self.seeds = np.zeros(batch_size, dtype=np.int64)
         self._allocated_m = -1
         self.layouts = [None] * batch_size

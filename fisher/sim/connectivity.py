@@ -45,6 +45,17 @@ def algebraic_connectivity(positions_xy, sonar: SonarParams = SonarParams()):
     return float(lam) if lam.ndim == 0 else lam
 
 
+@numba.njit(cache=True, inline="always")
+def _helmert(i, k):
+    """Entry (i, k) of the orthonormal Helmert basis of the complement of the ones vector."""
+    c = 1.0 / math.sqrt((k + 1.0) * (k + 2.0))
+    if i <= k:
+        return c
+    if i == k + 1:
+        return -(k + 1.0) * c
+    return 0.0
+
+
 @numba.njit(cache=True)
 def lambda2_of_laplacian(lap):
     """Second-smallest eigenvalue of a graph Laplacian ``lap`` (N, N), N >= 2.
@@ -57,13 +68,18 @@ def lambda2_of_laplacian(lap):
     """
     n = lap.shape[0]
     m = n - 1
-    q = np.zeros((n, m))
+    if m > 3:
+        return np.linalg.eigvalsh(lap)[1]
+    # p = Q^T L Q by explicit sums: small fixed sizes, no allocation or BLAS call.
+    p = np.empty((3, 3))
     for k in range(m):
-        c = 1.0 / math.sqrt((k + 1.0) * (k + 2.0))
-        for i in range(k + 1):
-            q[i, k] = c
-        q[k + 1, k] = -(k + 1.0) * c
-    p = q.T @ lap @ q
+        for l in range(k, m):
+            acc = 0.0
+            for i in range(k + 2):
+                for j in range(l + 2):
+                    acc += _helmert(i, k) * lap[i, j] * _helmert(j, l)
+            p[k, l] = acc
+            p[l, k] = acc
     if m == 1:
         return p[0, 0]
     if m == 2:
@@ -81,4 +97,3 @@ def lambda2_of_laplacian(lap):
         r = min(max(0.5 * det, -1.0), 1.0)
         phi = math.acos(r) / 3.0
         return tr3 + 2.0 * s * math.cos(phi + 2.0 * math.pi / 3.0)
-    return np.linalg.eigvalsh(p)[0]

@@ -26,7 +26,7 @@ from fisher.dynamics.params import LowLevelParams, VehicleParams
 from fisher.sim import reward as _rw
 from fisher.sim import sonar as _sonar
 from fisher.sim.connectivity import lambda2_of_laplacian
-from fisher.sim.noise import normal
+from fisher.sim.noise import normal_pair
 
 MODE_FOSSEN, MODE_VELOCITY, MODE_UNICYCLE = 0, 1, 2
 STATUS_RUNNING, STATUS_COLLISION, STATUS_LOST, STATUS_TIME_LIMIT = 0, 1, 2, 3
@@ -128,11 +128,13 @@ def sense_episode(cfg, b, auv, vel_xy, tgt_pos, tgt_vel, obst, key, step_idx,
         brg = math.atan2(ty - yi, tx - xi)
         dvx, dvy = tgt_vel[b, 0] - vxi, tgt_vel[b, 1] - vyi
         if noisy:
-            base = (step_idx[b] * (n + 1) + i) * 8
-            rng_m = max(rng_m + cfg.sigma_range * normal(key[b], base), 0.0)
-            brg = brg + cfg.sigma_bearing * normal(key[b], base + 1)
-            dvx += cfg.sigma_vel * normal(key[b], base + 2)
-            dvy += cfg.sigma_vel * normal(key[b], base + 3)
+            base = (step_idx[b] * (n + 1) + i) * 4
+            n0, n1 = normal_pair(key[b], base)
+            n2, n3 = normal_pair(key[b], base + 1)
+            rng_m = max(rng_m + cfg.sigma_range * n0, 0.0)
+            brg = brg + cfg.sigma_bearing * n1
+            dvx += cfg.sigma_vel * n2
+            dvy += cfg.sigma_vel * n3
         meas[b, i, 0] = rng_m
         meas[b, i, 1] = brg
         meas[b, i, 2] = 1.0 if dti <= cfg.r_c else 0.0
@@ -182,8 +184,13 @@ def sense_episode(cfg, b, auv, vel_xy, tgt_pos, tgt_vel, obst, key, step_idx,
 
 
 @lru_cache(maxsize=None)
-def build_kernels(params: VehicleParams, ll: LowLevelParams, dt_s: float, method: str):
-    """Compile (step, sense) for one vehicle, controller, period and integrator."""
+def build_kernels(params: VehicleParams, ll: LowLevelParams, dt_s: float, method: str, parallel: bool = False):
+    """Compile (step, sense) for one vehicle, controller, period and integrator.
+
+    ``parallel`` spreads the episodes over threads (numba prange); it pays off
+    for large batches and costs thread start-up for small ones.
+    """
+    loop = numba.prange if parallel else range
     rhs = numba.njit(make_rhs(params, NUMBA_OPS))
     lowlevel = numba.njit(make_lowlevel(params, ll, NUMBA_OPS))
     integrate = numba.njit(make_step(rhs, dt_s, method))
@@ -204,20 +211,20 @@ def build_kernels(params: VehicleParams, ll: LowLevelParams, dt_s: float, method
         else:
             status[b] = STATUS_RUNNING
 
-    @numba.njit
+    @numba.njit(parallel=parallel)
     def sense(cfg, active, auv, vel_xy, tgt_pos, tgt_vel, obst, key, step_idx, obs, rew, terms, lam, meas):
         """Observation of every active episode without moving anything (after reset)."""
-        for b in range(auv.shape[0]):
+        for b in loop(auv.shape[0]):
             if active[b]:
                 sense_episode(cfg, b, auv, vel_xy, tgt_pos, tgt_vel, obst, key, step_idx, obs, rew, terms, lam, meas)
 
-    @numba.njit
+    @numba.njit(parallel=parallel)
     def step(cfg, active, act, clip_count, auv, vel_xy, cur, cur_mean, tgt_s, tgt_pos, tgt_vel, path,
              path_len, speed, obst, key, step_idx, max_steps, lost, obs, rew, terms, lam, meas, status):
         """Advance every active episode by one control period dt."""
         n = auv.shape[1]
         n_path = path.shape[1]
-        for b in range(auv.shape[0]):
+        for b in loop(auv.shape[0]):
             if not active[b]:
                 continue
             cx, cy = cur[b, 0], cur[b, 1]
@@ -268,10 +275,9 @@ def build_kernels(params: VehicleParams, ll: LowLevelParams, dt_s: float, method
 
             # Current: slow first-order Gauss-Markov variation about its mean.
             if cfg.cur_sig > 0.0:
-                base = (step_idx[b] * (n + 1) + n) * 8
-                for ax in range(2):
-                    cur[b, ax] = (cur_mean[b, ax] + cfg.cur_phi * (cur[b, ax] - cur_mean[b, ax])
-                                  + cfg.cur_sig * normal(key[b], base + ax))
+                g0, g1 = normal_pair(key[b], (step_idx[b] * (n + 1) + n) * 4)
+                cur[b, 0] = cur_mean[b, 0] + cfg.cur_phi * (cur[b, 0] - cur_mean[b, 0]) + cfg.cur_sig * g0
+                cur[b, 1] = cur_mean[b, 1] + cfg.cur_phi * (cur[b, 1] - cur_mean[b, 1]) + cfg.cur_sig * g1
 
             # Target: constant speed along its path (resampled uniformly in arc length).
             s_new = min(tgt_s[b] + speed[b] * dt, path_len[b])

@@ -29,14 +29,16 @@ def splitmix64(z):
 
 
 @numba.njit(cache=True)
-def normal(key, counter):
-    """Standard normal draw for (uint64 key, int counter)."""
+def normal_pair(key, counter):
+    """Two independent standard normal draws for (uint64 key, int counter)."""
     base = splitmix64(key ^ (np.uint64(counter) * _GOLDEN))
     h1 = splitmix64(base)
     h2 = splitmix64(base ^ _M1)
     u1 = ((h1 >> _S11) + np.uint64(1)) * _INV53  # in (0, 1]
     u2 = (h2 >> _S11) * _INV53
-    return math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * u2)
+    rad = math.sqrt(-2.0 * math.log(u1))
+    ang = 2.0 * math.pi * u2
+    return rad * math.cos(ang), rad * math.sin(ang)
 
 
 def episode_key(seed: int) -> np.uint64:
