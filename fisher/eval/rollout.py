@@ -19,14 +19,17 @@ def _add_state(builder: RecordBuilder, world) -> None:
     builder.add_state(world.auv_state, world.auv_vel_xy, world.target_pos, world.target_vel, world.time_s)
 
 
-def rollout(env: TrackingEnv, policy, seed: int | None = None, progress: bool = False) -> EpisodeRecord:
+def rollout(env: TrackingEnv, policy, seed: int | None = None, progress: bool = False,
+            record_observations: bool = False) -> EpisodeRecord:
     """One episode of ``policy`` in ``env`` from ``reset(seed)``; returns its record.
 
     The record stores the applied (clipped) actions, the rewards of the env's
     setting and the raw reward terms; ``extras`` hold the action clip count
-    per AUV and the current at every state.
+    per AUV, the current at every state and, with ``record_observations``,
+    every AUV's observation at every state ("observations", (T+1, N, D) float32).
     """
     obs, _ = env.reset(seed=seed)
+    observations = [np.stack([obs[a] for a in env.possible_agents])] if record_observations else None
     agents = env.possible_agents
     policy.reset(env)
     world = env.world()
@@ -50,12 +53,16 @@ def rollout(env: TrackingEnv, policy, seed: int | None = None, progress: bool = 
                          np.stack([infos[a]["reward_terms"] for a in agents]))
         _add_state(builder, world)
         currents.append(world.current_xy)
+        if observations is not None:
+            observations.append(np.stack([obs[a] for a in agents]))
         bar.update(1)
     bar.close()
     first = infos[agents[0]]
     reason = first["termination_reason"]
     extras = {"action_clip_count": np.array([infos[a]["action_clip_count"] for a in agents]),
               "current_xy": np.array(currents)}
+    if observations is not None:
+        extras["observations"] = np.stack(observations).astype(np.float32)
     # A policy may report its own per-episode arrays (e.g. MPC solver failures).
     if hasattr(policy, "episode_extras"):
         extras.update({k: np.asarray(v) for k, v in policy.episode_extras().items()})

@@ -243,6 +243,15 @@ class EpisodeRecord:
         The file is written under exactly the given name (no ".npz" is added).
         The parent folder must exist: FileNotFoundError otherwise.  Returns the path.
         """
+        arrays = self.to_arrays()
+        # No allow_pickle=False here: numpy < 2.1 would store it as an array.
+        # validate() has refused object arrays, so nothing can be pickled.
+        with atomic_write(path) as f:
+            np.savez(f, **arrays)
+        return Path(path)
+
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        """The validated record as the named arrays of its file format."""
         self.validate()
         arrays: dict[str, np.ndarray] = {"schema_version": np.array(SCHEMA_VERSION, dtype=np.int64)}
         arrays["dt_s"] = np.array(self.dt_s, dtype=np.float64)
@@ -255,11 +264,7 @@ class EpisodeRecord:
             arrays[name] = getattr(self, name)
         for name, value in self.extras.items():
             arrays[EXTRA_PREFIX + name] = value
-        # No allow_pickle=False here: numpy < 2.1 would store it as an array.
-        # validate() has refused object arrays, so nothing can be pickled.
-        with atomic_write(path) as f:
-            np.savez(f, **arrays)
-        return Path(path)
+        return arrays
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> "EpisodeRecord":
@@ -270,30 +275,12 @@ class EpisodeRecord:
         where it applies, the key.  A missing file gives FileNotFoundError.
         """
         path = Path(path)
-        if not path.is_file():
-            raise FileNotFoundError(f"EpisodeRecord.load: no such file: {path}")
-        # np.load and the zip reader raise many kinds of errors on damaged
-        # files (BadZipFile, EOFError, zlib.error, ValueError, ...); all of
-        # them mean the same thing to the caller: this is not a valid record.
-        try:
-            npz = np.load(path, allow_pickle=False)
-        except Exception as e:
-            raise ValueError(f"{path}: not a readable .npz archive ({type(e).__name__}: {e})") from e
-        if not isinstance(npz, np.lib.npyio.NpzFile):
-            raise ValueError(f"{path}: expected an .npz archive of an EpisodeRecord, found a single .npy array")
-        with npz:
-            raw = {}
-            for key in npz.files:
-                try:
-                    raw[key] = npz[key]
-                except Exception as e:
-                    why = ("it holds a pickled object array, which is refused, not unpickled"
-                           if "pickle" in str(e) else f"{type(e).__name__}: {e}")
-                    raise ValueError(f"{path}: key {key!r} cannot be read ({why})") from e
-        return cls._from_arrays(raw, path)
+        return cls.from_arrays(read_npz(path, "EpisodeRecord"), path)
 
     @classmethod
-    def _from_arrays(cls, raw: dict[str, np.ndarray], path: Path) -> "EpisodeRecord":
+    def from_arrays(cls, raw: dict[str, np.ndarray], path) -> "EpisodeRecord":
+        """Rebuild and check a record from the arrays of its file format; ``path``
+        names the source in error messages."""
         def fail(key: str, what: str) -> ValueError:
             return ValueError(f"{path}: key {key!r}: {what}")
 
@@ -423,6 +410,35 @@ class RecordBuilder:
         # a wrong reason) the caller can call finish again with corrected arguments.
         self._finished = True
         return record
+
+
+def read_npz(path: Path, what: str) -> dict[str, np.ndarray]:
+    """Every array of the .npz archive at ``path``, never unpickling anything.
+
+    A missing file gives FileNotFoundError; anything unreadable a ValueError
+    naming the file (and the key), ``what`` saying what was expected.
+    """
+    if not path.is_file():
+        raise FileNotFoundError(f"{what}: no such file: {path}")
+    # np.load and the zip reader raise many kinds of errors on damaged
+    # files (BadZipFile, EOFError, zlib.error, ValueError, ...); all of
+    # them mean the same thing to the caller: this is not a valid file.
+    try:
+        npz = np.load(path, allow_pickle=False)
+    except Exception as e:
+        raise ValueError(f"{path}: not a readable .npz archive ({type(e).__name__}: {e})") from e
+    if not isinstance(npz, np.lib.npyio.NpzFile):
+        raise ValueError(f"{path}: expected an .npz archive of an {what}, found a single .npy array")
+    with npz:
+        raw = {}
+        for key in npz.files:
+            try:
+                raw[key] = npz[key]
+            except Exception as e:
+                why = ("it holds a pickled object array, which is refused, not unpickled"
+                       if "pickle" in str(e) else f"{type(e).__name__}: {e}")
+                raise ValueError(f"{path}: key {key!r} cannot be read ({why})") from e
+    return raw
 
 
 @contextlib.contextmanager

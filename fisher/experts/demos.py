@@ -1,0 +1,178 @@
+"""Demonstration datasets: one recorder, one loader, for experts and learned policies alike.
+
+A dataset is a list of episodes recorded as the MDP of Section III plus the
+full world state.  Each episode is an :class:`~fisher.sim.record.EpisodeRecord`
+(world state, applied actions, raw reward terms, termination) whose extras
+hold every AUV's observation at every state (``observations``, (T+1, N, D)
+float32) and the rewards of all three settings (``rewards_all_settings``,
+(T, 3, N), in the order of :data:`REWARD_SETTINGS`).
+
+File format, ``dataset_schema_version`` 1: one ``.npz`` archive, no pickle::
+
+    dataset_schema_version   0-d int64, = 1
+    metadata                 0-d str, JSON: scenario, n_agents, sim, expert, seeds,
+                             n_episodes, obs_dim, dt_s, randomize, reward_settings,
+                             software_version, created_utc
+    ep00000__<key> ...       episode 0 in the EpisodeRecord file schema
+                             (schema_version, t_s, auv_state, ..., extra__observations, ...)
+    ep00001__<key> ...       episode 1, and so on
+
+Written atomically (temporary name, then rename).  :func:`load_dataset` checks
+the version, the metadata, every episode's record schema, the observation
+shapes and that the stored rewards equal the ones the reward module computes
+from the stored terms; it says what is wrong with a bad file.
+"""
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from fisher.sim.record import EpisodeRecord, atomic_write, read_npz
+from fisher.sim.reward import SETTINGS, reward_from_terms
+
+DATASET_SCHEMA_VERSION = 1
+REWARD_SETTINGS = tuple(SETTINGS)
+_EP = re.compile(r"^ep(\d{5})__(.+)$")
+_META_KEYS = ("scenario", "n_agents", "sim", "expert", "seeds", "n_episodes", "obs_dim", "dt_s",
+              "randomize", "reward_settings", "software_version")
+
+
+def all_setting_rewards(record: EpisodeRecord) -> np.ndarray:
+    """Rewards (T, 3, N) of every setting from the record's raw terms."""
+    return np.stack([reward_from_terms(record.reward_terms, s, record.n_agents) for s in REWARD_SETTINGS], axis=1)
+
+
+@dataclass
+class Dataset:
+    """Episodes plus metadata, as loaded from (or about to be written to) a file."""
+
+    episodes: list[EpisodeRecord]
+    metadata: dict
+
+    def transitions(self, setting: str = "cooperative") -> dict[str, np.ndarray]:
+        """All episodes as flat per-step arrays for learners (M = total steps):
+        obs and next_obs (M, N, D), actions (M, N, 2), rewards (M, N) of ``setting``,
+        terminated (M,) (true only on an episode's final, terminal transition:
+        the transition into an absorbing state), truncated (M,), episode (M,)."""
+        if setting not in REWARD_SETTINGS:
+            raise ValueError(f"setting must be one of {REWARD_SETTINGS}, got {setting!r}")
+        k = REWARD_SETTINGS.index(setting)
+        cols = {name: [] for name in ("obs", "next_obs", "actions", "rewards", "terminated", "truncated", "episode")}
+        for e, rec in enumerate(self.episodes):
+            T = rec.n_steps
+            o = rec.extras["observations"]
+            last = np.zeros(T, dtype=bool)
+            last[-1] = True
+            cols["obs"].append(o[:-1])
+            cols["next_obs"].append(o[1:])
+            cols["actions"].append(rec.actions)
+            cols["rewards"].append(rec.extras["rewards_all_settings"][:, k])
+            cols["terminated"].append(last & rec.terminated)
+            cols["truncated"].append(last & rec.truncated)
+            cols["episode"].append(np.full(T, e))
+        return {name: np.concatenate(v) for name, v in cols.items()}
+
+
+def make_dataset(records: list[EpisodeRecord], *, scenario: str, expert: str, randomize: bool) -> Dataset:
+    """Wrap recorded episodes (rollouts with ``record_observations=True``) as a Dataset."""
+    from fisher import __version__
+    if not records:
+        raise ValueError("records must hold at least one episode")
+    first = records[0]
+    for r in records:
+        if "observations" not in r.extras:
+            raise ValueError("every record needs extras['observations']: use rollout(..., record_observations=True)")
+        if r.n_agents != first.n_agents or r.sim != first.sim:
+            raise ValueError("all records of a dataset must have the same n_agents and sim")
+        r.extras["rewards_all_settings"] = all_setting_rewards(r)
+    meta = dict(scenario=scenario, n_agents=first.n_agents, sim=first.sim, expert=expert,
+                seeds=[int(r.seed) for r in records], n_episodes=len(records),
+                obs_dim=int(first.extras["observations"].shape[-1]), dt_s=first.dt_s, randomize=bool(randomize),
+                reward_settings=list(REWARD_SETTINGS), software_version=__version__,
+                created_utc=_dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"))
+    return Dataset(list(records), meta)
+
+
+def save_dataset(dataset: Dataset, path) -> Path:
+    """Write ``dataset`` to ``path`` (.npz), atomically.  The parent folder must exist."""
+    arrays = {"dataset_schema_version": np.array(DATASET_SCHEMA_VERSION, dtype=np.int64),
+              "metadata": np.array(json.dumps(dataset.metadata), dtype=np.str_)}
+    for e, rec in enumerate(dataset.episodes):
+        for key, value in rec.to_arrays().items():
+            arrays[f"ep{e:05d}__{key}"] = value
+    with atomic_write(path) as f:
+        np.savez_compressed(f, **arrays)
+    return Path(path)
+
+
+def load_dataset(path) -> Dataset:
+    """Read and check a dataset written by :func:`save_dataset` (never unpickles)."""
+    path = Path(path)
+    raw = read_npz(path, "demonstration dataset")
+
+    def fail(what: str) -> ValueError:
+        return ValueError(f"{path}: {what}")
+
+    v = raw.get("dataset_schema_version")
+    if v is None:
+        raise fail("key 'dataset_schema_version' missing; not a fisher demonstration dataset")
+    if v.shape != () or v.dtype.kind not in "iu" or int(v) != DATASET_SCHEMA_VERSION:
+        raise fail(f"key 'dataset_schema_version': expected {DATASET_SCHEMA_VERSION}, got {v!r}")
+    m = raw.get("metadata")
+    if m is None or m.shape != () or m.dtype.kind != "U":
+        raise fail("key 'metadata': missing or not a JSON string")
+    try:
+        meta = json.loads(str(m))
+    except json.JSONDecodeError as e:
+        raise fail(f"key 'metadata': not valid JSON ({e})") from None
+    missing = [k for k in _META_KEYS if k not in meta]
+    if missing:
+        raise fail(f"key 'metadata': missing fields {missing}")
+
+    groups: dict[int, dict[str, np.ndarray]] = {}
+    for key, value in raw.items():
+        if key in ("dataset_schema_version", "metadata"):
+            continue
+        hit = _EP.match(key)
+        if not hit:
+            raise fail(f"unexpected key {key!r} (episodes are stored as epNNNNN__<field>)")
+        groups.setdefault(int(hit.group(1)), {})[hit.group(2)] = value
+    if sorted(groups) != list(range(meta["n_episodes"])):
+        raise fail(f"metadata says {meta['n_episodes']} episodes, the file holds episodes {sorted(groups)}")
+
+    episodes = []
+    for e in range(meta["n_episodes"]):
+        rec = EpisodeRecord.from_arrays(groups[e], f"{path} (episode {e})")
+        obs = rec.extras.get("observations")
+        expect = (rec.n_steps + 1, meta["n_agents"], meta["obs_dim"])
+        if obs is None or obs.shape != expect or not np.all(np.isfinite(obs)):
+            got = None if obs is None else obs.shape
+            raise fail(f"episode {e}: extra 'observations' must be finite with shape {expect}, got {got}")
+        stored = rec.extras.get("rewards_all_settings")
+        if stored is None or stored.shape != (rec.n_steps, 3, rec.n_agents):
+            raise fail(f"episode {e}: extra 'rewards_all_settings' missing or of the wrong shape")
+        if not np.allclose(stored, all_setting_rewards(rec), atol=1e-9):
+            raise fail(f"episode {e}: 'rewards_all_settings' disagree with the stored reward terms")
+        episodes.append(rec)
+    return Dataset(episodes, meta)
+
+
+def record_demonstrations(env_factory, policy, seeds, *, scenario: str, expert: str, randomize: bool,
+                          progress: bool = True) -> Dataset:
+    """Roll ``policy`` out once per seed in ``env_factory()`` and collect a Dataset.
+
+    The same recorder serves the experts (APF through sim2sim, MPC) and learned policies.
+    """
+    from tqdm.auto import tqdm
+
+    from fisher.eval.rollout import rollout
+    records = []
+    env = env_factory()
+    for seed in tqdm(list(seeds), desc=f"{expert} demonstrations", disable=not progress):
+        records.append(rollout(env, policy, seed=int(seed), record_observations=True))
+    return make_dataset(records, scenario=scenario, expert=expert, randomize=randomize)

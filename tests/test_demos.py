@@ -1,0 +1,101 @@
+"""Demonstration datasets: round trip, MDP view, bad files."""
+import json
+import zipfile
+
+import numpy as np
+import pytest
+
+from fisher import make_env
+from fisher.experts.demos import Dataset, load_dataset, record_demonstrations, save_dataset
+from fisher.experts.pursuit import PursuitPolicy
+from fisher.sim.reward import reward_from_terms
+
+
+@pytest.fixture(scope="module")
+def dataset():
+    return record_demonstrations(lambda: make_env("2", 2, sim="sim2", randomize=True), PursuitPolicy(), [0, 1],
+                                 scenario="2", expert="pursuit", randomize=True, progress=False)
+
+
+def test_round_trip_is_exact(dataset, tmp_path):
+    p = save_dataset(dataset, tmp_path / "d.npz")
+    back = load_dataset(p)
+    assert back.metadata == dataset.metadata
+    assert back.metadata["seeds"] == [0, 1] and back.metadata["obs_dim"] == 12
+    for a, b in zip(dataset.episodes, back.episodes):
+        for key, value in a.to_arrays().items():
+            np.testing.assert_array_equal(value, b.to_arrays()[key])
+    assert not [f for f in tmp_path.iterdir() if f.name != "d.npz"]  # no temporary file left
+
+
+def test_randomised_episodes_differ(dataset):
+    a, b = dataset.episodes
+    assert not np.array_equal(a.target_pos[:50], b.target_pos[:50])
+
+
+def test_transitions_view(dataset):
+    for setting in ("cooperative", "mixed", "split"):
+        t = dataset.transitions(setting)
+        M = sum(r.n_steps for r in dataset.episodes)
+        assert t["obs"].shape == (M, 2, 12) and t["next_obs"].shape == (M, 2, 12)
+        np.testing.assert_array_equal(t["obs"][1:dataset.episodes[0].n_steps], t["next_obs"][:dataset.episodes[0].n_steps - 1])
+        terms = np.concatenate([r.reward_terms for r in dataset.episodes])
+        np.testing.assert_allclose(t["rewards"], reward_from_terms(terms, setting, 2))
+        ends = np.flatnonzero(t["terminated"] | t["truncated"])
+        assert list(ends) == list(np.cumsum([r.n_steps for r in dataset.episodes]) - 1)
+    with pytest.raises(ValueError, match="setting"):
+        dataset.transitions("selfish")
+
+
+def test_observations_match_the_env(dataset):
+    env = make_env("2", 2, sim="sim2", randomize=True)
+    obs, _ = env.reset(seed=1)
+    np.testing.assert_array_equal(np.stack(list(obs.values())), dataset.episodes[1].extras["observations"][0])
+
+
+def _rewrite(src, dst, edit):
+    raw = dict(np.load(src, allow_pickle=False))
+    edit(raw)
+    np.savez(dst, **raw)
+
+
+def test_bad_files_are_rejected_with_a_clear_message(dataset, tmp_path):
+    good = save_dataset(dataset, tmp_path / "good.npz")
+    cases = {
+        "version": (lambda r: r.__setitem__("dataset_schema_version", np.array(7)), "dataset_schema_version"),
+        "nometa": (lambda r: r.pop("metadata"), "metadata"),
+        "badjson": (lambda r: r.__setitem__("metadata", np.array("{not json")), "JSON"),
+        "count": (lambda r: r.__setitem__("metadata", np.array(json.dumps(dict(dataset.metadata, n_episodes=3)))),
+                  "episodes"),
+        "obs": (lambda r: r.__setitem__("ep00001__extra__observations", r["ep00001__extra__observations"][:, :, :5]),
+                "observations"),
+        "rewards": (lambda r: r.__setitem__("ep00000__extra__rewards_all_settings",
+                                            r["ep00000__extra__rewards_all_settings"] + 1.0), "disagree"),
+        "shape": (lambda r: r.__setitem__("ep00000__auv_state", r["ep00000__auv_state"][:, :, :4]), "auv_state"),
+        "stray": (lambda r: r.__setitem__("junk", np.zeros(3)), "unexpected key"),
+    }
+    for name, (edit, message) in cases.items():
+        p = tmp_path / f"{name}.npz"
+        _rewrite(good, p, edit)
+        with pytest.raises(ValueError, match=message):
+            load_dataset(p)
+    truncated = tmp_path / "truncated.npz"
+    truncated.write_bytes(good.read_bytes()[:5000])
+    with pytest.raises(ValueError, match="truncated.npz"):
+        load_dataset(truncated)
+    pickled = tmp_path / "pickled.npz"
+    raw = dict(np.load(good, allow_pickle=False))
+    raw["metadata"] = np.array([{"evil": 1}], dtype=object)
+    np.savez(pickled, **raw)
+    with pytest.raises(ValueError, match="pickle"):
+        load_dataset(pickled)
+    with pytest.raises(FileNotFoundError):
+        load_dataset(tmp_path / "missing.npz")
+
+
+def test_dataset_needs_observations():
+    from fisher.eval.rollout import rollout
+    from fisher.experts.demos import make_dataset
+    rec = rollout(make_env("1", 2, sim="sim1"), PursuitPolicy(), seed=0)
+    with pytest.raises(ValueError, match="observations"):
+        make_dataset([rec], scenario="1", expert="pursuit", randomize=False)
