@@ -235,3 +235,12 @@ def test_bad_input_errors_name_the_parameter():
         env.step({"auv_0": np.array([np.nan, 0.0]), "auv_1": np.array([1.0, 0.0])})
     with pytest.raises(ValueError, match="one action per agent"):
         env.step({"auv_0": np.array([1.0, 0.0])})
+
+
+def test_render_rgb_array():
+    env = make_env("3", 2, sim="sim2", seed=0, render_mode="rgb_array")
+    env.reset()
+    frame = env.render()
+    assert frame.shape == (480, 480, 3) and frame.dtype == np.uint8
+    assert frame.std() > 0  # something was drawn
+    assert make_env("3", 2).render() is None

@@ -154,3 +154,27 @@ def plot_time_series(record: EpisodeRecord, path: str | os.PathLike | None = Non
     if path is not None:
         save_figure(fig, path)
     return fig
+
+
+def render_world(world, layout, size_px: int = 480) -> np.ndarray:
+    """An RGB frame (size_px, size_px, 3) uint8 of the world now: obstacles, the
+    target's path and position, each AUV with a heading tick.  Used by
+    ``TrackingEnv.render()``."""
+    dpi = 100
+    fig = _new_figure(figsize=(size_px / dpi, size_px / dpi), dpi=dpi)
+    ax = fig.add_subplot(1, 1, 1)
+    _draw_obstacles(ax, world.obstacles)
+    path = layout.target_path_xy
+    ax.plot(path[:, 0], path[:, 1], color=TARGET_COLOUR, linewidth=1.0, alpha=0.5)
+    ax.plot(*world.target_pos, marker="*", color=TARGET_COLOUR, markersize=12)
+    for i, (x, y, psi) in enumerate(world.auv_state[:, :3]):
+        c = COLOURS[i % len(COLOURS)]
+        ax.plot(x, y, "o", color=c, markersize=5)
+        ax.plot([x, x + 3 * np.cos(psi)], [y, y + 3 * np.sin(psi)], color=c, linewidth=1.5)
+    centre = world.target_pos
+    ax.set_xlim(centre[0] - 40, centre[0] + 40)
+    ax.set_ylim(centre[1] - 40, centre[1] + 40)
+    ax.set_aspect("equal")
+    ax.set_title(f"t = {world.time_s:.1f} s", fontsize=9)
+    fig.canvas.draw()
+    return np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
