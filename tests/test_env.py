@@ -244,3 +244,25 @@ def test_render_rgb_array():
     assert frame.shape == (480, 480, 3) and frame.dtype == np.uint8
     assert frame.std() > 0  # something was drawn
     assert make_env("3", 2).render() is None
+
+
+@pytest.mark.parametrize("integrator", ["rk4", "euler"])
+def test_sim2_kernel_dynamics_equal_the_casadi_step(integrator):
+    """The compiled simulator moves each AUV exactly as the CasADi discrete model does."""
+    from fisher.dynamics.current import CurrentParams
+    from fisher.dynamics.discretize import casadi_step_function
+    cur = CurrentParams(mean_speed_mps=0.2, direction_rad=0.7, sigma_mps=0.0)
+    cfg = config_with_overrides("sim2", {"current": cur, "integrator": integrator})
+    b = BatchEnv("1", 3, 2, cfg)
+    b.reset(seed=0)
+    F = casadi_step_function(cfg.dt_s, integrator)
+    rng = np.random.default_rng(1)
+    for _ in range(40):
+        act = np.c_[rng.uniform(0, 2.4, 6), rng.uniform(-1, 1, 6)].reshape(2, 3, 2)
+        x0 = b.auv.copy()
+        b.step(act)
+        for k in range(2):
+            for i in range(3):
+                ref = np.array(F(x0[k, i], act[k, i], b.cur[k])).ravel()
+                ref[2] = (ref[2] + np.pi) % (2 * np.pi) - np.pi
+                np.testing.assert_allclose(b.auv[k, i], ref, rtol=0, atol=1e-9)
