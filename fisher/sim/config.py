@@ -13,6 +13,7 @@ from fisher.sim.sonar import SonarParams
 
 SIMS = ("sim1", "sim2")
 ACTION_MODES = ("velocity", "unicycle")
+TARGET_SOURCES = ("true", "ekf")  # where the target entries of the observation come from
 
 
 @dataclass(frozen=True)
@@ -24,6 +25,9 @@ class EnvConfig:
     longer vectors are scaled down), "unicycle" the sim2 command
     (v_des, w_des).  sim2 always takes (v_des, w_des), tracked by the low-level
     controller of a Fossen AUV under current, and adds sonar noise.
+    ``target_source`` "true" gives each AUV its own sonar fix of the target
+    (exact in sim1, noisy in sim2); "ekf" (sim2 only) replaces it by the
+    estimate of a filter fusing all AUVs' fixes (:mod:`fisher.experts.ekf`).
     Out-of-range actions are clipped to the action box (the velocity norm in
     sim1) and counted in ``info["action_clip_count"]``; NaN actions raise.
     """
@@ -48,6 +52,7 @@ class EnvConfig:
     randomize: bool = False
     randomization: RandomizationConfig = field(default_factory=RandomizationConfig)
     n_path_points: int = 1024
+    target_source: str = "true"
 
     def __post_init__(self):
         if self.sim not in SIMS:
@@ -69,6 +74,13 @@ class EnvConfig:
         for name, ok, allowed in checks:
             if not ok:
                 raise ValueError(f"{name} must be {allowed}, got {getattr(self, name)!r}")
+        # --- target_source (the EKF option) ---
+        if self.target_source not in TARGET_SOURCES:
+            raise ValueError(f"target_source must be one of {TARGET_SOURCES}, got {self.target_source!r}")
+        if self.target_source == "ekf" and self.sim != "sim2":
+            raise ValueError(f"target_source='ekf' needs sim='sim2' (sim1's fixes are exact: nothing to filter), "
+                             f"got sim={self.sim!r}")
+        # --- end target_source ---
 
     @property
     def noisy(self) -> bool:

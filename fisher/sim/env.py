@@ -12,6 +12,7 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
+from fisher.experts.ekf import EKFConfig, TargetEKF, target_features
 from fisher.sim import kernel as K
 from fisher.sim.batch import BatchEnv, WorldState
 from fisher.sim.config import EnvConfig, config_with_overrides
@@ -37,6 +38,12 @@ class TrackingEnv(ParallelEnv):
     absorbing state for DAC-style learners), ``termination_reason``, the raw
     reward terms, lambda, and ``world``: the true world state (a
     :class:`WorldState`) that experts and metrics read.
+
+    With ``config.target_source == "ekf"`` (sim2) the first four entries come
+    from a :class:`~fisher.experts.ekf.TargetEKF` that fuses every detecting
+    AUV's sonar fix, and each info holds ``target_estimate`` (4,)
+    [x_m, y_m, vx_mps, vy_mps] and ``target_covariance`` (4, 4), None (and the
+    raw fix left in the observation) until some AUV has detected the target.
     """
 
     metadata = {"name": "fisher_tracking_v0", "render_modes": ["rgb_array"], "is_parallelizable": True}
@@ -54,6 +61,7 @@ class TrackingEnv(ParallelEnv):
         self.agents: list[str] = []
         self._default_seed = seed
         self._episode = -1
+        self._ekf: TargetEKF | None = None  # target_source="ekf": one filter per episode
         d = self._batch.obs_dim
         self._obs_space = spaces.Box(-np.inf, np.inf, (d,), np.float32)
         vm, wm = config.v_max_mps, config.w_max_radps
@@ -83,7 +91,8 @@ class TrackingEnv(ParallelEnv):
             seed = int(self._default_seed) + self._episode
         obs, info = self._batch.reset(seed=seed)
         self.agents = list(self.possible_agents)
-        self._world = None
+        self._ekf = TargetEKF(EKFConfig.from_env(self.config)) if self.config.target_source == "ekf" else None
+        self._estimate_target(obs, info, first=True)
         return self._obs_dict(obs), self._info_dicts(info, False, False)
 
     def step(self, actions):
@@ -94,6 +103,7 @@ class TrackingEnv(ParallelEnv):
         except KeyError as e:
             raise ValueError(f"actions must hold one action per agent {self.possible_agents}; missing {e}") from None
         obs, rew, term, trunc, info = self._batch.step(act)
+        self._estimate_target(obs, info, first=False)
         t, tr = bool(term[0]), bool(trunc[0])
         agents = self.possible_agents
         r = rew[0]
@@ -106,6 +116,19 @@ class TrackingEnv(ParallelEnv):
             self.agents = []
         return obs_d, rewards, terminations, truncations, infos
 
+    # --- target_source="ekf": the target entries of the observation come from the EKF ---
+    def _estimate_target(self, obs, info, first: bool) -> None:
+        """Feed this step's fixes to the EKF and write its estimate into ``obs`` (in place)."""
+        if self._ekf is None:
+            return
+        w = self._batch.world(0)
+        update = self._ekf.reset if first else self._ekf.step
+        x, P = update(w.auv_state[:, :2], info["target_measurement"][0])
+        if x is not None:
+            obs[0, :, :4] = target_features(x, w.auv_state, w.auv_vel_xy)
+        info["target_estimate"], info["target_covariance"] = x, P
+    # --- end target_source ---
+
     def _obs_dict(self, obs):
         o = obs[0]
         return {a: o[i] for i, a in enumerate(self.possible_agents)}
@@ -116,6 +139,8 @@ class TrackingEnv(ParallelEnv):
                   "termination_reason": K.STATUS_NAMES[int(info["status"][0])], "lambda": float(info["lambda"][0]),
                   "world": world, "step": int(info["step"][0])}
         terms, clips, meas = info["reward_terms"][0], info["action_clip_count"][0], info["target_measurement"][0]
+        if self._ekf is not None:
+            shared.update(target_estimate=info["target_estimate"], target_covariance=info["target_covariance"])
         return {a: dict(shared, reward_terms=terms[i], action_clip_count=int(clips[i]), target_measurement=meas[i])
                 for i, a in enumerate(self.possible_agents)}
 
