@@ -70,3 +70,14 @@ def test_scenarios_lists_builtins(capsys, tmp_path):
     for name in ("1", "2", "3", "4", "5", "G1", "G2", "2-cw", "2-ccw"):
         assert f"\n{name:>6}" in "\n" + out
     assert (tmp_path / "s.png").stat().st_size > 1000
+
+
+def test_demos_writes_a_loadable_dataset(tmp_path, capsys):
+    from fisher.experts.demos import load_dataset
+    out = tmp_path / "demos"
+    assert main(["demos", "--scenario", "1", "--agents", "2", "--episodes", "2", "--seed", "5",
+                 "--out", str(out), "--quiet"]) == 0
+    ds = load_dataset(out / "demos_1_n2_apf.npz")
+    assert ds.metadata["seeds"] == [5, 6] and ds.metadata["expert"] == "apf" and ds.metadata["randomize"]
+    assert all(r.termination_reason == "time_limit" for r in ds.episodes)
+    assert (out / "demos_1_n2_apf.png").stat().st_size > 1000
