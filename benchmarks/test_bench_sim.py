@@ -93,13 +93,3 @@ def test_dynamics_casadi_map(benchmark, n_auvs):
     xt, at, ct = x.T.copy(), a.T.copy(), c.T.copy()
     benchmark(F, xt, at, ct)
     benchmark.extra_info["agent_steps_per_s"] = n_auvs / benchmark.stats.stats.mean
-
-
-@pytest.mark.parametrize("n_auvs", AGENTS)
-def test_numba_full_step(benchmark, n_auvs):
-    """For comparison: the whole compiled sim2 step (dynamics, sensing, reward, observation), B = n_auvs / 4."""
-    b = BatchEnv("1", N, max(n_auvs // N, 1), EnvConfig())
-    b.reset(seed=0)
-    act = _steady_action((b.batch_size, N, 2))
-    benchmark.pedantic(lambda: b.step(act), setup=lambda: (b.reset(seed=0), ((), {}))[1], rounds=30)
-    benchmark.extra_info["agent_steps_per_s"] = b.batch_size * N / benchmark.stats.stats.mean
