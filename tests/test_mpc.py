@@ -1,0 +1,265 @@
+"""The MPC expert (fisher.experts.mpc) in sim2.
+
+- N = 2, scenarios 1-4, full episodes: no collision (the episode reaches its
+  time limit), danger time 0, and the paper's expert figures (E(min-distance)
+  within 1 m of 12 m, consistency within 3 % of 100.1).  Scenario 4 also checks
+  the MPC's own plan at every step against its constraints.
+- N = 4, scenarios 1-4, full episodes: the same (consistency within 3 % of
+  200.2).  These four take about 2 of the file's ~3 minutes (2 cores).
+- Without slot adaptation the constraints alone keep the team out of the
+  danger zone (scenario 3).
+- A forced solver failure is survived and counted; distributed mode; the
+  solver choice (ipopt, fatrop); configuration errors; the NLP is built once.
+"""
+import dataclasses
+import functools
+from itertools import combinations
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from fisher import make_env
+from fisher.eval.metrics import metrics
+from fisher.eval.rollout import rollout
+from fisher.experts.mpc import (FormationPlanner, MPCConfig, MPCPolicy, column_lags, nominal_slots)
+from fisher.sim.batch import WorldState
+from fisher.sim.connectivity import algebraic_connectivity
+from fisher.sim.scenarios import get_scenario
+
+PAPER_CONSISTENCY = {2: 100.1, 3: 150.2, 4: 200.2}
+V_MAX, W_MAX = 2.4, 1.0
+
+
+@functools.lru_cache(maxsize=None)
+def _policy(n: int, **kw) -> MPCPolicy:
+    # One policy (one built NLP) per team size and configuration, shared by the tests:
+    # building costs 2-3 s.
+    return MPCPolicy(MPCConfig(**kw))
+
+
+def _shortened(name: str, duration_s: float):
+    return dataclasses.replace(get_scenario(name), name=f"{name}-first-{duration_s:g}s", duration_s=duration_s)
+
+
+class PlanChecker:
+    """Wraps an MPCPolicy; after every act() checks the returned plan against the
+    MPC's own constraints and records the worst violations.  The shooting gaps
+    and soft constraints are checked on solved plans (a failed step flies an
+    interpolated, shifted plan); bounds, start state and the danger zone always."""
+
+    def __init__(self, policy: MPCPolicy):
+        self.policy, self.name = policy, policy.name
+        self.worst = {}
+
+    def reset(self, env):
+        self.policy.reset(env)
+        self.worst = dict(input=0.0, start=0.0, dynamics=0.0, obstacle=0.0, separation=0.0, danger=0.0, slack=0.0,
+                          off_L=0.0)
+
+    def act(self, obs, world):
+        pol, cfg = self.policy, self.policy.config
+        a = pol.act(obs, world)
+        X, U, S = pol.plan_X, pol.plan_U, pol.plan_S  # (N, H+1, 6), (N, H, 2), (H, n_slack)
+        n = len(X)
+        w = self.worst
+        # input bounds: exactly, for every planned input and for the action
+        lo, hi = np.array([0.0, -W_MAX]), np.array([V_MAX, W_MAX])
+        w["input"] = max(w["input"], float(np.max(np.maximum(lo - U, 0) + np.maximum(U - hi, 0))),
+                         float(np.max(np.maximum(lo - a, 0) + np.maximum(a - hi, 0))))
+        # the plan starts at the true state and is a trajectory of the prediction model
+        w["start"] = max(w["start"], float(np.max(np.abs(X[:, 0] - world.auv_state))))
+        F = pol._nlp.F
+        for i in range(n if pol.last_ok else 0):
+            for k in range(cfg.horizon):
+                xk = np.asarray(F(X[i, k], U[i, k], world.current_xy)).ravel()
+                w["dynamics"] = max(w["dynamics"], float(np.max(np.abs(X[i, k + 1] - xk))))
+        # obstacle SURFACE clearance and separation at stages 1..H, with the plan's slacks
+        p = X[:, 1:, :2]  # (N, H, 2)
+        ob = np.asarray(world.obstacles).reshape(-1, 3)
+        need_o = cfg.d_safe_m + cfg.obstacle_margin_m
+        if len(ob):
+            clear = (np.linalg.norm(p[:, :, None] - ob[:, :2], axis=-1) - ob[:, 2]).min(-1)  # (N, H)
+            # the obstacle slack of AUV i: entry i (one NLP), or entry 0 of AUV i's own NLP
+            slack = S[:, :n].T if cfg.mode == "centralized" else S[:, ::pol._nlp.n_slack].T
+            if pol.last_ok:
+                w["obstacle"] = max(w["obstacle"], float(np.max(need_o - slack - clear)))
+            w["danger"] = max(w["danger"], float(np.max(cfg.d_safe_m - clear)))
+        need_s = cfg.d_sep_m + cfg.sep_margin_m
+        if cfg.mode == "centralized" and pol.last_ok:
+            for m, (i, j) in enumerate(combinations(range(n), 2)):
+                d = np.linalg.norm(p[i] - p[j], axis=-1)
+                w["separation"] = max(w["separation"], float(np.max(need_s - S[:, n + m] - d)))
+        w["slack"] = max(w["slack"], float(np.abs(S).max()))
+        # the formation planner only rotates or squeezes, never both (see FormationPlanner)
+        f = pol.formation
+        w["off_L"] = max(w["off_L"], min(1.0 - f.s, abs(f.beta)))
+        return a
+
+    def episode_extras(self):
+        return self.policy.episode_extras()
+
+
+@functools.lru_cache(maxsize=None)
+def _episode(scenario: str, n: int, check: bool = False, duration_s: float | None = None, **kw):
+    sc = scenario if duration_s is None else _shortened(scenario, duration_s)
+    pol = _policy(n, **kw)
+    runner = PlanChecker(pol) if check else pol
+    rec = rollout(make_env(sc, n, sim="sim2"), runner, seed=0)
+    return rec, (dict(runner.worst) if check else None)
+
+
+# ------------------------------------------------------------ formation
+@pytest.mark.parametrize("n", [2, 3, 4])
+def test_nominal_formation_puts_the_front_row_at_d_min_with_the_paper_consistency(n):
+    cfg = MPCConfig()
+    slots = nominal_slots(n, cfg)  # target at the origin, heading +x
+    dist = np.linalg.norm(slots, axis=1)
+    assert dist.min() == pytest.approx(12.0)
+    assert np.all(slots[:, 0] < 0)  # all behind the target
+    pair = [np.linalg.norm(slots[i] - slots[j]) for i, j in combinations(range(n), 2)]
+    assert min(pair) >= 11.8 - 1e-9
+    assert float(algebraic_connectivity(slots)) == pytest.approx(PAPER_CONSISTENCY[n], rel=0.005)
+
+
+@pytest.mark.parametrize("n", [2, 3, 4])
+def test_column_and_blends_keep_the_auvs_apart(n):
+    cfg = MPCConfig()
+    lags = column_lags(nominal_slots(n, cfg), cfg)
+    assert sorted(lags)[0] == pytest.approx(cfg.d_min_m)
+    assert np.min(np.diff(np.sort(lags))) >= cfg.d_sep_m + cfg.sep_margin_m
+    planner = FormationPlanner(n, cfg, 0.08)
+    world = WorldState(0.0, 0, np.zeros((n, 6)), np.zeros((n, 2)), np.zeros(2), np.array([1.2, 0.0]),
+                       np.zeros((0, 3)), np.zeros(2))
+    planner.reset(world, 0.0)
+    # every shape the planner can hold: rotations of the nominal one, blends into the column
+    beta = np.radians(np.linspace(-90.0, 90.0, 37))
+    s = np.concatenate([np.ones_like(beta), np.linspace(0.0, 1.0, 41)])
+    beta = np.concatenate([beta, np.zeros(41)])
+    ref = planner.references(world, 0.0, [0.0], s, beta)[:, :, 0]  # (C, n, 2)
+    for i, j in combinations(range(n), 2):
+        assert np.min(np.linalg.norm(ref[:, i] - ref[:, j], axis=-1)) >= cfg.d_sep_m
+
+
+# ------------------------------------------------------------- episodes
+@pytest.mark.parametrize("scenario", ["1", "2", "3", "4"])
+def test_n2_full_episodes_meet_the_expert_figures(scenario):
+    rec, worst = _episode(scenario, 2, check=(scenario == "4"))
+    m = metrics(rec)
+    assert rec.termination_reason == "time_limit"  # no collision, target never lost
+    assert m["danger_time_s"] == 0.0
+    assert abs(m["min_distance_mean"] - 12.0) <= 1.0
+    assert abs(m["consistency_mean"] / PAPER_CONSISTENCY[2] - 1.0) <= 0.03
+    fails = rec.extras["solver_failures"]
+    assert fails.shape == (rec.n_steps,) and rec.extras["solve_time_s"].shape == (rec.n_steps,)
+    assert fails.sum() <= 0.01 * rec.n_steps
+
+
+def test_the_plan_respects_its_constraints_at_every_step_of_scenario_4():
+    # Scenario 4, N = 2, the whole episode (round the obstacle and through the gap).
+    _, worst = _episode("4", 2, check=True)
+    assert worst["input"] == 0.0  # input bounds hold exactly
+    assert worst["start"] <= 1e-9  # the plan starts at the true state
+    tol = MPCConfig().accept_violation  # solver tolerance on an accepted plan
+    assert worst["dynamics"] <= tol
+    assert worst["obstacle"] <= tol  # clearance >= d_safe + margin - slack
+    assert worst["separation"] <= tol  # separation >= d_sep + margin - slack
+    assert worst["danger"] <= 0.0  # and no plan ever enters the danger zone
+    assert worst["slack"] < MPCConfig().sep_margin_m  # constraints give way by far less than the margins
+    assert worst["off_L"] == 0.0
+
+
+@pytest.mark.parametrize("scenario", ["1", "2", "3", "4"])
+def test_n4_full_episodes_meet_the_expert_figures(scenario):
+    rec, _ = _episode(scenario, 4)
+    m = metrics(rec)
+    assert rec.termination_reason == "time_limit"
+    assert m["danger_time_s"] == 0.0
+    assert abs(m["min_distance_mean"] - 12.0) <= 1.0
+    assert abs(m["consistency_mean"] / PAPER_CONSISTENCY[4] - 1.0) <= 0.03
+    assert rec.extras["solver_failures"].sum() <= 0.01 * rec.n_steps
+
+
+def test_the_constraints_alone_keep_the_team_out_of_the_danger_zone():
+    # Without slot adaptation the nominal slots of scenario 3 run into the danger zone round
+    # the obstacles and the gap: only the MPC constraints keep the AUVs out.
+    rec, worst = _episode("3", 2, check=True, adapt_slots=False)
+    m = metrics(rec)
+    assert rec.termination_reason == "time_limit"
+    assert m["danger_time_s"] == 0.0 and worst["danger"] <= 0.0
+    assert m["min_obstacle_distance"] >= 8.0
+    # ... at a price in formation keeping, which the adaptive slots avoid
+    adaptive = metrics(_episode("3", 2)[0])
+    assert m["min_distance_std"] > 2 * adaptive["min_distance_std"]
+
+
+# ------------------------------------------------------- failures, modes
+def test_a_forced_solver_failure_is_survived_and_counted():
+    forced = {0, 5, 6, 7, 60}  # step 0: no plan yet, so the safe default flies
+    pol = MPCPolicy(MPCConfig(fail_on_steps=frozenset(forced)))
+    rec = rollout(make_env(_shortened("1", 8.0), 2, sim="sim2"), pol, seed=0)
+    assert rec.termination_reason == "time_limit" and rec.n_steps == 100
+    fails = rec.extras["solver_failures"]
+    assert set(np.flatnonzero(fails)) == forced
+    assert all(pol.statuses[k] == "failed" for k in forced)
+    assert np.all(rec.actions[:, :, 0] >= 0) and np.all(rec.actions[:, :, 0] <= V_MAX)
+    assert np.all(np.abs(rec.actions[:, :, 1]) <= W_MAX)
+    # after the failures it solves again, and the team still closes in on its slots
+    assert fails[61:].sum() == 0
+    assert metrics(rec)["min_distance_mean"] < 14.0
+
+
+def test_distributed_mode_avoids_collisions_through_the_gap():
+    rec, worst = _episode("3", 2, check=True, mode="distributed")
+    m = metrics(rec)
+    assert rec.termination_reason == "time_limit"
+    assert m["danger_time_s"] == 0.0
+    assert abs(m["min_distance_mean"] - 12.0) <= 1.0
+    assert worst["input"] == 0.0 and worst["danger"] <= 0.0
+    # each AUV's NLP holds one AUV: N solves per step, one solver built
+    pol = _policy(2, mode="distributed")
+    assert pol._nlp.n_veh == 1 and pol._nlp.n_others == 1
+
+
+def test_ipopt_is_selectable():
+    rec, worst = _episode("1", 2, check=True, duration_s=8.0, solver="ipopt", max_iter=50)
+    assert rec.termination_reason == "time_limit"
+    assert rec.extras["solver_failures"].sum() == 0
+    assert worst["input"] == 0.0
+
+
+def test_fatrop_is_selectable_or_refused_by_name():
+    if not ca.has_nlpsol("fatrop"):
+        with pytest.raises(ValueError, match="solver"):
+            MPCConfig(solver="fatrop")
+        return
+    rec, worst = _episode("1", 2, check=True, duration_s=4.0, solver="fatrop", max_iter=50)
+    assert rec.termination_reason == "time_limit"
+    assert rec.extras["solver_failures"].sum() == 0
+    assert worst["input"] == 0.0
+
+
+def test_missing_fatrop_is_a_clear_error(monkeypatch):
+    monkeypatch.setattr(ca, "has_nlpsol", lambda name: name != "fatrop")
+    with pytest.raises(ValueError, match=r"solver='fatrop'.*(sqpmethod|ipopt)"):
+        MPCConfig(solver="fatrop")
+
+
+@pytest.mark.parametrize("field, value", [("mode", "central"), ("solver", "snopt"), ("horizon", 1),
+                                          ("dt_s", 0.0), ("max_obstacles", 0)])
+def test_bad_config_raises_naming_the_field(field, value):
+    with pytest.raises(ValueError, match=field):
+        MPCConfig(**{field: value})
+
+
+def test_the_nlp_is_built_once_and_only_parameters_change():
+    pol = _policy(2)
+    env = make_env("4", 2, sim="sim2")
+    env.reset(seed=0)
+    pol.reset(env)
+    nlp = pol._nlp
+    obs, _ = env.reset(seed=1)
+    pol.reset(env)
+    assert pol._nlp is nlp
+    a = pol.act(None, env.world())
+    assert a.shape == (2, 2) and pol.last_ok
