@@ -69,11 +69,12 @@ class PlanChecker:
                          float(np.max(np.maximum(lo - a, 0) + np.maximum(a - hi, 0))))
         # the plan starts at the true state and is a trajectory of the prediction model
         w["start"] = max(w["start"], float(np.max(np.abs(X[:, 0] - world.auv_state))))
-        F = pol._nlp.F
-        for i in range(n if pol.last_ok else 0):
-            for k in range(cfg.horizon):
-                xk = np.asarray(F(X[i, k], U[i, k], world.current_xy)).ravel()
-                w["dynamics"] = max(w["dynamics"], float(np.max(np.abs(X[i, k + 1] - xk))))
+        if pol.last_ok:
+            H = cfg.horizon
+            F = pol._nlp.F.map(n * H)  # all N x H shooting intervals in one call
+            xs, us = X[:, :-1].reshape(-1, 6).T, U.reshape(-1, 2).T
+            x_next = np.asarray(F(xs, us, np.tile(world.current_xy[:, None], n * H))).T.reshape(n, H, 6)
+            w["dynamics"] = max(w["dynamics"], float(np.max(np.abs(X[:, 1:] - x_next))))
         # obstacle SURFACE clearance and separation at stages 1..H, with the plan's slacks
         p = X[:, 1:, :2]  # (N, H, 2)
         ob = np.asarray(world.obstacles).reshape(-1, 3)
@@ -222,7 +223,7 @@ def test_distributed_mode_avoids_collisions_through_the_gap():
 
 
 def test_ipopt_is_selectable():
-    rec, worst = _episode("1", 2, check=True, duration_s=8.0, solver="ipopt", max_iter=50)
+    rec, worst = _episode("1", 2, check=True, duration_s=8.0, solver="ipopt")
     assert rec.termination_reason == "time_limit"
     assert rec.extras["solver_failures"].sum() == 0
     assert worst["input"] == 0.0
@@ -233,7 +234,7 @@ def test_fatrop_is_selectable_or_refused_by_name():
         with pytest.raises(ValueError, match="solver"):
             MPCConfig(solver="fatrop")
         return
-    rec, worst = _episode("1", 2, check=True, duration_s=4.0, solver="fatrop", max_iter=50)
+    rec, worst = _episode("1", 2, check=True, duration_s=4.0, solver="fatrop")
     assert rec.termination_reason == "time_limit"
     assert rec.extras["solver_failures"].sum() == 0
     assert worst["input"] == 0.0

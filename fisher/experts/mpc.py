@@ -163,7 +163,7 @@ class MPCConfig:
     rho_l1: float = 0.0  # > 0: exact L1 penalty with slacks >= 0 (qrqp then cycles on degenerate vertices)
     rho_l2: float = 1e4  # quadratic penalty on free slacks: an active constraint gives way by lambda / (2 rho_l2)
     # solver
-    max_iter: int = 10
+    max_iter: int | None = None  # None: 10 for sqpmethod (warm-started SQP), 50 for the interior-point ones
     tol_pr: float = 1e-4  # constraint violation (m, m/s, rad/s) for convergence
     tol_du: float = 1e-2  # stationarity (cost units; the cost is O(100))
     accept_violation: float = 0.02  # an unconverged iterate this feasible (m, m/s, rad) is still flown
@@ -181,6 +181,8 @@ class MPCConfig:
                              f"{tuple(s for s in SOLVERS if ca.has_nlpsol(s))}")
         if self.solver == "sqpmethod" and not ca.has_conic(self.qpsol):
             raise ValueError(f"MPCConfig.qpsol={self.qpsol!r} is not available; try 'qrqp' or 'osqp'")
+        if self.max_iter is None:
+            object.__setattr__(self, "max_iter", 10 if self.solver == "sqpmethod" else 50)
         checks = [("horizon", self.horizon >= 2, ">= 2"), ("dt_s", self.dt_s > 0, "> 0"),
                   ("n_substeps", self.n_substeps >= 1, ">= 1"), ("max_obstacles", self.max_obstacles >= 1, ">= 1"),
                   ("max_iter", self.max_iter >= 0, ">= 0"), ("d_min_m", self.d_min_m > 0, "> 0")]
@@ -351,9 +353,12 @@ class FormationPlanner:
         elif b_goal != 0.0 and self.s < 1.0:  # to rotate, first open up the formation
             b_goal = self.beta
         ds, db = self.rate_s * self.dt, self.rate_beta * self.dt
-        # step towards the goal, landing exactly on it (so s = 1 and beta = 0 are reached exactly)
-        self.s = float(s_goal) if abs(s_goal - self.s) <= ds else self.s + math.copysign(ds, s_goal - self.s)
-        self.beta = float(b_goal) if abs(b_goal - self.beta) <= db else self.beta + math.copysign(db, b_goal - self.beta)
+        self.s, self.beta = _step_towards(self.s, s_goal, ds), _step_towards(self.beta, b_goal, db)
+
+
+def _step_towards(x: float, goal: float, step: float) -> float:
+    """x moved towards goal by at most step, landing exactly on it (so s = 1, beta = 0 are reached exactly)."""
+    return float(goal) if abs(goal - x) <= step else x + math.copysign(step, goal - x)
 
 
 # ============================================================ model and NLP
@@ -562,7 +567,8 @@ class ShootingNLP:
 
 
 def _solver_options(cfg: MPCConfig, equality: list[bool]) -> dict:
-    quiet = {"print_time": False, "error_on_fail": False}
+    # failures are counted, not printed; a line-search trial point may evaluate to inf
+    quiet = {"print_time": False, "error_on_fail": False, "show_eval_warnings": False}
     if cfg.solver == "sqpmethod":
         qp_opts = {"error_on_fail": False}
         if cfg.qpsol == "qrqp":
@@ -630,6 +636,9 @@ class MPCPolicy:
         cfg, ec = self.config, env.config
         if ec.sim != "sim2" and not (ec.sim == "sim1" and ec.action_mode == "unicycle"):
             raise ValueError("MPCPolicy needs the (v_des, w_des) action: sim2, or sim1 with action_mode='unicycle'")
+        if (cfg.v_max_mps, cfg.w_max_radps) != (ec.v_max_mps, ec.w_max_radps):
+            raise ValueError(f"MPCConfig v_max_mps, w_max_radps = {cfg.v_max_mps}, {cfg.w_max_radps} must match the "
+                             f"env's action box {ec.v_max_mps}, {ec.w_max_radps}")
         n = env.n_agents
         self.n, self.dt_env = n, float(ec.dt_s)
         key = (n, ec.vehicle, ec.lowlevel)
