@@ -26,25 +26,22 @@ def _output_dir(value: str) -> Path:
     return out
 
 
-def _agents(value: str) -> int:
-    try:
-        n = int(value)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--agents must be an integer >= 2, got {value!r}") from None
-    if n < 2:
-        raise argparse.ArgumentTypeError(f"--agents must be an integer >= 2, got {n}")
-    return n
+def _int_at_least(option: str, low: int):
+    """An argparse type: an integer >= ``low``, with an error naming ``option``."""
+    def parse(value: str) -> int:
+        try:
+            n = int(value)
+        except ValueError:
+            n = None
+        if n is None or n < low:
+            raise argparse.ArgumentTypeError(f"{option} must be an integer >= {low}, got {value!r}")
+        return n
+    return parse
 
 
-def _seed(value: str) -> int:
-    try:
-        s = int(value)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--seed must be an integer >= 0, got {value!r}") from None
-    if s < 0:
-        raise argparse.ArgumentTypeError(f"--seed must be an integer >= 0, got {s}")
-    return s
-
+_agents = _int_at_least("--agents", 2)
+_seed = _int_at_least("--seed", 0)
+_episodes = _int_at_least("--episodes", 1)
 
 POLICIES = ("pursuit", "apf", "mpc")
 
@@ -67,16 +64,6 @@ def make_policy(name: str, sim: str = "sim2"):
         from fisher.experts.mpc import MPCPolicy
         return MPCPolicy()
     raise ValueError(f"policy must be one of {POLICIES}, got {name!r}")
-
-
-def _episodes(value: str) -> int:
-    try:
-        n = int(value)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--episodes must be an integer >= 1, got {value!r}") from None
-    if n < 1:
-        raise argparse.ArgumentTypeError(f"--episodes must be an integer >= 1, got {n}")
-    return n
 
 
 def _controllers(value: str) -> list[str]:
