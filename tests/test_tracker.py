@@ -15,7 +15,8 @@ from fisher.dynamics.current import CurrentParams
 from fisher.dynamics.fossen import closed_loop_model
 from fisher.eval.rollout import rollout
 from fisher.experts.apf import APFPolicy
-from fisher.experts.pursuit import PursuitPolicy, wrap_angle
+from fisher.dynamics.angles import wrap_angle
+from fisher.experts.pursuit import PursuitPolicy
 from fisher.experts.sim2sim import Sim2SimPolicy
 from fisher.experts.tracker import (TrackerConfig, WaypointTracker, equilibrium, equilibrium_thrust,
                                     verify_tracker)

@@ -76,14 +76,12 @@ from dataclasses import dataclass, fields
 import numpy as np
 from scipy.optimize import brentq, linear_sum_assignment
 
+from fisher.dynamics.angles import wrap_angle
 from fisher.sim.batch import WorldState
 from fisher.sim.connectivity import algebraic_connectivity
 from fisher.sim.sonar import SonarParams, pairwise_snr_db
 
 
-def _wrap(a):
-    """Angle(s) wrapped to [-pi, pi) rad."""
-    return (a + np.pi) % (2.0 * np.pi) - np.pi
 
 
 @dataclass(frozen=True)
@@ -513,12 +511,12 @@ class APFPolicy:
         dt = self.dt_s
         sp = np.hypot(v_des[:, 0], v_des[:, 1])
         psi_des = np.where(sp > 1e-9, np.arctan2(v_des[:, 1], v_des[:, 0]), self.psi)
-        err = _wrap(psi_des - self.psi)
+        err = wrap_angle(psi_des - self.psi)
         # The direction of a near-zero velocity is noise (an AUV waiting for its slot):
         # below turn_speed_mps the turn rate shrinks with the desired speed.
         w_lim = self.w_max * dt * np.minimum(sp / self.config.turn_speed_mps, 1.0)
         dpsi = np.minimum(np.maximum(err, -w_lim), w_lim)  # (np.clip costs more on small arrays)
-        self.psi = _wrap(self.psi + dpsi)
+        self.psi = wrap_angle(self.psi + dpsi)
         # Go only as fast as the desired velocity projects on the new heading: slow in sharp turns.
         goal = sp * np.maximum(np.cos(err - dpsi), 0.0)
         da = self.config.accel_max_mps2 * dt

@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
 
-from fisher.experts.pursuit import wrap_angle  # to [-pi, pi), re-exported for the tests
+from fisher.dynamics.angles import wrap_angle  # to [-pi, pi), re-exported for the tests
 
 
 # A noise-free sensor (sigma 0) would make R singular; the filter then uses these floors.

@@ -98,6 +98,7 @@ from types import SimpleNamespace
 import casadi as ca
 import numpy as np
 
+from fisher.dynamics.angles import wrap_angle
 from fisher.dynamics.fossen import CASADI_OPS, make_lowlevel, make_rhs
 from fisher.dynamics.params import LowLevelParams, VehicleParams
 from fisher.sim.batch import WorldState
@@ -109,9 +110,6 @@ NA = 2  # per-AUV input [v_des, w_des]
 _FAR_M = 1e4  # padding obstacles sit here with zero radius
 
 
-def wrap_angle(a):
-    """Angle(s) wrapped to [-pi, pi) rad."""
-    return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
 
 
 # ====================================================================== config

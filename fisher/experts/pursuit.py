@@ -13,12 +13,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fisher.dynamics.angles import wrap_angle
 from fisher.sim.batch import WorldState
 
 
-def wrap_angle(a):
-    """Angle(s) wrapped to [-pi, pi) rad."""
-    return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
 
 
 @dataclass

@@ -72,6 +72,7 @@ from dataclasses import dataclass, field
 import control
 import numpy as np
 
+from fisher.dynamics.angles import wrap_angle
 from fisher.dynamics.discretize import discretize, step_auvs
 from fisher.dynamics.fossen import closed_loop_model
 from fisher.dynamics.linearize import linearize
@@ -82,9 +83,6 @@ ERROR_STATE_NAMES = ("e_along_m", "e_cross_m", "e_heading_rad", "du_mps", "dv_mp
                      "z_along_ms", "z_cross_ms")
 
 
-def wrap_angle(a):
-    """Angle(s) wrapped to [-pi, pi) rad."""
-    return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
 
 
 # ------------------------------------------------------------------ config

@@ -18,6 +18,7 @@ from functools import lru_cache
 import numba
 import numpy as np
 
+from fisher.dynamics.angles import wrap_angle
 from fisher.dynamics.discretize import make_step
 from types import SimpleNamespace
 
@@ -51,9 +52,7 @@ _cons = numba.njit(_rw.consistency_term)
 _combine = numba.njit(_rw.combine)
 
 
-@numba.njit(cache=True)
-def _wrap(a):
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
+_wrap = numba.njit(wrap_angle)
 
 
 @numba.njit
