@@ -33,10 +33,10 @@ from pathlib import Path
 import numpy as np
 
 from fisher.sim.record import EpisodeRecord, atomic_write, read_npz
-from fisher.sim.reward import SETTINGS, reward_from_terms
+from fisher.sim.names import REWARD_SETTINGS
+from fisher.sim.reward import reward_from_terms
 
 DATASET_SCHEMA_VERSION = 1
-REWARD_SETTINGS = tuple(SETTINGS)
 _EP = re.compile(r"^ep(\d{5})__(.+)$")
 _META_KEYS = ("scenario", "n_agents", "sim", "expert", "seeds", "n_episodes", "obs_dim", "dt_s",
               "randomize", "reward_settings", "software_version")

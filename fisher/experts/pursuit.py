@@ -15,27 +15,27 @@ import numpy as np
 
 from fisher.dynamics.angles import wrap_angle
 from fisher.sim.batch import WorldState
-
-
+from fisher.sim.table1 import D_MIN_M, V_MAX_MPS, W_MAX_RADPS
 
 
 @dataclass
 class PursuitPolicy:
     """Pure pursuit for the (v_des, w_des) action; in sim1 "velocity" mode it
-    outputs the velocity vector towards its aim point instead."""
+    outputs the velocity vector towards its aim point instead.  The action
+    limits are the env's (``env.config.limits``), read at :meth:`reset`."""
 
-    d_min_m: float = 12.0
+    d_min_m: float = D_MIN_M
     spacing_m: float = 14.0
     k_speed_per_s: float = 0.3
     k_heading_per_s: float = 1.5
-    v_max_mps: float = 2.4
-    w_max_radps: float = 1.0
-    velocity_action: bool = False
     name: str = "pursuit"
+
+    def __post_init__(self):
+        self.v_max_mps, self.w_max_radps, self.velocity_action = V_MAX_MPS, W_MAX_RADPS, False
 
     def reset(self, env) -> None:
         c = env.config
-        self.v_max_mps, self.w_max_radps = c.v_max_mps, c.w_max_radps
+        self.v_max_mps, self.w_max_radps = c.limits.v_max_mps, c.limits.w_max_radps
         self.velocity_action = c.sim == "sim1" and c.action_mode == "velocity"
         # Give each AUV the slot on its own side of the target, so no paths cross.
         w = env.world()

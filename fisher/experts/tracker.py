@@ -77,6 +77,7 @@ from fisher.dynamics.discretize import discretize, step_auvs
 from fisher.dynamics.fossen import closed_loop_model
 from fisher.dynamics.linearize import linearize
 from fisher.dynamics.params import REMUS100, LowLevelParams, VehicleParams
+from fisher.sim.table1 import V_MAX_MPS, W_MAX_RADPS
 
 NE = 8  # error-state size
 ERROR_STATE_NAMES = ("e_along_m", "e_cross_m", "e_heading_rad", "du_mps", "dv_mps", "dr_radps",
@@ -193,7 +194,7 @@ def equilibrium_thrust(u, v, turn_rate_radps, params: VehicleParams = REMUS100):
 
 
 def flyable(speed_mps, turn_rate_radps, params: VehicleParams = REMUS100, lowlevel: LowLevelParams = LowLevelParams(),
-            v_max_mps: float = 2.4, w_max_radps: float = 1.0, limit_fraction: float = 0.85):
+            v_max_mps: float = V_MAX_MPS, w_max_radps: float = W_MAX_RADPS, limit_fraction: float = 0.85):
     """Whether the steady circle (V, omega) can be flown with headroom for corrections.
 
     Flyable: the equilibrium thrust and moment within ``limit_fraction`` of the
@@ -210,7 +211,7 @@ def flyable(speed_mps, turn_rate_radps, params: VehicleParams = REMUS100, lowlev
 
 
 def max_turn_rate(speed_mps: float, params: VehicleParams = REMUS100, lowlevel: LowLevelParams = LowLevelParams(),
-                  v_max_mps: float = 2.4, w_max_radps: float = 1.0, limit_fraction: float = 0.85) -> float:
+                  v_max_mps: float = V_MAX_MPS, w_max_radps: float = W_MAX_RADPS, limit_fraction: float = 0.85) -> float:
     """Largest flyable |omega| (rad/s) at water-relative speed V (bisection; flyability shrinks with |omega|)."""
     kw = dict(params=params, lowlevel=lowlevel, v_max_mps=v_max_mps, w_max_radps=w_max_radps,
               limit_fraction=limit_fraction)
@@ -303,7 +304,7 @@ class GainSchedule:
 @functools.lru_cache(maxsize=8)
 def design_schedule(config: TrackerConfig = TrackerConfig(), params: VehicleParams = REMUS100,
                     lowlevel: LowLevelParams = LowLevelParams(), dt_s: float = 0.08, integrator: str = "rk4",
-                    v_max_mps: float = 2.4, w_max_radps: float = 1.0) -> GainSchedule:
+                    v_max_mps: float = V_MAX_MPS, w_max_radps: float = W_MAX_RADPS) -> GainSchedule:
     """dlqr gains over the schedule grid of ``config`` (cached: the design takes a fraction of a second)."""
     dmodel = discretize(closed_loop_model(params, lowlevel), dt_s, integrator)
     Q = np.diag(config.state_scales ** -2.0)
@@ -335,7 +336,7 @@ class WaypointTracker:
 
     def __init__(self, config: TrackerConfig = TrackerConfig(), params: VehicleParams = REMUS100,
                  lowlevel: LowLevelParams = LowLevelParams(), dt_s: float = 0.08, integrator: str = "rk4",
-                 v_max_mps: float = 2.4, w_max_radps: float = 1.0, schedule: GainSchedule | None = None):
+                 v_max_mps: float = V_MAX_MPS, w_max_radps: float = W_MAX_RADPS, schedule: GainSchedule | None = None):
         self.config, self.params, self.lowlevel = config, params, lowlevel
         self.dt_s, self.integrator = float(dt_s), integrator
         self.v_max_mps, self.w_max_radps = float(v_max_mps), float(w_max_radps)
@@ -347,8 +348,8 @@ class WaypointTracker:
     @classmethod
     def for_env(cls, env, config: TrackerConfig = TrackerConfig()) -> "WaypointTracker":
         """A tracker matched to a sim2 env's vehicle, low-level loop, dt, integrator and action box."""
-        c = env.config
-        return cls(config, c.vehicle, c.lowlevel, c.dt_s, c.integrator, c.v_max_mps, c.w_max_radps)
+        c, lim = env.config, env.config.limits
+        return cls(config, c.vehicle, c.lowlevel, lim.dt_s, c.integrator, lim.v_max_mps, lim.w_max_radps)
 
     def reset(self, n_agents: int, heading_rad=None) -> None:
         """Clear the per-AUV memory; ``heading_rad`` (N,) seeds the course used while the reference is at rest."""
@@ -551,7 +552,7 @@ def _why_not_flyable(V, w, tracker: WaypointTracker) -> str:
     return f"equilibrium thrust/moment above {f:g} of the low-level limits"
 
 
-def verify_tracker(tracker: WaypointTracker, speeds_mps=np.linspace(0.3, 2.4, 8),
+def verify_tracker(tracker: WaypointTracker, speeds_mps=np.linspace(0.3, V_MAX_MPS, 8),
                    turn_rates_radps=np.linspace(-1.0, 1.0, 11), cross_track_m: float = 0.1,
                    heading_rad: float = 0.02, horizon_steps: int = 150, rel_tol: float = 0.3) -> VerificationReport:
     """Check the tracker on a grid of steady circles (V, omega), zero current.

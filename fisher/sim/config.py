@@ -7,13 +7,24 @@ from dataclasses import dataclass, field
 from fisher.dynamics.current import NO_CURRENT, CurrentParams
 from fisher.dynamics.discretize import INTEGRATORS
 from fisher.dynamics.params import LowLevelParams, VehicleParams
+from fisher.sim import table1
+from fisher.sim.names import SIMS
 from fisher.sim.reward import RewardConfig
 from fisher.sim.scenarios import RandomizationConfig
 from fisher.sim.sonar import SonarParams
 
-SIMS = ("sim1", "sim2")
 ACTION_MODES = ("velocity", "unicycle")
 TARGET_SOURCES = ("true", "ekf")  # where the target entries of the observation come from
+
+
+@dataclass(frozen=True)
+class ActionLimits:
+    """What a controller may command: v_des in [0, v_max_mps], |w_des| <= w_max_radps
+    (sim1 "velocity" mode: a world-frame velocity of norm <= v_max_mps), once every dt_s."""
+
+    v_max_mps: float
+    w_max_radps: float
+    dt_s: float
 
 
 @dataclass(frozen=True)
@@ -33,12 +44,12 @@ class EnvConfig:
     """
 
     sim: str = "sim2"
-    dt_s: float = 0.08  # 12.5 Hz control
+    dt_s: float = table1.DT_S
     integrator: str = "rk4"
-    v_max_mps: float = 2.4
-    w_max_radps: float = 1.0
+    v_max_mps: float = table1.V_MAX_MPS
+    w_max_radps: float = table1.W_MAX_RADPS
     action_mode: str = "unicycle"
-    n_obstacles_observed: int = 2  # N_o
+    n_obstacles_observed: int = table1.N_OBSTACLES_OBSERVED
     reward: RewardConfig = field(default_factory=RewardConfig)
     sonar: SonarParams = field(default_factory=SonarParams)
     vehicle: VehicleParams = field(default_factory=VehicleParams)
@@ -81,6 +92,11 @@ class EnvConfig:
             raise ValueError(f"target_source='ekf' needs sim='sim2' (sim1's fixes are exact: nothing to filter), "
                              f"got sim={self.sim!r}")
         # --- end target_source ---
+
+    @property
+    def limits(self) -> ActionLimits:
+        """The action limits and control period; every controller reads them from here."""
+        return ActionLimits(self.v_max_mps, self.w_max_radps, self.dt_s)
 
     @property
     def noisy(self) -> bool:

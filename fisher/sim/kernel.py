@@ -27,11 +27,12 @@ from fisher.dynamics.params import LowLevelParams, VehicleParams
 from fisher.sim import reward as _rw
 from fisher.sim import sonar as _sonar
 from fisher.sim.connectivity import lambda2_of_laplacian
+from fisher.sim.names import STATUS_NAMES
 from fisher.sim.noise import normal_pair
 
 MODE_FOSSEN, MODE_VELOCITY, MODE_UNICYCLE = 0, 1, 2
-STATUS_RUNNING, STATUS_COLLISION, STATUS_LOST, STATUS_TIME_LIMIT = 0, 1, 2, 3
-STATUS_NAMES = ("", "collision", "target_lost", "time_limit")
+STATUS_RUNNING, STATUS_COLLISION, STATUS_LOST, STATUS_TIME_LIMIT = (
+    STATUS_NAMES.index(n) for n in ("", "collision", "target_lost", "time_limit"))
 
 KernelConfig = namedtuple("KernelConfig", [
     "mode", "v_max", "w_max", "d_min", "d_safe", "collision_m", "lambda0", "lambda_max",

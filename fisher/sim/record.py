@@ -23,17 +23,11 @@ from typing import IO, Iterator, Mapping
 
 import numpy as np
 
+from fisher.sim.names import REWARD_SETTINGS, SIMS, TERMINAL_REASONS, TERMINATION_REASONS, TRUNCATION_REASONS
+
 SCHEMA_VERSION = 1
 EXTRA_PREFIX = "extra__"
 
-SIMS = ("sim1", "sim2")
-REWARD_SETTINGS = ("cooperative", "mixed", "split")
-# Why an episode stopped.  "collision" and "target_lost" end it (terminated),
-# "time_limit" cuts it (truncated), "" means it was neither (still running
-# when recorded, or stopped by the caller).
-TERMINAL_REASONS = ("collision", "target_lost")
-TRUNCATION_REASONS = ("time_limit",)
-TERMINATION_REASONS = TERMINAL_REASONS + TRUNCATION_REASONS + ("",)
 
 # Array fields: name -> shape, in terms of T, N, M.  All float64.
 _ARRAY_SHAPES = {

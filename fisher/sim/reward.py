@@ -25,7 +25,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-SETTINGS: dict[str, tuple[float, float]] = {"cooperative": (1.0, 0.0), "mixed": (0.5, 0.5), "split": (0.0, 1.0)}
+from fisher.sim import table1
+from fisher.sim.names import REWARD_SETTINGS
+
+# (a, b) of each setting, in the order of REWARD_SETTINGS: cooperative, mixed, split.
+SETTINGS: dict[str, tuple[float, float]] = dict(zip(REWARD_SETTINGS, ((1.0, 0.0), (0.5, 0.5), (0.0, 1.0))))
 TERM_NAMES = ("r_tc", "r_ti", "r_o", "r_l")
 
 
@@ -34,13 +38,13 @@ class RewardConfig:
     """Table I weights and distances.  ``w3`` is w3_times_n / N."""
 
     setting: str = "cooperative"
-    w1: float = -0.25
-    w2: float = -0.4
-    w3_times_n: float = -0.2
-    d_min_m: float = 12.0
-    d_safe_m: float = 8.0
-    lambda0_per_agent: float = 50.0
-    lambda_max_per_agent: float = 52.0
+    w1: float = table1.W1
+    w2: float = table1.W2
+    w3_times_n: float = table1.W3_TIMES_N
+    d_min_m: float = table1.D_MIN_M
+    d_safe_m: float = table1.D_SAFE_M
+    lambda0_per_agent: float = table1.LAMBDA0_PER_AGENT
+    lambda_max_per_agent: float = table1.LAMBDA_MAX_PER_AGENT
 
     def __post_init__(self):
         if self.setting not in SETTINGS:

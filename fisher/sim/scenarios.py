@@ -62,8 +62,10 @@ from pathlib import Path
 
 import numpy as np
 
-V_MAX_MPS = 2.4  # Table I: the AUVs' top speed; a faster target cannot be tracked
-DEFAULT_TARGET_SPEED_MPS = 1.2  # Table I
+from fisher.sim.table1 import GENERATED_TARGET_SPEED_MPS
+from fisher.sim.table1 import TARGET_SPEED_MPS as DEFAULT_TARGET_SPEED_MPS
+from fisher.sim.table1 import V_MAX_MPS  # a target faster than the AUVs cannot be tracked
+
 GENERATORS = ("G1", "G2")
 
 _BUILTIN_NAMES = ("1", "2", "3", "4", "5", "G1", "G2", "2-cw", "2-ccw")
@@ -99,7 +101,7 @@ class RandomizationConfig:
     deviation_amplitude_m: float = 6.0  # peak lateral size of that bump
     obstacle_jitter_m: float = 1.0  # obstacle centres move uniformly in [-j, j] per axis
     obstacle_radius_range_m: tuple[float, float] = (7.0, 9.0)
-    target_speed_range_mps: tuple[float, float] = (0.8, 1.5)
+    target_speed_range_mps: tuple[float, float] = GENERATED_TARGET_SPEED_MPS
 
     def __post_init__(self):
         for name in ("path_jitter_m", "deviation_amplitude_m", "obstacle_jitter_m"):

@@ -12,6 +12,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
+from fisher.sim import table1
+
 
 @dataclass(frozen=True)
 class SonarParams:
@@ -21,12 +23,12 @@ class SonarParams:
     SPEC.md settle it as 10 kHz.
     """
 
-    source_level_db: float = 100.0  # SL
-    target_strength_db: float = 3.0  # TS
-    directivity_index_db: float = 3.0  # DI
-    detection_threshold_db: float = 20.0  # DT
-    noise_level_db: float = 30.0  # NL
-    frequency_khz: float = 10.0  # f
+    source_level_db: float = table1.SOURCE_LEVEL_DB  # SL
+    target_strength_db: float = table1.TARGET_STRENGTH_DB  # TS
+    directivity_index_db: float = table1.DIRECTIVITY_INDEX_DB  # DI
+    detection_threshold_db: float = table1.DETECTION_THRESHOLD_DB  # DT
+    noise_level_db: float = table1.NOISE_LEVEL_DB  # NL
+    frequency_khz: float = table1.FREQUENCY_KHZ  # f
 
 
 def thorp_alpha_db_per_km(frequency_khz):
