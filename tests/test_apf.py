@@ -10,7 +10,7 @@ import pytest
 
 from fisher import make_env
 from fisher.eval.metrics import metrics
-from fisher.eval.rollout import rollout
+from fisher.data.rollout import rollout
 from fisher.experts.apf import APFConfig, APFPolicy, fit_shape, formation_slots
 from fisher.sim.connectivity import algebraic_connectivity
 from fisher.sim.sonar import pairwise_snr_db

@@ -73,7 +73,7 @@ def test_scenarios_lists_builtins(capsys, tmp_path):
 
 
 def test_demos_writes_a_loadable_dataset(tmp_path, capsys):
-    from fisher.experts.demos import load_dataset
+    from fisher.data.dataset import load_dataset
     out = tmp_path / "demos"
     assert main(["demos", "--scenario", "1", "--agents", "2", "--episodes", "2", "--seed", "5",
                  "--out", str(out), "--quiet"]) == 0

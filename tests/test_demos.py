@@ -6,14 +6,14 @@ import numpy as np
 import pytest
 
 from fisher import make_env
-from fisher.experts.demos import Dataset, load_dataset, record_demonstrations, save_dataset
+from fisher.data.dataset import Dataset, load_dataset, record_dataset, save_dataset
 from fisher.experts.pursuit import PursuitPolicy
 from fisher.sim.reward import reward_from_terms
 
 
 @pytest.fixture(scope="module")
 def dataset():
-    return record_demonstrations(lambda: make_env("2", 2, sim="sim2", randomize=True), PursuitPolicy(), [0, 1],
+    return record_dataset(make_env("2", 2, sim="sim2", randomize=True), PursuitPolicy(), [0, 1],
                                  scenario="2", expert="pursuit", randomize=True, progress=False)
 
 
@@ -94,8 +94,8 @@ def test_bad_files_are_rejected_with_a_clear_message(dataset, tmp_path):
 
 
 def test_dataset_needs_observations():
-    from fisher.eval.rollout import rollout
-    from fisher.experts.demos import make_dataset
+    from fisher.data.rollout import rollout
+    from fisher.data.dataset import make_dataset
     rec = rollout(make_env("1", 2, sim="sim1"), PursuitPolicy(), seed=0)
     with pytest.raises(ValueError, match="observations"):
         make_dataset([rec], scenario="1", expert="pursuit", randomize=False)

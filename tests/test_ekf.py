@@ -14,7 +14,7 @@ from pettingzoo.test import parallel_api_test
 from scipy.stats import chi2
 
 from fisher import make_env
-from fisher.experts.ekf import (EKFConfig, TargetEKF, cv_process_noise, cv_transition, range_bearing,
+from fisher.sim.estimation import (EKFConfig, TargetEKF, cv_process_noise, cv_transition, range_bearing,
                                 range_bearing_jacobian, target_features, wrap_angle)
 from fisher.experts.pursuit import PursuitPolicy
 

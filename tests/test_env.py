@@ -9,6 +9,7 @@ from fisher import make_env
 from fisher.experts.pursuit import PursuitPolicy
 from fisher.sim.batch import BatchEnv
 from fisher.sim.config import config_with_overrides
+from fisher.sim.names import STATUS_NAMES
 from fisher.sim.reward import reward_from_terms
 
 
@@ -182,7 +183,8 @@ def test_collision_terminates_and_marks_absorbing():
         if not env.agents:
             break
     assert term["auv_0"] and not trunc["auv_0"]
-    assert info["auv_0"]["absorbing"] and info["auv_0"]["termination_reason"] in ("collision", "target_lost")
+    assert info["auv_0"]["absorbing"] and env.termination_reason in ("collision", "target_lost")
+    assert STATUS_NAMES[info["auv_0"]["status"]] == env.termination_reason
 
 
 def test_losing_the_target_terminates_after_two_seconds():
@@ -192,7 +194,7 @@ def test_losing_the_target_terminates_after_two_seconds():
     while env.agents:
         obs, rew, term, trunc, info = env.step({a: np.array([-2.4, 0.0]) for a in env.possible_agents})
         steps += 1
-    assert info["auv_0"]["termination_reason"] == "target_lost"
+    assert env.termination_reason == "target_lost"
     # Start ~13-18 m behind the target, separating at 3.6 m/s: out of 25 m range in about 2-3 s, then 2 s more.
     assert 40 < steps < 110
 
@@ -207,7 +209,7 @@ def test_time_limit_truncates():
         obs, rew, term, trunc, info = env.step({a: act[i] for i, a in enumerate(env.possible_agents)})
     assert trunc["auv_0"] and not term["auv_0"]
     assert not info["auv_0"]["absorbing"]
-    assert info["auv_0"]["termination_reason"] == "time_limit"
+    assert env.termination_reason == "time_limit"
 
 
 def test_out_of_range_actions_are_clipped_and_counted():
@@ -215,7 +217,8 @@ def test_out_of_range_actions_are_clipped_and_counted():
     env.reset()
     _, _, _, _, info = env.step({"auv_0": np.array([5.0, 3.0]), "auv_1": np.array([1.0, 0.0])})
     assert info["auv_0"]["action_clip_count"] == 1 and info["auv_1"]["action_clip_count"] == 0
-    np.testing.assert_allclose(env.batch.last_actions[0, 0], [2.4, 1.0])
+    np.testing.assert_allclose(info["auv_0"]["applied_action"], [2.4, 1.0])
+    np.testing.assert_allclose(info["auv_1"]["applied_action"], [1.0, 0.0])
 
 
 def test_bad_input_errors_name_the_parameter():

@@ -7,7 +7,7 @@ import pytest
 
 from fisher import make_env
 from fisher.eval.metrics import metrics
-from fisher.eval.rollout import rollout
+from fisher.data.rollout import rollout
 from fisher.experts.apf import APFPolicy
 from fisher.experts.sim2sim import Sim2SimPolicy
 

@@ -21,7 +21,7 @@ import pytest
 
 from fisher import make_env
 from fisher.eval.metrics import metrics
-from fisher.eval.rollout import rollout
+from fisher.data.rollout import rollout
 from fisher.experts.mpc import (FormationPlanner, MPCConfig, MPCPolicy, column_lags, nominal_slots)
 from fisher.sim.batch import WorldState
 from fisher.sim.connectivity import algebraic_connectivity

@@ -13,7 +13,7 @@ import pytest
 from fisher import make_env
 from fisher.dynamics.current import CurrentParams
 from fisher.dynamics.fossen import closed_loop_model
-from fisher.eval.rollout import rollout
+from fisher.data.rollout import rollout
 from fisher.experts.apf import APFPolicy
 from fisher.dynamics.angles import wrap_angle
 from fisher.experts.pursuit import PursuitPolicy

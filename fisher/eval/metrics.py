@@ -35,9 +35,10 @@ from fisher.sim.connectivity import algebraic_connectivity
 from fisher.sim.record import EpisodeRecord, atomic_write
 from fisher.sim.sonar import SonarParams
 
-D_SAFE_M = 8.0  # danger threshold on the obstacle-surface distance (Table I)
-D_MIN_M = 12.0  # desired tracking distance (Table I)
-LAMBDA_0_PER_AUV = 50.0  # consistency offset lambda_0 = 50 N (Table I)
+# Table I: the danger threshold on the obstacle-surface distance, the tracking
+# distance and the consistency offset lambda_0 = 50 N.
+from fisher.sim.table1 import D_MIN_M, D_SAFE_M  # noqa: E402
+from fisher.sim.table1 import LAMBDA0_PER_AGENT as LAMBDA_0_PER_AUV  # noqa: E402
 
 METRIC_KEYS = ("min_distance_mean", "min_distance_std", "consistency_mean", "consistency_std",
                "min_obstacle_distance", "danger_time_s")

@@ -21,34 +21,32 @@ from matplotlib.patches import Circle
 from fisher.eval.metrics import (D_MIN_M, D_SAFE_M, LAMBDA_0_PER_AUV, consistency_series,
                                  min_distance_series, obstacle_distance_series)
 from fisher.sim.record import EpisodeRecord, atomic_write
+from fisher.sim.render import COLOURS, LINESTYLES, TARGET_COLOUR, draw_obstacles, new_figure
 
-# Fig. 5 draws each obstacle (radius 8 m) inside a dashed "avoidance area" of
-# radius 15.5 m: the ring is 7.5 m outside the surface.
-AVOIDANCE_RING_M = 7.5
-TARGET_COLOUR = "hotpink"  # Fig. 5's pink; matplotlib's "pink" is too pale on white
-COLOURS = ("green", "blue", "tab:orange", "tab:purple", "tab:brown", "tab:cyan", "tab:olive", "tab:red")
-LINESTYLES = ("-", "--", ":", "-.")
+FIGURE_FORMATS = ("png", "pdf", "svg")
 
 
-def _new_figure(**kwargs) -> Figure:
-    fig = Figure(**kwargs)
-    FigureCanvasAgg(fig)
-    return fig
+def check_figure_path(path: str | os.PathLike) -> Path:
+    """``path`` as a Path if a figure can be written there: a suffix of
+    :data:`FIGURE_FORMATS`, not a folder, its parent folder existing."""
+    path = Path(path)
+    fmt = path.suffix.lstrip(".").lower()
+    if fmt not in FIGURE_FORMATS:
+        raise ValueError(f"figure path {str(path)!r} must end in one of {['.' + f for f in FIGURE_FORMATS]}")
+    if path.is_dir():
+        raise ValueError(f"figure path {str(path)!r} is a folder; give a file name")
+    if not path.parent.is_dir():
+        raise ValueError(f"figure path {str(path)!r}: folder {str(path.parent)!r} does not exist")
+    return path
 
 
 def save_figure(fig: Figure, path: str | os.PathLike, dpi: int = 150) -> Path:
-    """Save ``fig`` atomically; the format follows the suffix of ``path`` (PNG without one)."""
-    fmt = Path(path).suffix.lstrip(".").lower() or "png"
+    """Save ``fig`` atomically; the format follows the suffix of ``path`` (see :func:`check_figure_path`)."""
+    path = check_figure_path(path)
+    fmt = path.suffix.lstrip(".").lower()
     with atomic_write(path) as f:
         fig.savefig(f, format=fmt, dpi=dpi, bbox_inches="tight")
     return Path(path)
-
-
-def _draw_obstacles(ax: Axes, obstacles: np.ndarray) -> None:
-    for cx, cy, r in obstacles:
-        ax.add_patch(Circle((cx, cy), r, facecolor="0.6", edgecolor="0.35", zorder=1))
-        ax.add_patch(Circle((cx, cy), r + AVOIDANCE_RING_M, fill=False, edgecolor="0.35",
-                            linestyle="--", linewidth=0.9, zorder=1))
 
 
 def plot_trajectories(records_or_record: EpisodeRecord | Sequence[EpisodeRecord], ax: Axes | None = None,
@@ -74,10 +72,10 @@ def plot_trajectories(records_or_record: EpisodeRecord | Sequence[EpisodeRecord]
     if len(labels) != len(records):
         raise ValueError(f"plot_trajectories: {len(labels)} labels for {len(records)} records")
     if ax is None:
-        ax = _new_figure(figsize=(7.0, 5.0)).add_subplot()
+        ax = new_figure(figsize=(7.0, 5.0)).add_subplot()
 
     all_obstacles = np.concatenate([r.obstacles for r in records])
-    _draw_obstacles(ax, np.unique(all_obstacles, axis=0) if len(all_obstacles) else all_obstacles)
+    draw_obstacles(ax, np.unique(all_obstacles, axis=0) if len(all_obstacles) else all_obstacles)
 
     longest = max(records, key=lambda r: r.n_steps)
     ax.plot(longest.target_pos[:, 0], longest.target_pos[:, 1], color=TARGET_COLOUR, linewidth=2.0,
@@ -119,7 +117,7 @@ def plot_time_series(record: EpisodeRecord, path: str | os.PathLike | None = Non
     """
     t = record.t_s[1:]
     dmin = min_distance_series(record)  # raises for T = 0
-    fig = _new_figure(figsize=(7.0, 7.0))
+    fig = new_figure(figsize=(7.0, 7.0))
     ax_d, ax_l, ax_o = fig.subplots(3, 1, sharex=True)
 
     ax_d.plot(t, dmin, color="black", linewidth=1.2, label="min-distance")
@@ -154,27 +152,3 @@ def plot_time_series(record: EpisodeRecord, path: str | os.PathLike | None = Non
     if path is not None:
         save_figure(fig, path)
     return fig
-
-
-def render_world(world, layout, size_px: int = 480) -> np.ndarray:
-    """An RGB frame (size_px, size_px, 3) uint8 of the world now: obstacles, the
-    target's path and position, each AUV with a heading tick.  Used by
-    ``TrackingEnv.render()``."""
-    dpi = 100
-    fig = _new_figure(figsize=(size_px / dpi, size_px / dpi), dpi=dpi)
-    ax = fig.add_subplot(1, 1, 1)
-    _draw_obstacles(ax, world.obstacles)
-    path = layout.target_path_xy
-    ax.plot(path[:, 0], path[:, 1], color=TARGET_COLOUR, linewidth=1.0, alpha=0.5)
-    ax.plot(*world.target_pos, marker="*", color=TARGET_COLOUR, markersize=12)
-    for i, (x, y, psi) in enumerate(world.auv_state[:, :3]):
-        c = COLOURS[i % len(COLOURS)]
-        ax.plot(x, y, "o", color=c, markersize=5)
-        ax.plot([x, x + 3 * np.cos(psi)], [y, y + 3 * np.sin(psi)], color=c, linewidth=1.5)
-    centre = world.target_pos
-    ax.set_xlim(centre[0] - 40, centre[0] + 40)
-    ax.set_ylim(centre[1] - 40, centre[1] + 40)
-    ax.set_aspect("equal")
-    ax.set_title(f"t = {world.time_s:.1f} s", fontsize=9)
-    fig.canvas.draw()
-    return np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()

@@ -10,8 +10,6 @@ involved.
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +18,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Patch
 
+from fisher.eval.plots import check_figure_path, save_figure
 from fisher.sim.scenarios import Layout, get_scenario, list_scenarios, sample_layout
 
 # The "avoidance area" of Fig. 5 is drawn 15.5 m round radius-8 m obstacles.
@@ -93,15 +92,13 @@ def _legend_handles(n_agents: int):
     return handles
 
 
-def plot_all_scenarios(path_png, n_agents: int = 2, seed: int = 0) -> Path:
-    """One PNG with a panel per built-in scenario (G1/G2 drawn as the layout of seed).
+def plot_all_scenarios(path, n_agents: int = 2, seed: int = 0) -> Path:
+    """One figure with a panel per built-in scenario (G1/G2 drawn as the layout of seed).
 
-    The file is written atomically: rendered to a temporary name in the same
-    folder, then moved over path_png with os.replace, so a reader never sees a
-    half-written image.  Returns the path written.
+    The format follows the suffix of ``path`` (.png, .pdf or .svg); the file is
+    written atomically (temporary name, then rename).  Returns the path written.
     """
-    path_png = Path(path_png)
-    path_png.parent.mkdir(parents=True, exist_ok=True)
+    path = check_figure_path(path)
     names = list_scenarios()
     cols = 3
     rows = math.ceil(len(names) / cols)
@@ -114,14 +111,4 @@ def plot_all_scenarios(path_png, n_agents: int = 2, seed: int = 0) -> Path:
         ax.set_visible(False)
     fig.legend(handles=_legend_handles(n_agents), loc="upper center", ncol=n_agents + 3, frameon=False)
     fig.tight_layout(rect=(0.0, 0.0, 1.0, 1.0 - 0.5 / fig.get_figheight()))
-
-    fd, tmp = tempfile.mkstemp(dir=path_png.parent, prefix=f".{path_png.stem}.", suffix=".png.tmp")
-    os.close(fd)
-    try:
-        fig.savefig(tmp, format="png", dpi=100)
-        os.chmod(tmp, 0o644)  # mkstemp creates 0600; a figure is meant to be shared
-        os.replace(tmp, path_png)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path_png
+    return save_figure(fig, path, dpi=100)

@@ -66,7 +66,7 @@ class Sim2SimPolicy:
         cfg = env.config
         if cfg.sim != "sim2":
             raise ValueError(f"Sim2SimPolicy drives sim2; got a {cfg.sim} env")
-        seed = int(env.batch.seeds[0])  # the seed of the running sim2 episode
+        seed = env.episode_seed  # the seed of the running sim2 episode
         n = env.n_agents
         shared = {f: getattr(cfg, f) for f in _SHARED_FIELDS}
         self.sim1 = make_env(env.scenario, n, sim="sim1", seed=seed, action_mode=self.sim1_action_mode, **shared)
@@ -91,9 +91,9 @@ class Sim2SimPolicy:
         sim1 = self.sim1
         if sim1.agents:
             act = np.asarray(self.reference_policy.act(self._obs1, self._world1), dtype=float)
-            obs1, _, _, _, infos = sim1.step({a: act[i] for i, a in enumerate(sim1.possible_agents)})
+            obs1, _, _, _, _ = sim1.step({a: act[i] for i, a in enumerate(sim1.possible_agents)})
             self._obs1 = np.stack([obs1[a] for a in sim1.possible_agents])
-            self._world1 = infos[sim1.possible_agents[0]]["world"]
+            self._world1 = sim1.world()
             self._refs.append(self._world1.auv_state[:, :2].copy())
         else:
             self._refs.append(self._refs[-1] + self._dt * np.asarray(target_vel, float))

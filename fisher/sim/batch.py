@@ -14,10 +14,14 @@ import numpy as np
 
 from fisher.sim import kernel as K
 from fisher.sim.config import EnvConfig
+from fisher.sim.names import STATUS_NAMES, TERMINAL_REASONS, TRUNCATION_REASONS
 from fisher.sim.noise import episode_key
 from fisher.sim.scenarios import Scenario, get_scenario, sample_layout
 from fisher.sim.sonar import detection_radius, thorp_alpha_db_per_km
 
+
+_TERMINAL_CODES = [STATUS_NAMES.index(r) for r in TERMINAL_REASONS]
+_TRUNCATION_CODES = [STATUS_NAMES.index(r) for r in TRUNCATION_REASONS]
 
 # Below this many episodes, thread start-up costs more than it saves (measured).
 PARALLEL_MIN_BATCH = 256
@@ -43,6 +47,26 @@ class WorldState:
     current_xy: np.ndarray
 
 
+# Autoreset gives row b the seeds s, s + B, s + 2B, ...: keep them all within int64.
+MAX_SEED = 2 ** 62
+
+
+def _check_seeds(seed, batch_size: int) -> np.ndarray:
+    """(B,) int64 seeds from an int (row b gets seed + b) or B ints; each in [0, MAX_SEED)."""
+    allowed = f"an integer in [0, 2**62), or a sequence of {batch_size} such integers"
+    values = [seed] if np.ndim(seed) == 0 else list(np.asarray(seed, dtype=object).ravel())
+    if np.ndim(seed) > 1 or any(isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, np.integer))
+                                 or not 0 <= int(v) < MAX_SEED for v in values):
+        raise ValueError(f"seed must be {allowed}; got {seed!r}")
+    if np.ndim(seed) == 0:
+        if int(seed) + batch_size > MAX_SEED:
+            raise ValueError(f"seed must be {allowed} (and seed + {batch_size} < 2**62); got {seed!r}")
+        return int(seed) + np.arange(batch_size, dtype=np.int64)
+    if len(values) != batch_size:
+        raise ValueError(f"seed must be {allowed}; got {len(values)} seeds")
+    return np.array([int(v) for v in values], dtype=np.int64)
+
+
 def _kernel_config(cfg: EnvConfig, n_agents: int) -> K.KernelConfig:
     s, r = cfg.sonar, cfg.reward
     a, b = r.ab
@@ -65,12 +89,29 @@ def _kernel_config(cfg: EnvConfig, n_agents: int) -> K.KernelConfig:
 class BatchEnv:
     """B episodes of one scenario with N AUVs.
 
-    ``step(actions)`` takes (B, N, 2) and returns
-    ``(obs (B, N, 4N+2N_o) float32, reward (B, N), terminated (B,), truncated (B,), info)``.
-    Finished episodes are frozen (their rows stop changing) until
-    :meth:`reset` or, with ``autoreset=True``, are reset on the next step with
-    the next seed of their row (seed + B); the observation that ended them is
-    then in ``info["final_obs"]``.
+    ``step(actions (B, N, 2))`` returns
+    ``(obs (B, N, 4N+2N_o) float32, reward (B, N), terminated (B,), truncated (B,), info)``;
+    ``reward``, ``terminated``, ``truncated`` and every entry of ``info`` but
+    ``reset`` describe the transition just taken by each row.
+
+    Episode ends.  Without autoreset a finished row is frozen: later steps
+    leave it unchanged, return reward 0, ``info["stepped"]`` False and the
+    same terminated/truncated flags, until :meth:`reset`.  With ``autoreset=True`` the batch uses Gymnasium's
+    *same-step* autoreset: in the step where a row terminates or truncates,
+    that row is reset at once with the next seed of its row (seed + B), its
+    ``obs`` is the first observation of the new episode, ``info["reset"]`` is
+    True for it, and ``info["final_obs"]`` holds the true last observation of
+    the episode that ended.  ``info["final_obs"]`` is given on every step and
+    for every row: the observation the transition led to (equal to ``obs``
+    where no reset happened), so that
+    ``(obs_t, actions_t, reward, info["final_obs"], terminated)`` is always one
+    transition of one episode, and the action of a step is never applied to a
+    row's new episode.
+
+    ``info["applied_action"]`` (B, N, 2) is the action after clipping to the
+    action box; ``info["status"]`` the kernel status code of each row after
+    the transition (index into :data:`fisher.sim.names.STATUS_NAMES`: why the
+    row ended, or 0 while running).
     """
 
     def __init__(self, scenario, n_agents: int, batch_size: int, config: EnvConfig = EnvConfig(),
@@ -164,14 +205,8 @@ class BatchEnv:
         B = self.batch_size
         if seed is None:
             seeds = np.random.SeedSequence().generate_state(B, dtype=np.uint32).astype(np.int64)
-        elif np.ndim(seed) == 0:
-            if int(seed) < 0:
-                raise ValueError(f"seed must be >= 0, got {seed}")
-            seeds = int(seed) + np.arange(B, dtype=np.int64)
         else:
-            seeds = np.asarray(seed, dtype=np.int64)
-            if seeds.shape != (B,) or np.any(seeds < 0):
-                raise ValueError(f"seed must be None, an int >= 0 or {B} ints >= 0; got shape {seeds.shape}")
+            seeds = _check_seeds(seed, B)
         m = self._obstacle_capacity(seeds)
         if m != self._allocated_m:
             self._allocate(m)
@@ -186,35 +221,32 @@ class BatchEnv:
 
     # ------------------------------------------------------------- step
     def step(self, actions):
-        """Advance all running episodes by dt.  actions: (B, N, 2) float."""
+        """Advance all running episodes by dt.  actions: (B, N, 2) float (see the class docstring)."""
         act = np.array(actions, dtype=np.float64)  # a copy: the kernel writes the clipped action into it
         if act.shape != (self.batch_size, self.n_agents, 2):
             raise ValueError(f"actions must have shape {(self.batch_size, self.n_agents, 2)}, got {act.shape}")
         if not np.isfinite(act).all():
             raise ValueError("actions must be finite (got NaN or inf); allowed: "
                              + self._action_range_text())
-        final_obs = None
-        if self.autoreset and np.any(self.status != K.STATUS_RUNNING):
-            done = np.flatnonzero(self.status != K.STATUS_RUNNING)
-            final_obs = self.obs.copy()
-            for b in done:
-                self._reset_row(b, int(self.seeds[b]) + self.batch_size)
-            rows = np.zeros(self.batch_size, dtype=bool)
-            rows[done] = True
-            self._sense(rows)
         active = self.status == K.STATUS_RUNNING
         self._step_kernel(self.kcfg, active, act, self.clip_count, self.auv, self.vel_xy, self.cur, self.cur_mean,
                           self.tgt_s, self.tgt_pos, self.tgt_vel, self.path, self.path_len, self.speed, self.obst,
                           self.key, self.step_idx, self.max_steps, self.lost, self.obs, self.rew, self.terms,
                           self.lam, self.meas, self.status)
-        self.last_actions = act
-        terminated = (self.status == K.STATUS_COLLISION) | (self.status == K.STATUS_LOST)
-        truncated = self.status == K.STATUS_TIME_LIMIT
+        # A frozen row (no autoreset) keeps reporting how it ended.
+        terminated = np.isin(self.status, _TERMINAL_CODES)
+        truncated = np.isin(self.status, _TRUNCATION_CODES)
         rew = np.where(active[:, None], self.rew, 0.0)
         info = self._info()
         info["stepped"] = active
-        if final_obs is not None:
-            info["final_obs"] = final_obs
+        info["applied_action"] = np.where(active[:, None, None], act, 0.0)
+        info["final_obs"] = self.obs.copy()
+        ended = (terminated | truncated) & active
+        if self.autoreset and ended.any():
+            for b in np.flatnonzero(ended):
+                self._reset_row(b, int(self.seeds[b]) + self.batch_size)
+            self._sense(ended)
+        info["reset"] = ended if self.autoreset else np.zeros(self.batch_size, dtype=bool)
         return self.obs.copy(), rew, terminated, truncated, info
 
     def _action_range_text(self) -> str:

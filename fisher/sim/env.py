@@ -12,10 +12,10 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from fisher.experts.ekf import EKFConfig, TargetEKF, target_features
-from fisher.sim import kernel as K
+from fisher.sim.estimation import EKFConfig, TargetEKF, target_features
 from fisher.sim.batch import BatchEnv, WorldState
 from fisher.sim.config import EnvConfig, config_with_overrides
+from fisher.sim.names import STATUS_NAMES
 
 
 class TrackingEnv(ParallelEnv):
@@ -33,16 +33,23 @@ class TrackingEnv(ParallelEnv):
     Episode end: a collision (an AUV on an obstacle surface or two AUVs within
     ``auv_collision_distance_m``) or losing the target (no AUV within the sonar
     detection radius for ``lost_time_s``) terminate; the scenario's time limit
-    (the target reaching the end of its path) truncates.  Each agent's info
-    holds ``absorbing`` (terminated, not truncated: the transition into an
-    absorbing state for DAC-style learners), ``termination_reason``, the raw
-    reward terms, lambda, and ``world``: the true world state (a
-    :class:`WorldState`) that experts and metrics read.
+    (the target reaching the end of its path) truncates.
+    :attr:`termination_reason` names the end ("" while running).
+
+    Infos hold only numbers and arrays, so that generic clients (TorchRL,
+    BenchMARL) can build specs from them.  Each agent's info: ``absorbing``
+    (terminated, not truncated: the transition into an absorbing state for
+    DAC-style learners), ``status`` (the index of the end's name in
+    :data:`fisher.sim.names.STATUS_NAMES`, 0 while running), ``step``,
+    ``lambda``, ``reward_terms`` (4,) [r_tc, r_ti, r_o, r_l],
+    ``action_clip_count``, ``applied_action`` (2,) (the action after
+    clipping; zeros in the reset info) and ``target_measurement`` (3,).  The
+    true world state that experts and metrics read is :meth:`world`.
 
     With ``config.target_source == "ekf"`` (sim2) the first four entries come
-    from a :class:`~fisher.experts.ekf.TargetEKF` that fuses every detecting
+    from a :class:`~fisher.sim.estimation.TargetEKF` that fuses every detecting
     AUV's sonar fix, and each info holds ``target_estimate`` (4,)
-    [x_m, y_m, vx_mps, vy_mps] and ``target_covariance`` (4, 4), None (and the
+    [x_m, y_m, vx_mps, vy_mps] and ``target_covariance`` (4, 4): NaN (and the
     raw fix left in the observation) until some AUV has detected the target.
     """
 
@@ -98,10 +105,16 @@ class TrackingEnv(ParallelEnv):
     def step(self, actions):
         if not self.agents:
             raise RuntimeError("step() called on a finished episode; call reset() first")
+        if not isinstance(actions, dict) or set(actions) != set(self.possible_agents):
+            got = sorted(map(str, actions)) if isinstance(actions, dict) else type(actions).__name__
+            raise ValueError(f"actions must be a dict with one action per agent {self.possible_agents}; got {got}")
         try:
-            act = np.array([actions[a] for a in self.possible_agents], dtype=np.float64)[None]
-        except KeyError as e:
-            raise ValueError(f"actions must hold one action per agent {self.possible_agents}; missing {e}") from None
+            act = np.array([np.asarray(actions[a], dtype=np.float64) for a in self.possible_agents])[None]
+        except (TypeError, ValueError):
+            act = None
+        if act is None or act.shape != (1, self.n_agents, 2):
+            raise ValueError(f"actions: each agent's action must be 2 numbers [v_des_mps, w_des_radps] "
+                             f"(sim1 'velocity' mode: [vx_mps, vy_mps]); got {actions!r}")
         obs, rew, term, trunc, info = self._batch.step(act)
         self._estimate_target(obs, info, first=False)
         t, tr = bool(term[0]), bool(trunc[0])
@@ -124,9 +137,11 @@ class TrackingEnv(ParallelEnv):
         w = self._batch.world(0)
         update = self._ekf.reset if first else self._ekf.step
         x, P = update(w.auv_state[:, :2], info["target_measurement"][0])
-        if x is not None:
+        if x is None:  # no AUV has detected the target yet
+            x, P = np.full(4, np.nan), np.full((4, 4), np.nan)
+        else:
             obs[0, :, :4] = target_features(x, w.auv_state, w.auv_vel_xy)
-        info["target_estimate"], info["target_covariance"] = x, P
+        info["target_estimate"], info["target_covariance"] = np.array(x, float), np.array(P, float)
     # --- end target_source ---
 
     def _obs_dict(self, obs):
@@ -134,15 +149,30 @@ class TrackingEnv(ParallelEnv):
         return {a: o[i] for i, a in enumerate(self.possible_agents)}
 
     def _info_dicts(self, info, terminated: bool, truncated: bool):
-        world = self._batch.world(0)
-        shared = {"absorbing": terminated and not truncated,
-                  "termination_reason": K.STATUS_NAMES[int(info["status"][0])], "lambda": float(info["lambda"][0]),
-                  "world": world, "step": int(info["step"][0])}
+        shared = {"absorbing": terminated and not truncated, "status": int(info["status"][0]),
+                  "lambda": float(info["lambda"][0]), "step": int(info["step"][0])}
         terms, clips, meas = info["reward_terms"][0], info["action_clip_count"][0], info["target_measurement"][0]
+        applied = info.get("applied_action", np.zeros((1, self.n_agents, 2)))[0]
         if self._ekf is not None:
             shared.update(target_estimate=info["target_estimate"], target_covariance=info["target_covariance"])
-        return {a: dict(shared, reward_terms=terms[i], action_clip_count=int(clips[i]), target_measurement=meas[i])
+        return {a: dict(shared, reward_terms=terms[i], action_clip_count=int(clips[i]), target_measurement=meas[i],
+                        applied_action=applied[i])
                 for i, a in enumerate(self.possible_agents)}
+
+    @property
+    def episode_seed(self) -> int:
+        """The seed of the running episode (its layout, current and noise)."""
+        return int(self._batch.seeds[0])
+
+    @property
+    def max_steps(self) -> int:
+        """The running episode's time limit in steps."""
+        return int(self._batch.max_steps[0])
+
+    @property
+    def termination_reason(self) -> str:
+        """Why the episode ended ("collision", "target_lost", "time_limit"), "" while running."""
+        return STATUS_NAMES[int(self._batch.status[0])]
 
     def world(self) -> WorldState:
         """The true world state now (a copy)."""
@@ -156,7 +186,7 @@ class TrackingEnv(ParallelEnv):
     def render(self):
         if self.render_mode != "rgb_array":
             return None
-        from fisher.eval.plots import render_world
+        from fisher.sim.render import render_world
         return render_world(self.world(), self.layout)
 
     def close(self):

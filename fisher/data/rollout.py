@@ -1,16 +1,17 @@
 """Run a policy for one episode and record it.
 
-A policy is any object with ``name``, ``reset(env)`` and
-``act(obs (N, D), world: WorldState) -> actions (N, 2)``: experts read the
-world state, learned policies the observations; this loop does not care.
-Optionally ``episode_extras() -> dict[str, array]`` adds per-episode arrays
-(solver failures, tracking errors) to the record.
+A policy is anything that follows :class:`fisher.protocol.Policy`
+(``name``, ``reset(env)``, ``act(obs (N, D), world) -> actions (N, 2)``):
+experts read the world state, learned policies the observations; this loop
+does not care.  Optionally ``episode_extras() -> dict[str, array]`` adds
+per-episode arrays (solver failures, tracking errors) to the record.
 """
 from __future__ import annotations
 
 import numpy as np
 from tqdm.auto import tqdm
 
+from fisher.protocol import Policy, episode_extras
 from fisher.sim.env import TrackingEnv
 from fisher.sim.record import EpisodeRecord, RecordBuilder
 
@@ -19,7 +20,7 @@ def _add_state(builder: RecordBuilder, world) -> None:
     builder.add_state(world.auv_state, world.auv_vel_xy, world.target_pos, world.target_vel, world.time_s)
 
 
-def rollout(env: TrackingEnv, policy, seed: int | None = None, progress: bool = False,
+def rollout(env: TrackingEnv, policy: Policy, seed: int | None = None, progress: bool = False,
             record_observations: bool = False) -> EpisodeRecord:
     """One episode of ``policy`` in ``env`` from ``reset(seed)``; returns its record.
 
@@ -35,12 +36,12 @@ def rollout(env: TrackingEnv, policy, seed: int | None = None, progress: bool = 
     world = env.world()
     cfg = env.config
     builder = RecordBuilder(dt_s=cfg.dt_s, scenario=env.scenario.name,
-                            seed=-1 if seed is None else int(seed), sim=cfg.sim,
+                            seed=env.episode_seed, sim=cfg.sim,
                             reward_setting=cfg.reward.setting, controller=getattr(policy, "name", ""),
                             obstacles=env.layout.obstacles)
     _add_state(builder, world)
     currents = [world.current_xy]
-    total = int(env.batch.max_steps[0])
+    total = env.max_steps
     bar = tqdm(total=total, desc=f"{getattr(policy, 'name', 'policy')} on {env.scenario.name}",
                disable=not progress, leave=False)
     infos = {}
@@ -48,8 +49,8 @@ def rollout(env: TrackingEnv, policy, seed: int | None = None, progress: bool = 
         o = np.stack([obs[a] for a in agents])
         act = np.asarray(policy.act(o, world), dtype=float)
         obs, rew, term, trunc, infos = env.step({a: act[i] for i, a in enumerate(agents)})
-        world = infos[agents[0]]["world"]
-        builder.add_step(env.batch.last_actions[0], [rew[a] for a in agents],
+        world = env.world()
+        builder.add_step(np.stack([infos[a]["applied_action"] for a in agents]), [rew[a] for a in agents],
                          np.stack([infos[a]["reward_terms"] for a in agents]))
         _add_state(builder, world)
         currents.append(world.current_xy)
@@ -57,14 +58,12 @@ def rollout(env: TrackingEnv, policy, seed: int | None = None, progress: bool = 
             observations.append(np.stack([obs[a] for a in agents]))
         bar.update(1)
     bar.close()
-    first = infos[agents[0]]
-    reason = first["termination_reason"]
+    reason = env.termination_reason
     extras = {"action_clip_count": np.array([infos[a]["action_clip_count"] for a in agents]),
               "current_xy": np.array(currents)}
     if observations is not None:
         extras["observations"] = np.stack(observations).astype(np.float32)
     # A policy may report its own per-episode arrays (e.g. MPC solver failures).
-    if hasattr(policy, "episode_extras"):
-        extras.update({k: np.asarray(v) for k, v in policy.episode_extras().items()})
+    extras.update(episode_extras(policy))
     return builder.finish(terminated=bool(term[agents[0]]), truncated=bool(trunc[agents[0]]),
                           reason=reason, extras=extras)

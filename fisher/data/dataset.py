@@ -1,4 +1,4 @@
-"""Demonstration datasets: one recorder, one loader, for experts and learned policies alike.
+"""Datasets of episodes: one recorder, one loader, for expert demonstrations and learned rollouts alike.
 
 A dataset is a list of episodes recorded as the MDP of Section III plus the
 full world state.  Each episode is an :class:`~fisher.sim.record.EpisodeRecord`
@@ -17,10 +17,13 @@ File format, ``dataset_schema_version`` 1: one ``.npz`` archive, no pickle::
                              (schema_version, t_s, auv_state, ..., extra__observations, ...)
     ep00001__<key> ...       episode 1, and so on
 
-Written atomically (temporary name, then rename).  :func:`load_dataset` checks
-the version, the metadata, every episode's record schema, the observation
-shapes and that the stored rewards equal the ones the reward module computes
-from the stored terms; it says what is wrong with a bad file.
+Written atomically (temporary name, then rename); :func:`record_dataset`
+rewrites the file after every finished episode, so an interrupted recording
+leaves a valid dataset of the episodes done.  :func:`load_dataset` checks the
+version, the metadata (fields and types), every episode's record schema (at
+least one step), the observation shapes and that the stored rewards (the
+record's own setting and all three) equal the ones the reward module
+computes from the stored terms; it says what is wrong with a bad file.
 """
 from __future__ import annotations
 
@@ -31,15 +34,35 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from tqdm.auto import tqdm
 
+from fisher.data.rollout import rollout
 from fisher.sim.record import EpisodeRecord, atomic_write, read_npz
-from fisher.sim.names import REWARD_SETTINGS
+from fisher.sim.names import REWARD_SETTINGS, SIMS
 from fisher.sim.reward import reward_from_terms
 
 DATASET_SCHEMA_VERSION = 1
 _EP = re.compile(r"^ep(\d{5})__(.+)$")
-_META_KEYS = ("scenario", "n_agents", "sim", "expert", "seeds", "n_episodes", "obs_dim", "dt_s",
-              "randomize", "reward_settings", "software_version")
+
+def _is_int(v) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+# Metadata field -> (check, what is allowed).
+_META_CHECKS = {
+    "scenario": (lambda v: isinstance(v, str) and v != "", "a non-empty string"),
+    "n_agents": (lambda v: _is_int(v) and v >= 2, "an integer >= 2"),
+    "sim": (lambda v: v in SIMS, f"one of {list(SIMS)}"),
+    "expert": (lambda v: isinstance(v, str), "a string"),
+    "seeds": (lambda v: isinstance(v, list) and all(_is_int(x) for x in v), "a list of integers"),
+    "n_episodes": (lambda v: _is_int(v) and v >= 1, "an integer >= 1"),
+    "obs_dim": (lambda v: _is_int(v) and v >= 1, "an integer >= 1"),
+    "dt_s": (lambda v: isinstance(v, (int, float)) and not isinstance(v, bool) and 0 < v < float("inf"),
+             "a number > 0"),
+    "randomize": (lambda v: isinstance(v, bool), "true or false"),
+    "reward_settings": (lambda v: v == list(REWARD_SETTINGS), f"{list(REWARD_SETTINGS)}"),
+    "software_version": (lambda v: isinstance(v, str), "a string"),
+}
 
 
 def all_setting_rewards(record: EpisodeRecord) -> np.ndarray:
@@ -89,7 +112,8 @@ def make_dataset(records: list[EpisodeRecord], *, scenario: str, expert: str, ra
             raise ValueError("every record needs extras['observations']: use rollout(..., record_observations=True)")
         if r.n_agents != first.n_agents or r.sim != first.sim:
             raise ValueError("all records of a dataset must have the same n_agents and sim")
-        r.extras["rewards_all_settings"] = all_setting_rewards(r)
+        if "rewards_all_settings" not in r.extras:
+            r.extras["rewards_all_settings"] = all_setting_rewards(r)
     meta = dict(scenario=scenario, n_agents=first.n_agents, sim=first.sim, expert=expert,
                 seeds=[int(r.seed) for r in records], n_episodes=len(records),
                 obs_dim=int(first.extras["observations"].shape[-1]), dt_s=first.dt_s, randomize=bool(randomize),
@@ -130,9 +154,17 @@ def load_dataset(path) -> Dataset:
         meta = json.loads(str(m))
     except json.JSONDecodeError as e:
         raise fail(f"key 'metadata': not valid JSON ({e})") from None
-    missing = [k for k in _META_KEYS if k not in meta]
+    if not isinstance(meta, dict):
+        raise fail(f"key 'metadata': expected a JSON object, got {type(meta).__name__}")
+    missing = [k for k in _META_CHECKS if k not in meta]
     if missing:
         raise fail(f"key 'metadata': missing fields {missing}")
+    for key, (ok, allowed) in _META_CHECKS.items():
+        if not ok(meta[key]):
+            raise fail(f"metadata field {key!r} must be {allowed}, got {meta[key]!r}")
+    if len(meta["seeds"]) != meta["n_episodes"]:
+        raise fail(f"metadata field 'seeds' must hold n_episodes = {meta['n_episodes']} seeds, "
+                   f"got {len(meta['seeds'])}")
 
     groups: dict[int, dict[str, np.ndarray]] = {}
     for key, value in raw.items():
@@ -148,6 +180,15 @@ def load_dataset(path) -> Dataset:
     episodes = []
     for e in range(meta["n_episodes"]):
         rec = EpisodeRecord.from_arrays(groups[e], f"{path} (episode {e})")
+        if rec.n_steps < 1:
+            raise fail(f"episode {e}: has 0 steps; a dataset episode needs at least one transition")
+        if (rec.n_agents, rec.sim, rec.seed) != (meta["n_agents"], meta["sim"], meta["seeds"][e]):
+            raise fail(f"episode {e}: n_agents, sim, seed = {rec.n_agents}, {rec.sim!r}, {rec.seed} disagree with "
+                       f"the metadata ({meta['n_agents']}, {meta['sim']!r}, {meta['seeds'][e]})")
+        if not np.allclose(rec.rewards, reward_from_terms(rec.reward_terms, rec.reward_setting, rec.n_agents),
+                           atol=1e-9):
+            raise fail(f"episode {e}: 'rewards' disagree with the stored reward terms "
+                       f"(setting {rec.reward_setting!r})")
         obs = rec.extras.get("observations")
         expect = (rec.n_steps + 1, meta["n_agents"], meta["obs_dim"])
         if obs is None or obs.shape != expect or not np.all(np.isfinite(obs)):
@@ -162,17 +203,21 @@ def load_dataset(path) -> Dataset:
     return Dataset(episodes, meta)
 
 
-def record_demonstrations(env_factory, policy, seeds, *, scenario: str, expert: str, randomize: bool,
-                          progress: bool = True) -> Dataset:
-    """Roll ``policy`` out once per seed in ``env_factory()`` and collect a Dataset.
+def record_dataset(env, policy, seeds, *, scenario: str, expert: str, randomize: bool,
+                   path=None, progress: bool = True) -> Dataset:
+    """Roll ``policy`` out once per seed in ``env`` and collect a Dataset.
 
-    The same recorder serves the experts (APF through sim2sim, MPC) and learned policies.
+    The same recorder serves the experts (APF through sim2sim, MPC) and learned
+    policies.  With ``path``, the dataset of the episodes finished so far is
+    written there (atomically) after each episode, so an interrupt or a crash
+    leaves a valid, loadable file (or none, before the first episode ends).
     """
-    from tqdm.auto import tqdm
-
-    from fisher.eval.rollout import rollout
-    records = []
-    env = env_factory()
-    for seed in tqdm(list(seeds), desc=f"{expert} demonstrations", disable=not progress):
+    records, dataset = [], None
+    for seed in tqdm(list(seeds), desc=f"{expert} episodes", disable=not progress):
         records.append(rollout(env, policy, seed=int(seed), record_observations=True))
-    return make_dataset(records, scenario=scenario, expert=expert, randomize=randomize)
+        dataset = make_dataset(records, scenario=scenario, expert=expert, randomize=randomize)
+        if path is not None:
+            save_dataset(dataset, path)
+    if dataset is None:
+        raise ValueError("seeds must hold at least one seed")
+    return dataset

@@ -1,0 +1,1 @@
+"""Recording and reading episodes: rollout, the dataset format and its checked loader."""

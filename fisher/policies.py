@@ -1,0 +1,106 @@
+"""Policies by name: one registry turns a spec string into a policy.
+
+A spec is ``NAME`` or ``NAME:ARGUMENT``: ``pursuit``, ``apf``, ``mpc`` now,
+and the learned policies (``madac:RUN``, ``maigdt:pretrained``) as the
+learning stages register theirs.  ``fisher simulate``, ``compare`` and
+``demos`` build every controller through :func:`make_policy`.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+from fisher.protocol import Policy
+from fisher.sim.names import SIMS
+
+
+@dataclass(frozen=True)
+class PolicyEntry:
+    """How to build one kind of policy.  ``build(argument, sim) -> Policy``;
+    ``argument`` is the text after the colon (None without one)."""
+
+    name: str
+    build: Callable[[str | None, str], Policy]
+    sims: tuple[str, ...]
+    argument: str | None  # what the argument means, None if the policy takes none
+    summary: str
+
+
+_REGISTRY: dict[str, PolicyEntry] = {}
+
+
+def register_policy(entry: PolicyEntry) -> None:
+    """Add a kind of policy to the registry (a name may be registered once)."""
+    if not entry.name or ":" in entry.name:
+        raise ValueError(f"policy name must be non-empty and without ':', got {entry.name!r}")
+    if entry.name in _REGISTRY:
+        raise ValueError(f"policy {entry.name!r} is already registered")
+    bad = [s for s in entry.sims if s not in SIMS]
+    if bad or not entry.sims:
+        raise ValueError(f"policy {entry.name!r}: sims must be a non-empty subset of {SIMS}, got {entry.sims}")
+    _REGISTRY[entry.name] = entry
+
+
+def policy_names() -> tuple[str, ...]:
+    return tuple(_REGISTRY)
+
+
+def policy_entry(name: str) -> PolicyEntry:
+    if name not in _REGISTRY:
+        raise ValueError(f"policy must be one of {list(_REGISTRY)} (optionally NAME:ARGUMENT), got {name!r}")
+    return _REGISTRY[name]
+
+
+def parse_spec(spec: str) -> tuple[PolicyEntry, str | None]:
+    """Split and check a spec, without building anything: (entry, argument)."""
+    if not isinstance(spec, str) or not spec.strip():
+        raise ValueError(f"policy must be a non-empty string NAME or NAME:ARGUMENT, got {spec!r}")
+    name, sep, arg = spec.strip().partition(":")
+    entry = policy_entry(name)
+    if entry.argument is None and sep:
+        raise ValueError(f"policy {name!r} takes no argument, got {spec!r}")
+    if entry.argument is not None and not arg:
+        raise ValueError(f"policy {name!r} needs an argument: {name}:{entry.argument.upper().replace(' ', '_')}")
+    return entry, (arg if sep else None)
+
+
+def check_policy_spec(spec: str, sim: str = "sim2") -> str:
+    """Validate ``spec`` for ``sim`` (raises ValueError naming what is wrong); returns it stripped."""
+    entry, _ = parse_spec(spec)
+    if sim not in entry.sims:
+        raise ValueError(f"policy {entry.name!r} runs in {' or '.join(entry.sims)} only, not {sim!r}")
+    return spec.strip()
+
+
+def make_policy(spec: str, sim: str = "sim2") -> Policy:
+    """The policy a spec names, for an env of ``sim`` ("sim1" or "sim2")."""
+    entry, arg = parse_spec(check_policy_spec(spec, sim))
+    return entry.build(arg, sim)
+
+
+# ------------------------------------------------------------- built-ins
+def _pursuit(arg, sim):
+    from fisher.experts.pursuit import PursuitPolicy
+    return PursuitPolicy()
+
+
+def _apf(arg, sim):
+    # APF plans for particles; in sim2 the Fossen AUVs fly its plan through the sim2sim tracker.
+    from fisher.experts.apf import APFPolicy
+    if sim == "sim1":
+        return APFPolicy()
+    from fisher.experts.sim2sim import Sim2SimPolicy
+    return Sim2SimPolicy(APFPolicy())
+
+
+def _mpc(arg, sim):
+    from fisher.experts.mpc import MPCPolicy
+    return MPCPolicy()
+
+
+register_policy(PolicyEntry("pursuit", _pursuit, ("sim1", "sim2"), None,
+                            "pure pursuit of a slot beside the target; knows nothing of obstacles"))
+register_policy(PolicyEntry("apf", _apf, ("sim1", "sim2"), None,
+                            "artificial potential field expert (sim2: flown through the sim2sim tracker)"))
+register_policy(PolicyEntry("mpc", _mpc, ("sim2",), None,
+                            "CasADi model predictive control on the Fossen model"))
