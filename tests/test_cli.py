@@ -81,3 +81,48 @@ def test_demos_writes_a_loadable_dataset(tmp_path, capsys):
     assert ds.metadata["seeds"] == [5, 6] and ds.metadata["expert"] == "apf" and ds.metadata["randomize"]
     assert all(r.termination_reason == "time_limit" for r in ds.episodes)
     assert (out / "demos_1_n2_apf.png").stat().st_size > 1000
+
+
+def _run(argv):
+    try:
+        return main(argv)
+    except SystemExit as e:  # argparse's own errors
+        return e.code
+
+
+@pytest.mark.parametrize("argv,message", [
+    (["simulate", "--seed", str(10 ** 30), "--out", "{tmp}/x"], "--seed"),
+    (["simulate", "--scenario", "{tmp}", "--out", "{tmp}/x"], "--scenario"),
+    (["simulate", "--policy", "apf:7", "--out", "{tmp}/x"], "takes no argument"),
+    (["simulate", "--policy", "mpc", "--sim", "sim1", "--out", "{tmp}/x"], "sim2 only"),
+    (["simulate", "--policy", "nope", "--out", "{tmp}/x"], "policy must be one of"),
+    (["simulate", "--out", "{tmp}/file.txt"], "not a folder"),
+    (["compare", "--controllers", "pursuit,pursuit", "--out", "{tmp}/x"], "more than once"),
+    (["demos", "--expert", "pursuit:1", "--out", "{tmp}/x"], "--expert"),
+    (["scenarios", "--plot", "{tmp}"], "folder"),
+    (["scenarios", "--plot", "{tmp}/s.jpeg"], ".png"),
+])
+def test_bad_input_exits_2_and_leaves_nothing(tmp_path, capsys, argv, message):
+    (tmp_path / "file.txt").write_text("x")
+    before = sorted(p.name for p in tmp_path.iterdir())
+    assert _run([a.replace("{tmp}", str(tmp_path)) for a in argv]) == 2
+    assert message in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == before  # no --out folder, no file
+
+
+def test_scenarios_plot_follows_the_suffix(tmp_path):
+    assert main(["scenarios", "--plot", str(tmp_path / "s.pdf")]) == 0
+    assert (tmp_path / "s.pdf").read_bytes()[:5] == b"%PDF-"
+
+
+def test_ctrl_c_is_a_message_and_exit_130(tmp_path, monkeypatch, capsys):
+    import fisher.data.rollout as rollout_module
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(rollout_module, "rollout", interrupted)
+    assert main(["simulate", "--out", str(tmp_path / "x"), "--quiet"]) == 130
+    err = capsys.readouterr().err
+    assert "interrupted" in err and "Traceback" not in err
+    assert not (tmp_path / "x").exists()

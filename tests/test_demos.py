@@ -59,6 +59,16 @@ def _rewrite(src, dst, edit):
     np.savez(dst, **raw)
 
 
+def _zero_steps(raw):
+    """Cut episode 0 to T = 0 (only its initial state), consistently in every array."""
+    T = raw["ep00000__actions"].shape[0]
+    for key in [k for k in raw if k.startswith("ep00000__") and raw[k].ndim > 0]:
+        if raw[key].shape[0] == T + 1:
+            raw[key] = raw[key][:1]
+        elif raw[key].shape[0] == T:
+            raw[key] = raw[key][:0]
+
+
 def test_bad_files_are_rejected_with_a_clear_message(dataset, tmp_path):
     good = save_dataset(dataset, tmp_path / "good.npz")
     cases = {
@@ -73,6 +83,14 @@ def test_bad_files_are_rejected_with_a_clear_message(dataset, tmp_path):
                                             r["ep00000__extra__rewards_all_settings"] + 1.0), "disagree"),
         "shape": (lambda r: r.__setitem__("ep00000__auv_state", r["ep00000__auv_state"][:, :, :4]), "auv_state"),
         "stray": (lambda r: r.__setitem__("junk", np.zeros(3)), "unexpected key"),
+        "n_episodes_type": (lambda r: r.__setitem__("metadata", np.array(json.dumps(dict(dataset.metadata,
+                                                                                     n_episodes="2")))),
+                            "'n_episodes' must be an integer"),
+        "seeds_count": (lambda r: r.__setitem__("metadata", np.array(json.dumps(dict(dataset.metadata, seeds=[0])))),
+                        "'seeds' must hold"),
+        "meta_list": (lambda r: r.__setitem__("metadata", np.array("[1, 2]")), "JSON object"),
+        "zero_steps": (_zero_steps, "0 steps"),
+        "own_rewards": (lambda r: r.__setitem__("ep00001__rewards", r["ep00001__rewards"] * 0.5), "'rewards' disagree"),
     }
     for name, (edit, message) in cases.items():
         p = tmp_path / f"{name}.npz"
@@ -99,3 +117,26 @@ def test_dataset_needs_observations():
     rec = rollout(make_env("1", 2, sim="sim1"), PursuitPolicy(), seed=0)
     with pytest.raises(ValueError, match="observations"):
         make_dataset([rec], scenario="1", expert="pursuit", randomize=False)
+
+
+def test_an_interrupted_recording_leaves_a_valid_dataset(tmp_path, monkeypatch, capsys):
+    """Ctrl-C during `fisher demos` keeps the finished episodes in a loadable file; exit code 130."""
+    import fisher.data.dataset as dataset_module
+    from fisher.cli import main
+    real_rollout, calls = dataset_module.rollout, []
+
+    def interrupted_rollout(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        return real_rollout(*args, **kwargs)
+
+    monkeypatch.setattr(dataset_module, "rollout", interrupted_rollout)
+    out = tmp_path / "demos"
+    code = main(["demos", "--scenario", "1", "--agents", "2", "--episodes", "5", "--expert", "pursuit",
+                 "--nominal", "--out", str(out), "--quiet"])
+    assert code == 130
+    ds = load_dataset(out / "demos_1_n2_pursuit.npz")
+    assert ds.metadata["n_episodes"] == 2 and ds.metadata["seeds"] == [0, 1]
+    assert [f.name for f in out.iterdir()] == ["demos_1_n2_pursuit.npz"]  # no temporary file, no plot
+    assert "2 episode(s)" in capsys.readouterr().err

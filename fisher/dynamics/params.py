@@ -16,6 +16,21 @@ class VehicleParams:
     = 20 s and T_yaw = 1 s; quadratic drag Xuu = -6.11 kg/m, Yvv = -196 kg/m,
     Nrr = -28.9 kg m^2.  Hydrodynamic derivatives keep Fossen's sign convention
     (negative); the model uses their magnitudes as damping.
+
+    Model realism, measured on this model (keep in mind when reading results):
+
+    * Turning.  With the paper's w_max = 1 rad/s the AUV under the low-level
+      controller turns on a circle about 3.2 m across at 1.5 m/s (steady
+      state: r = 1 rad/s, sway -0.49 m/s).  A real REMUS 100 (Prestero 2001
+      coefficients, 10-30 deg rudder) needs 8-13 m.  The paper's limits stay
+      the defaults (``fisher.sim.table1``); a lower ``w_max_radps`` in the env
+      config gives a more realistic turn.
+    * Open-loop instability.  The full Munk moment of the 3-DOF Coriolis term
+      (from M, with m22 > m11) makes the open-loop sway-yaw plant unstable:
+      the linearisation about straight running has an eigenvalue of
+      +0.33 1/s at 0.5 m/s, +1.66 1/s at 1.5 m/s and +2.92 1/s at 2.4 m/s.
+      Fossen's ``remus100.py`` drops those terms; here they are kept, and the
+      yaw-rate loop of :class:`LowLevelParams` stabilises the vehicle.
     """
 
     mass_kg: float = 31.03

@@ -30,11 +30,11 @@ def check_figure_path(path: str | os.PathLike) -> Path:
     """``path`` as a Path if a figure can be written there: a suffix of
     :data:`FIGURE_FORMATS`, not a folder, its parent folder existing."""
     path = Path(path)
+    if path.is_dir():
+        raise ValueError(f"figure path {str(path)!r} is a folder; give a file name")
     fmt = path.suffix.lstrip(".").lower()
     if fmt not in FIGURE_FORMATS:
         raise ValueError(f"figure path {str(path)!r} must end in one of {['.' + f for f in FIGURE_FORMATS]}")
-    if path.is_dir():
-        raise ValueError(f"figure path {str(path)!r} is a folder; give a file name")
     if not path.parent.is_dir():
         raise ValueError(f"figure path {str(path)!r}: folder {str(path.parent)!r} does not exist")
     return path

@@ -110,7 +110,7 @@ class TrackingEnv(ParallelEnv):
             raise ValueError(f"actions must be a dict with one action per agent {self.possible_agents}; got {got}")
         try:
             act = np.array([np.asarray(actions[a], dtype=np.float64) for a in self.possible_agents])[None]
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             act = None
         if act is None or act.shape != (1, self.n_agents, 2):
             raise ValueError(f"actions: each agent's action must be 2 numbers [v_des_mps, w_des_radps] "
