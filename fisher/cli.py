@@ -4,6 +4,8 @@
     fisher scenarios [--plot FILE.png]
     fisher demos --scenario 1 --agents 2 --episodes 10 --out DIR [--expert apf|mpc]
     fisher compare --scenario 4 --agents 2 --controllers apf,mpc,pursuit --episodes 5 --seed 0 --out DIR
+    fisher train madac --scenario 1 --agents 2 --demos DATASET --episodes 120 --seed 0 --out RUN
+    fisher train madac --resume RUN
 
 Every command checks all of its inputs (arguments, scenario file, policy
 specs, output paths) before it does any work or writes anything.  Exit codes:
@@ -82,11 +84,12 @@ def _check_scenario(value: str):
         raise UsageError(f"--scenario {value!r}: {e}") from None
 
 
-def _check_policy(option: str, spec: str, sim: str) -> str:
-    from fisher.policies import check_policy_spec
+def _check_policy(option: str, spec: str, sim: str):
+    """The policy a spec names, built now (a learned policy's file is read and checked here)."""
+    from fisher.policies import make_policy
     try:
-        return check_policy_spec(spec, sim)
-    except ValueError as e:
+        return make_policy(spec, sim)
+    except (ValueError, OSError) as e:
         raise UsageError(f"{option} {spec!r}: {e}") from None
 
 
@@ -115,13 +118,12 @@ def cmd_simulate(args) -> int:
     from fisher.data.rollout import rollout
     from fisher.eval.metrics import metrics, metrics_table, write_metrics_json
     from fisher.eval.plots import plot_time_series, plot_trajectories
-    from fisher.policies import make_policy
 
     out = _check_out(args.out)
     scenario = _check_scenario(args.scenario)
-    spec = _check_policy("--policy", args.policy, args.sim)
+    policy = _check_policy("--policy", args.policy, args.sim)
     env = _check_env(scenario, args.agents, args.sim, randomize=args.randomize, reward_setting=args.reward_setting)
-    record = rollout(env, make_policy(spec, args.sim), seed=args.seed, progress=not args.quiet)
+    record = rollout(env, policy, seed=args.seed, progress=not args.quiet)
     _ended_badly(record)
     m = metrics(record)
     _make_out(out)
@@ -134,7 +136,7 @@ def cmd_simulate(args) -> int:
     print(f"scenario {record.scenario}, N = {record.n_agents}, {record.sim}, {record.controller}, "
           f"seed {record.seed}: {record.n_steps} steps ({record.n_steps * record.dt_s:.1f} s), "
           f"ended by {record.termination_reason or 'nothing'}")
-    print(metrics_table({spec: m}))
+    print(metrics_table({args.policy.strip(): m}))
     print(f"wrote {out / 'record.npz'}, metrics.json, trajectory.png, time_series.png")
     return EXIT_OK
 
@@ -162,11 +164,11 @@ def cmd_scenarios(args) -> int:
 def cmd_demos(args) -> int:
     from fisher.data.dataset import load_dataset, record_dataset
     from fisher.eval.plots import plot_trajectories
-    from fisher.policies import make_policy
 
     out = _check_out(args.out)
     scenario = _check_scenario(args.scenario)
-    spec = _check_policy("--expert", args.expert, "sim2")
+    spec = args.expert.strip()
+    policy = _check_policy("--expert", spec, "sim2")
     # Diversity (Section V-B): path jitter, deviations, obstacle jitter and radius, target speed.
     env = _check_env(scenario, args.agents, "sim2", randomize=not args.nominal)
     seeds = range(args.seed, args.seed + args.episodes)
@@ -174,7 +176,7 @@ def cmd_demos(args) -> int:
     _make_out(out)
     try:
         # The file is rewritten after every episode: an interrupt keeps the episodes done.
-        ds = record_dataset(env, make_policy(spec, "sim2"), seeds, scenario=scenario.name, expert=spec,
+        ds = record_dataset(env, policy, seeds, scenario=scenario.name, expert=spec,
                             randomize=not args.nominal, path=out / name, progress=not args.quiet)
     except KeyboardInterrupt:
         if (out / name).exists():
@@ -194,19 +196,18 @@ def cmd_compare(args) -> int:
     from fisher.data.rollout import rollout
     from fisher.eval.metrics import METRIC_KEYS, aggregate, metrics, metrics_table
     from fisher.eval.plots import plot_trajectories
-    from fisher.policies import make_policy
     from fisher.sim.record import atomic_write
 
     out = _check_out(args.out)
     scenario = _check_scenario(args.scenario)
-    specs = [_check_policy("--controllers", c, "sim2") for c in args.controllers]
+    specs = [c.strip() for c in args.controllers]
+    policies = [_check_policy("--controllers", c, "sim2") for c in specs]
     env = _check_env(scenario, args.agents, "sim2", randomize=args.randomize)
     seeds = list(range(args.seed, args.seed + args.episodes))
     rows, firsts = {}, []
     _make_out(out)
     (out / "records").mkdir(exist_ok=True)
-    for spec in specs:
-        policy = make_policy(spec, "sim2")
+    for spec, policy in zip(specs, policies):
         label = spec.replace(":", "-")
         per_ep = []
         for seed in seeds:
@@ -227,6 +228,70 @@ def cmd_compare(args) -> int:
     print(f"scenario {scenario.name}, N = {args.agents}, sim2, seeds {seeds[0]}..{seeds[-1]}")
     print(metrics_table(rows))
     print(f"wrote {out / 'metrics.csv'}, trajectory_<controller>.png, overlay.png, records/")
+    return EXIT_OK
+
+
+def cmd_train(args) -> int:
+    from fisher.learn.discriminator import DiscriminatorConfig
+    from fisher.learn.evaluate import NormalisedReward, policy_returns, random_returns
+    from fisher.learn.madac import MADACConfig
+    from fisher.learn.sac import SACConfig
+    from fisher.learn.train import CHECKPOINT_FILE, TrainConfig, resume_info, train
+
+    if args.resume:
+        if args.out:
+            raise UsageError("--resume RUN continues RUN; do not give --out with it")
+        run = Path(args.resume)
+        if not (run / CHECKPOINT_FILE).is_file():
+            raise UsageError(f"--resume {args.resume!r}: no {CHECKPOINT_FILE} in that folder")
+        try:
+            meta = resume_info(run)
+        except ValueError as e:
+            raise UsageError(f"--resume: {e}") from None
+        done, total = meta["counters"]["episodes"], meta["config"]["train"]["episodes"]
+        print(f"resuming {run}: {done} of {total} episodes done")
+        rows = train(None, None, args.demos, run, resume=True, progress=not args.quiet)
+        return _report_training(rows, run)
+    if not args.out or not args.demos:
+        raise UsageError("a new run needs --demos DATASET and --out RUN (or --resume RUN)")
+    out = _check_out(args.out)
+    if out.exists() and any(out.iterdir()):
+        raise UsageError(f"--out {args.out!r} exists and is not empty; continue it with --resume {args.out}, "
+                         "or choose a new folder")
+    scenario = _check_scenario(args.scenario)
+    from fisher.data.dataset import load_dataset
+    try:
+        demos = load_dataset(args.demos)
+        cfg = TrainConfig(scenario=scenario.name, n_agents=args.agents, episodes=args.episodes, seed=args.seed,
+                          n_envs=args.n_envs, warmup_steps=args.warmup_steps, updates_per_step=args.updates_per_step,
+                          eval_every=args.eval_every, eval_episodes=args.eval_episodes,
+                          checkpoint_every=args.checkpoint_every, torch_threads=args.threads,
+                          randomize=not args.nominal)
+        learner = MADACConfig(sac=SACConfig(hidden=args.hidden), disc=DiscriminatorConfig(
+            hidden=args.hidden, centralised=args.algorithm == "madac"))
+    except (ValueError, OSError) as e:
+        raise UsageError(f"{e}") from None
+    m = demos.metadata
+    if (m["n_agents"], m["sim"]) != (args.agents, "sim2") or scenario.name != m["scenario"]:
+        raise UsageError(f"--demos {args.demos!r}: scenario {m['scenario']}, N = {m['n_agents']}, {m['sim']}; "
+                         f"training asks for scenario {scenario.name}, N = {args.agents}, sim2")
+    expert_policy = _check_policy("--demos (its expert)", m["expert"], "sim2")
+    env_cfg = cfg.env_config()
+    print(f"reference returns on evaluation seeds {cfg.eval_seeds().start}..{cfg.eval_seeds().stop - 1}: "
+          f"random actions and the demonstrations' expert ({m['expert']}) ...", flush=True)
+    rand = random_returns(scenario, args.agents, env_cfg, cfg.eval_seeds(), rng_seed=args.seed)
+    exp = policy_returns(expert_policy, scenario, args.agents, env_cfg, cfg.eval_seeds())
+    reference = NormalisedReward(float(rand.mean()), float(exp.mean()))
+    print(f"  random {reference.random:.1f}, expert {reference.expert:.1f}")
+    rows = train(learner, cfg, args.demos, out, reference=reference, progress=not args.quiet)
+    return _report_training(rows, out)
+
+
+def _report_training(rows, out: Path) -> int:
+    last = rows[-1]
+    print(f"episode {last['episode']}: normalised reward {last['normalised_reward']:.3f} "
+          f"(eval return {last['eval_return']:.1f}), {last['wall_s']:.0f} s of training")
+    print(f"wrote {out / 'log.csv'}, curve.png, policy.safetensors, checkpoint.safetensors")
     return EXIT_OK
 
 
@@ -266,6 +331,28 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("--out", required=True)
     m.add_argument("--quiet", action="store_true")
     m.set_defaults(func=cmd_compare)
+    t = sub.add_parser("train", help="train MADAC (or MAIDAC) from demonstrations in sim2")
+    t.add_argument("algorithm", choices=("madac", "maidac"))
+    t.add_argument("--scenario", default="1", help=scen_help)
+    t.add_argument("--agents", type=_agents, default=2)
+    t.add_argument("--demos", help="dataset written by `fisher demos` (same scenario and N)")
+    t.add_argument("--episodes", type=_episodes, default=120, help="training episodes (finished env episodes)")
+    t.add_argument("--seed", type=_seed, default=0)
+    t.add_argument("--out", help="new run folder (refused if it exists and is not empty)")
+    t.add_argument("--resume", metavar="RUN", help="continue the run in this folder from its checkpoint")
+    t.add_argument("--n-envs", type=_int_in("--n-envs", 1, 1025), default=4, help="episodes stepped in parallel")
+    t.add_argument("--updates-per-step", type=_int_in("--updates-per-step", 0, 65), default=2,
+                   help="learner updates per batch step (update-to-data ratio = this / n-envs)")
+    t.add_argument("--warmup-steps", type=_int_in("--warmup-steps", 0, 10 ** 7), default=2000)
+    t.add_argument("--eval-every", type=_int_in("--eval-every", 1, 10 ** 6), default=10)
+    t.add_argument("--eval-episodes", type=_int_in("--eval-episodes", 1, 1001), default=5)
+    t.add_argument("--checkpoint-every", type=_int_in("--checkpoint-every", 1, 10 ** 6), default=10,
+                   help="episodes between checkpoints (a multiple of --eval-every)")
+    t.add_argument("--threads", type=_int_in("--threads", 1, 65), default=1, help="torch threads")
+    t.add_argument("--hidden", type=_int_in("--hidden", 8, 4097), default=128, help="hidden units of every MLP")
+    t.add_argument("--nominal", action="store_true", help="train on the nominal layout (default: randomised)")
+    t.add_argument("--quiet", action="store_true")
+    t.set_defaults(func=cmd_train)
     c = sub.add_parser("scenarios", help="list the built-in scenarios")
     c.add_argument("--plot", help="also draw every scenario into this figure (.png, .pdf or .svg)")
     c.set_defaults(func=cmd_scenarios)

@@ -98,9 +98,24 @@ def _mpc(arg, sim):
     return MPCPolicy()
 
 
+def _learned(algorithm: str):
+    def build(arg, sim):
+        if arg == "pretrained":
+            from fisher.learn.pretrained import PretrainedPolicy
+            return PretrainedPolicy(algorithm)
+        from fisher.learn.policy import load_policy
+        policy = load_policy(arg, name=f"{algorithm}:{arg}")
+        if policy.meta["algorithm"] != algorithm:
+            raise ValueError(f"{arg}: a {policy.meta['algorithm']} policy, not {algorithm}")
+        return policy
+    return build
+
+
 register_policy(PolicyEntry("pursuit", _pursuit, ("sim1", "sim2"), None,
                             "pure pursuit of a slot beside the target; knows nothing of obstacles"))
 register_policy(PolicyEntry("apf", _apf, ("sim1", "sim2"), None,
                             "artificial potential field expert (sim2: flown through the sim2sim tracker)"))
 register_policy(PolicyEntry("mpc", _mpc, ("sim2",), None,
                             "CasADi model predictive control on the Fossen model"))
+register_policy(PolicyEntry("madac", _learned("madac"), ("sim2",), "run",
+                            "MADAC actors from a training run folder (or policy file), or 'pretrained'"))

@@ -161,11 +161,16 @@ class BatchEnv:
         self.obs = np.zeros((B, N, self.obs_dim), dtype=np.float32)
         self._allocated_m = m
 
+    def _layout(self, rng: np.random.Generator):
+        """The episode's layout: the first draw of its generator ``np.random.default_rng(seed)``."""
+        cfg = self.config
+        return sample_layout(self.scenario, self.n_agents, rng, randomize=cfg.randomize,
+                             randomization=cfg.randomization, n_path_points=cfg.n_path_points)
+
     def _reset_row(self, b: int, seed: int) -> None:
         cfg = self.config
         rng = np.random.default_rng(seed)
-        lay = sample_layout(self.scenario, self.n_agents, rng, randomize=cfg.randomize,
-                            randomization=cfg.randomization, n_path_points=cfg.n_path_points)
+        lay = self._layout(rng)
         self.layouts[b] = lay
         self.seeds[b] = seed
         self.key[b] = episode_key(seed)
@@ -261,6 +266,32 @@ class BatchEnv:
             "action_clip_count": self.clip_count.copy(), "step": self.step_idx.copy(),
             "target_measurement": self.meas.copy(),
         }
+
+    # ------------------------------------------------------ checkpoints
+    _STATE_KEYS = ("auv", "vel_xy", "cur", "cur_mean", "tgt_s", "tgt_pos", "tgt_vel", "path", "path_len", "speed",
+                   "obst", "key", "step_idx", "max_steps", "lost", "clip_count", "status", "lam", "rew", "terms",
+                   "meas", "obs", "seeds")
+
+    def state_arrays(self) -> dict[str, np.ndarray]:
+        """Copies of every array that the next steps depend on (for a learner's checkpoint)."""
+        if self._allocated_m < 0:
+            raise RuntimeError("state_arrays() before reset()")
+        return {k: getattr(self, k).copy() for k in self._STATE_KEYS}
+
+    def load_state_arrays(self, arrays: dict[str, np.ndarray]) -> None:
+        """Restore the batch from :meth:`state_arrays` of a batch of the same scenario, N, B and config."""
+        m = arrays["obst"].shape[1] if arrays["obst"].ndim == 3 else -1
+        if m < 1:
+            raise ValueError("environment state: array 'obst' must have shape (B, M, 3)")
+        self._allocate(m)
+        for k in self._STATE_KEYS:
+            want = getattr(self, k)
+            got = np.asarray(arrays[k])
+            if got.shape != want.shape or got.dtype != want.dtype:
+                raise ValueError(f"environment state: array {k!r} is {got.dtype}{got.shape}, this batch needs "
+                                 f"{want.dtype}{want.shape} (another scenario, N or batch size?)")
+            setattr(self, k, got.copy())
+        self.layouts = [self._layout(np.random.default_rng(int(sd))) for sd in self.seeds]
 
     # ----------------------------------------------------------- world
     def world(self, b: int = 0) -> WorldState:

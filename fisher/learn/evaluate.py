@@ -1,0 +1,101 @@
+"""Episode returns and the normalised reward of Section V-C (Figs. 6-7).
+
+Return of an episode: the environment's *cooperative* reward, averaged over
+the N agents and summed over the steps.  The rewards are penalties, so an
+episode that terminates early (collision, lost target) would score well just
+for being short; its return therefore runs over the full horizon: the
+per-step reward of its last (terminal) step is added once for every step left
+to the scenario's time limit.
+
+Normalised reward: (R - R_random) / (R_expert - R_random), R_random the mean
+return of uniformly random actions and R_expert that of the demonstrations'
+expert, both measured on the same evaluation seeds (the same layouts).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from fisher.data.rollout import rollout
+from fisher.sim.batch import BatchEnv
+from fisher.sim.env import TrackingEnv
+from fisher.sim.record import EpisodeRecord
+from fisher.sim.reward import reward_from_terms
+
+
+def horizon_return(team_rewards, max_steps: int, terminated: bool) -> float:
+    """Sum of the per-step team rewards (T,), extended to ``max_steps`` with the last
+    step's reward if the episode terminated early."""
+    r = np.asarray(team_rewards, dtype=float)
+    if len(r) == 0:
+        raise ValueError("an episode needs at least one step")
+    left = max(int(max_steps) - len(r), 0) if terminated else 0
+    return float(r.sum() + left * r[-1])
+
+
+def record_return(record: EpisodeRecord, max_steps: int) -> float:
+    """The horizon return of a recorded episode (any policy: experts run through ``rollout``)."""
+    team = reward_from_terms(record.reward_terms, "cooperative", record.n_agents).mean(axis=1)
+    return horizon_return(team, max_steps, record.terminated)
+
+
+def batch_returns(act, scenario, n_agents: int, config, seeds) -> np.ndarray:
+    """Returns (E,) of the team policy ``act(obs (E, N, D)) -> actions (E, N, 2)``, one
+    episode per seed, all E stepped together in one :class:`BatchEnv`."""
+    seeds = [int(s) for s in seeds]
+    env = BatchEnv(scenario, n_agents, len(seeds), config)
+    obs, _ = env.reset(seed=seeds)
+    sums, lengths = np.zeros(len(seeds)), np.zeros(len(seeds), dtype=int)
+    last, terminated = np.zeros(len(seeds)), np.zeros(len(seeds), dtype=bool)
+    done = np.zeros(len(seeds), dtype=bool)
+    while not done.all():
+        obs, _, term, trunc, info = env.step(act(obs))
+        team = reward_from_terms(info["reward_terms"], "cooperative", n_agents).mean(axis=1)
+        stepped = info["stepped"]
+        sums[stepped] += team[stepped]
+        last[stepped] = team[stepped]
+        lengths += stepped
+        terminated |= term & stepped
+        done = term | trunc
+    left = np.where(terminated, np.maximum(env.max_steps - lengths, 0), 0)
+    return sums + left * last
+
+
+def random_returns(scenario, n_agents: int, config, seeds, rng_seed: int = 0) -> np.ndarray:
+    """Returns (E,) of uniformly random actions in the action box."""
+    lim = config.limits
+    rng = np.random.default_rng(rng_seed)
+
+    def act(obs):
+        shape = obs.shape[:2]
+        return np.stack([rng.uniform(0.0, lim.v_max_mps, shape), rng.uniform(-lim.w_max_radps, lim.w_max_radps,
+                                                                                shape)], axis=-1)
+    return batch_returns(act, scenario, n_agents, config, seeds)
+
+
+def policy_returns(policy, scenario, n_agents: int, config, seeds) -> np.ndarray:
+    """Returns (E,) of any policy (an expert through its own ``reset``/``act``), one
+    :func:`~fisher.data.rollout.rollout` per seed in a TrackingEnv of ``config``."""
+    env = TrackingEnv(scenario, n_agents, config)
+    out = []
+    for s in seeds:
+        rec = rollout(env, policy, seed=int(s))
+        out.append(record_return(rec, env.max_steps))
+    return np.array(out)
+
+
+@dataclass(frozen=True)
+class NormalisedReward:
+    """(R - random) / (expert - random); ``random`` and ``expert`` are mean returns."""
+
+    random: float
+    expert: float
+
+    def __post_init__(self):
+        if not (np.isfinite(self.random) and np.isfinite(self.expert)) or self.expert <= self.random:
+            raise ValueError(f"normalised reward needs finite returns with expert > random; got expert "
+                             f"{self.expert}, random {self.random}")
+
+    def __call__(self, returns) -> float:
+        return float((np.mean(returns) - self.random) / (self.expert - self.random))

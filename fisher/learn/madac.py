@@ -1,0 +1,75 @@
+"""MADAC: multi-agent discriminator-actor-critic (Algorithm 1, first stage of FISHER).
+
+Each AUV i has its own SAC actor and twin critics on its own observation s_i
+and action a_i (the agent-batched :class:`~fisher.learn.sac.SAC`).  The reward
+is not the environment's: a discriminator D, trained to tell expert (s, a)
+from the replay buffer's, gives r = log D - log(1 - D).  Centralised D
+(MADAC): one D over the team's concatenated (s_1, a_1, ..., s_N, a_N), the
+same reward for every agent; decentralised (MAIDAC, ``centralised=False``):
+D_i(s_i, a_i).  One :meth:`MADAC.update` is one discriminator step (every
+``disc_every`` calls) followed by one SAC step of every agent on a fresh
+policy batch relabelled with D's current reward.
+
+Observations are standardised by an :class:`~fisher.learn.buffers.ObservationScaler`
+fitted on the demonstrations, actions normalised to [-1, 1] for D and the
+critics; both travel with the policy.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+from torch import nn
+
+from fisher.learn.buffers import ObservationScaler, with_indicator
+from fisher.learn.discriminator import Discriminator, DiscriminatorConfig
+from fisher.learn.sac import SAC, SACConfig
+
+
+@dataclass(frozen=True)
+class MADACConfig:
+    """SAC and discriminator settings (the paper's defaults) and how often D is updated."""
+
+    sac: SACConfig = field(default_factory=SACConfig)
+    disc: DiscriminatorConfig = field(default_factory=DiscriminatorConfig)
+    disc_every: int = 1  # one discriminator step per this many SAC steps
+
+    def __post_init__(self):
+        if self.disc_every < 1:
+            raise ValueError(f"MADACConfig.disc_every must be >= 1, got {self.disc_every}")
+
+
+class MADAC(nn.Module):
+    """The learner: SAC for N agents, the discriminator and the observation scaler."""
+
+    algorithm = "madac"
+
+    def __init__(self, n_agents: int, obs_dim: int, action_low, action_high, scaler: ObservationScaler,
+                 config: MADACConfig = MADACConfig()):
+        super().__init__()
+        self.config, self.n_agents, self.obs_dim, self.scaler = config, n_agents, obs_dim, scaler
+        self.sac = SAC(n_agents, obs_dim + 1, action_low, action_high, config.sac)  # + absorbing indicator
+        self.disc = Discriminator(n_agents, obs_dim + 1, len(action_low), config.disc)
+        self.updates = 0
+
+    def _scaled(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        return dict(batch, obs=self.scaler(batch["obs"]), next_obs=self.scaler(batch["next_obs"]))
+
+    def update(self, batch: dict[str, torch.Tensor], expert: dict[str, torch.Tensor]) -> dict[str, float]:
+        """One MADAC step on a policy batch and an expert batch from the replay buffers."""
+        batch, expert = self._scaled(batch), self._scaled(expert)
+        norm = self.sac.actor.normalise_action
+        out = {}
+        if self.updates % self.config.disc_every == 0:
+            out = self.disc.update((batch["obs"], norm(batch["actions"])), (expert["obs"], norm(expert["actions"])))
+        reward = self.disc.reward(batch["obs"], norm(batch["actions"]))
+        out.update(self.sac.update(batch, reward), disc_reward=reward.mean().item())
+        self.updates += 1
+        return out
+
+    @torch.no_grad()
+    def act(self, obs: np.ndarray, deterministic: bool = False) -> np.ndarray:
+        """Team actions (E, N, 2) for env observations (E, N, D) of E episodes."""
+        x = self.scaler(torch.from_numpy(with_indicator(obs)).transpose(0, 1))
+        return self.sac.act(x, deterministic).transpose(0, 1).numpy().astype(np.float64)

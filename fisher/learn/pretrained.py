@@ -1,0 +1,56 @@
+"""Trained policies shipped with the package (``fisher/learn/pretrained/*.safetensors``).
+
+File names: ``{algorithm}_s{scenario}_n{N}.safetensors``, each a policy file
+(:mod:`fisher.learn.policy`) from a run whose command, seed and log are in
+``fisher/learn/pretrained/README.md``.
+"""
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+
+from fisher.learn.policy import LearnedPolicy, load_policy
+
+
+def _folder() -> Path:
+    return Path(str(resources.files("fisher.learn") / "pretrained"))
+
+
+def pretrained_path(algorithm: str, scenario: str, n_agents: int) -> Path:
+    return _folder() / f"{algorithm}_s{scenario}_n{int(n_agents)}.safetensors"
+
+
+def available_pretrained() -> list[tuple[str, str, int]]:
+    """(algorithm, scenario, N) of every shipped policy."""
+    out = []
+    for f in sorted(_folder().glob("*_s*_n*.safetensors")):
+        algorithm, rest = f.stem.split("_s", 1)
+        scenario, n = rest.rsplit("_n", 1)
+        out.append((algorithm, scenario, int(n)))
+    return out
+
+
+def pretrained(algorithm: str, scenario: str, n_agents: int) -> LearnedPolicy:
+    """The shipped ``algorithm`` policy for ``scenario`` and N AUVs; ValueError listing what exists."""
+    path = pretrained_path(algorithm, str(scenario), n_agents)
+    if not path.is_file():
+        have = ", ".join(f"{a} scenario {s} N={n}" for a, s, n in available_pretrained()) or "none"
+        raise ValueError(f"no pretrained {algorithm} policy for scenario {scenario!r} with N = {n_agents}; "
+                         f"shipped: {have}")
+    return load_policy(path, name=f"{algorithm}:pretrained")
+
+
+class PretrainedPolicy:
+    """``madac:pretrained``: picks the shipped policy for the env's scenario and N at each reset."""
+
+    def __init__(self, algorithm: str):
+        self.algorithm, self.name, self._policy = algorithm, f"{algorithm}:pretrained", None
+
+    def reset(self, env) -> None:
+        key = (env.scenario.name, env.n_agents)
+        if self._policy is None or self._key != key:
+            self._policy, self._key = pretrained(self.algorithm, *key), key
+        self._policy.reset(env)
+
+    def act(self, obs, world=None):
+        return self._policy.act(obs, world)

@@ -1,0 +1,322 @@
+"""The online training loop of the imitation learners (MADAC; MAIDAC with a decentralised D).
+
+Algorithm 1 on a :class:`~fisher.sim.batch.BatchEnv` of ``n_envs`` sim2
+episodes with same-step autoreset: every batch step, each AUV acts on its own
+observation (uniformly random actions for the first ``warmup_steps``
+transitions), the joint transitions go into the replay buffer (absorbing
+states at terminations), and the learner takes ``updates_per_step`` steps,
+each a discriminator step and a SAC step of every agent.  A "training
+episode" is one finished env episode; every ``eval_every`` of them the
+deterministic policy is evaluated on fixed seeds and its normalised reward
+logged.
+
+Outputs in the run folder: ``log.csv``, ``curve.png``, ``checkpoint.safetensors``
+(everything the next steps depend on: weights, optimisers, both buffers, the
+environment's state, the RNG states, the log; written atomically every
+``checkpoint_every`` episodes and at the end) and ``policy.safetensors``
+(the actors and scaler, what ``madac:RUN`` loads).  :func:`train` with
+``resume=True`` continues from the checkpoint and reaches the same weights and
+log as an uninterrupted run (up to wall-clock times).
+"""
+from __future__ import annotations
+
+import csv
+import dataclasses
+import hashlib
+import io
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm.auto import tqdm
+
+from fisher.data.dataset import Dataset, load_dataset
+from fisher.learn.buffers import ObservationScaler, ReplayBuffer
+from fisher.learn.checkpoint import (load_checkpoint, load_module, load_optimizer, module_arrays, optimizer_arrays,
+                                     rng_state, save_checkpoint, set_rng_state)
+from fisher.learn.discriminator import DiscriminatorConfig
+from fisher.learn.evaluate import NormalisedReward, batch_returns
+from fisher.learn.madac import MADAC, MADACConfig
+from fisher.learn.policy import POLICY_FILE, save_policy
+from fisher.learn.sac import SACConfig
+from fisher.sim.batch import BatchEnv
+from fisher.sim.config import config_with_overrides
+from fisher.sim.record import atomic_write
+from fisher.sim.scenarios import get_scenario
+
+CHECKPOINT_FILE = "checkpoint.safetensors"
+LOG_FIELDS = ("episode", "env_steps", "updates", "wall_s", "normalised_reward", "eval_return", "disc_loss",
+              "grad_penalty", "disc_accuracy", "disc_reward", "critic_loss", "actor_loss", "alpha")
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """What to train on and how the loop runs.  ``episodes``: finished env episodes to train for."""
+
+    scenario: str = "1"
+    n_agents: int = 2
+    episodes: int = 120
+    seed: int = 0
+    n_envs: int = 4
+    warmup_steps: int = 2000
+    updates_per_step: int = 2  # learner steps per batch step: update-to-data ratio updates_per_step / n_envs
+    buffer_capacity: int = 300_000
+    eval_every: int = 10
+    eval_episodes: int = 5
+    eval_seed: int = 100_000  # evaluation layouts: seeds eval_seed .. eval_seed + eval_episodes - 1
+    checkpoint_every: int = 10
+    randomize: bool = True
+    torch_threads: int = 1
+
+    def __post_init__(self):
+        ints = [("n_agents", 2), ("episodes", 1), ("n_envs", 1), ("warmup_steps", 0), ("updates_per_step", 0),
+                ("buffer_capacity", 1000), ("eval_every", 1), ("eval_episodes", 1), ("eval_seed", 0),
+                ("checkpoint_every", 1), ("torch_threads", 1), ("seed", 0)]
+        for name, low in ints:
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < low:
+                raise ValueError(f"TrainConfig.{name} must be an integer >= {low}, got {v!r}")
+        # Checkpoints sit on evaluation points, where the logged loss averages restart.
+        if self.checkpoint_every % self.eval_every:
+            raise ValueError(f"TrainConfig.checkpoint_every ({self.checkpoint_every}) must be a multiple of "
+                             f"eval_every ({self.eval_every})")
+
+    def env_config(self):
+        """The sim2 configuration of training and evaluation episodes."""
+        return config_with_overrides("sim2", {"randomize": self.randomize})
+
+    def eval_seeds(self) -> range:
+        return range(self.eval_seed, self.eval_seed + self.eval_episodes)
+
+    def train_seed(self, row: int) -> int:
+        """First env seed of batch row ``row``: far from the evaluation seeds."""
+        return 1_000_000 * (self.seed + 1) + row
+
+
+def config_to_json(learner: MADACConfig, train_cfg: TrainConfig) -> dict:
+    return {"learner": dataclasses.asdict(learner), "train": dataclasses.asdict(train_cfg)}
+
+
+def config_from_json(doc: dict) -> tuple[MADACConfig, TrainConfig]:
+    lr = doc["learner"]
+    learner = MADACConfig(sac=SACConfig(**lr["sac"]), disc=DiscriminatorConfig(**lr["disc"]),
+                          disc_every=lr["disc_every"])
+    return learner, TrainConfig(**doc["train"])
+
+
+def _check_demos(demos: Dataset, cfg: TrainConfig, obs_dim: int) -> None:
+    m = demos.metadata
+    if m["n_agents"] != cfg.n_agents or m["obs_dim"] != obs_dim or m["sim"] != "sim2":
+        raise ValueError(f"demonstrations: {m['n_agents']} AUVs, observation size {m['obs_dim']}, {m['sim']}; "
+                         f"training needs {cfg.n_agents} AUVs, size {obs_dim}, sim2")
+    if get_scenario(m["scenario"]).name != get_scenario(cfg.scenario).name:
+        raise ValueError(f"demonstrations are of scenario {m['scenario']!r}, training is on scenario "
+                         f"{cfg.scenario!r}")
+
+
+class _Run:
+    """Everything the loop changes, so that a checkpoint can hold it all."""
+
+    def __init__(self, learner_cfg: MADACConfig, cfg: TrainConfig, demos: Dataset, reference: NormalisedReward):
+        self.cfg, self.learner_cfg, self.reference = cfg, learner_cfg, reference
+        self.env_cfg = cfg.env_config()
+        lim = self.env_cfg.limits
+        self.low, self.high = [0.0, -lim.w_max_radps], [lim.v_max_mps, lim.w_max_radps]
+        self.env = BatchEnv(cfg.scenario, cfg.n_agents, cfg.n_envs, self.env_cfg, autoreset=True)
+        obs_dim = self.env.obs_dim
+        _check_demos(demos, cfg, obs_dim)
+        torch.manual_seed(cfg.seed)
+        scaler = ObservationScaler.fit(np.concatenate([r.extras["observations"] for r in demos.episodes]))
+        self.learner = MADAC(cfg.n_agents, obs_dim, self.low, self.high, scaler, learner_cfg)
+        self.replay = ReplayBuffer(cfg.buffer_capacity, cfg.n_agents, obs_dim, self.low, self.high, seed=cfg.seed)
+        n_expert = sum(r.n_steps + 1 for r in demos.episodes)
+        self.expert = ReplayBuffer(n_expert, cfg.n_agents, obs_dim, self.low, self.high, seed=cfg.seed + 1)
+        self.expert.add_dataset(demos)
+        self.warmup_rng = np.random.default_rng(cfg.seed + 2)
+        self.obs, _ = self.env.reset(seed=[cfg.train_seed(b) for b in range(cfg.n_envs)])
+        self.env_steps = self.episodes = 0
+        self.wall_s = 0.0
+        self.rows: list[dict] = []
+        self.losses: dict[str, list[float]] = {}
+
+    # --- one batch step: act, store, learn ---
+    def step(self) -> int:
+        cfg = self.cfg
+        if self.env_steps < cfg.warmup_steps:
+            shape = (cfg.n_envs, cfg.n_agents)
+            actions = np.stack([self.warmup_rng.uniform(self.low[k], self.high[k], shape) for k in range(2)], -1)
+        else:
+            actions = self.learner.act(self.obs)
+        next_obs, rew, term, trunc, info = self.env.step(actions)
+        self.replay.add(self.obs, info["applied_action"], info["final_obs"], rew, term)
+        self.obs = next_obs
+        self.env_steps += cfg.n_envs
+        if self.env_steps >= cfg.warmup_steps:
+            bs = self.learner_cfg.sac.batch_size
+            for _ in range(cfg.updates_per_step):
+                out = self.learner.update(self.replay.sample(bs), self.expert.sample(bs))
+                for k, v in out.items():
+                    self.losses.setdefault(k, []).append(v)
+        ended = int((term | trunc).sum())
+        self.episodes += ended
+        return ended
+
+    def evaluate(self) -> dict:
+        cfg = self.cfg
+        returns = batch_returns(lambda o: self.learner.act(o, deterministic=True), cfg.scenario, cfg.n_agents,
+                                self.env_cfg, cfg.eval_seeds())
+        row = {"episode": self.episodes, "env_steps": self.env_steps, "updates": self.learner.updates,
+               "wall_s": round(self.wall_s, 2), "normalised_reward": self.reference(returns),
+               "eval_return": float(np.mean(returns))}
+        for k in LOG_FIELDS[6:]:
+            row[k] = float(np.mean(self.losses[k])) if self.losses.get(k) else float("nan")
+        self.losses = {}
+        self.rows.append(row)
+        return row
+
+    # --- checkpoints ---
+    def state(self) -> tuple[dict[str, np.ndarray], dict]:
+        arrays, opts = {}, {}
+        arrays.update(module_arrays("learner", self.learner))
+        named_opts = dict(self.learner.sac.optimizers(), disc_opt=self.learner.disc.opt)
+        for name, opt in named_opts.items():
+            a, doc = optimizer_arrays(name, opt)
+            arrays.update(a)
+            opts[name] = doc
+        arrays.update({f"replay/{k}": v for k, v in self.replay.state_arrays().items()})
+        arrays.update({f"env/{k}": v for k, v in self.env.state_arrays().items()})
+        arrays["obs"] = self.obs
+        arrays["torch_rng"] = torch.get_rng_state().numpy()
+        arrays["scaler/mean"], arrays["scaler/std"] = self.learner.scaler.mean.numpy(), self.learner.scaler.std.numpy()
+        meta = {"kind": "madac-training", "algorithm": self.learner.algorithm, "n_agents": self.cfg.n_agents,
+                "obs_dim": self.env.obs_dim, "config": config_to_json(self.learner_cfg, self.cfg),
+                "optimizers": opts, "counters": {"env_steps": self.env_steps, "episodes": self.episodes,
+                                                 "updates": self.learner.updates, "wall_s": self.wall_s},
+                "rngs": {"replay": rng_state(self.replay.rng), "expert": rng_state(self.expert.rng),
+                         "warmup": rng_state(self.warmup_rng)},
+                "reference": dataclasses.asdict(self.reference), "rows": self.rows, "demos": self.demos}
+        return arrays, meta
+
+    def restore(self, arrays: dict[str, np.ndarray], meta: dict, source: str) -> None:
+        load_module("learner", self.learner, arrays, source)
+        named_opts = dict(self.learner.sac.optimizers(), disc_opt=self.learner.disc.opt)
+        for name, opt in named_opts.items():
+            load_optimizer(name, opt, arrays, meta["optimizers"][name], source)
+        self.replay.load_state_arrays({k[7:]: v for k, v in arrays.items() if k.startswith("replay/")})
+        self.env.load_state_arrays({k[4:]: v for k, v in arrays.items() if k.startswith("env/")})
+        self.obs = np.array(arrays["obs"])
+        torch.set_rng_state(torch.from_numpy(np.array(arrays["torch_rng"])))
+        c = meta["counters"]
+        self.env_steps, self.episodes, self.learner.updates, self.wall_s = (
+            c["env_steps"], c["episodes"], c["updates"], c["wall_s"])
+        set_rng_state(self.replay.rng, meta["rngs"]["replay"])
+        set_rng_state(self.expert.rng, meta["rngs"]["expert"])
+        set_rng_state(self.warmup_rng, meta["rngs"]["warmup"])
+        self.rows = list(meta["rows"])
+
+    def write_outputs(self, out: Path, checkpoint: bool) -> None:
+        _write_log(self.rows, out / "log.csv")
+        _plot_curve(self.rows, out / "curve.png", f"{self.learner.algorithm.upper()}, scenario {self.cfg.scenario}, "
+                    f"N = {self.cfg.n_agents}, seed {self.cfg.seed}")
+        sac_cfg = self.learner_cfg.sac
+        save_policy(out / POLICY_FILE, self.learner.sac.actor, self.learner.scaler,
+                    {"algorithm": self.learner.algorithm, "n_agents": self.cfg.n_agents, "obs_dim": self.env.obs_dim,
+                     "hidden": sac_cfg.hidden, "layers": sac_cfg.layers, "scenario": self.cfg.scenario,
+                     "episodes": self.episodes, "seed": self.cfg.seed})
+        if checkpoint:
+            save_checkpoint(out / CHECKPOINT_FILE, *self.state())
+
+
+def _write_log(rows: list[dict], path: Path) -> None:
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=LOG_FIELDS)
+    w.writeheader()
+    w.writerows(rows)
+    with atomic_write(path) as f:
+        f.write(buf.getvalue().encode())
+
+
+def _plot_curve(rows: list[dict], path: Path, title: str) -> None:
+    from fisher.sim.render import new_figure
+    fig = new_figure(figsize=(6.0, 4.0))
+    ax = fig.add_subplot()
+    ax.axhline(1.0, color="0.4", ls="--", lw=1, label="expert (demonstrations)")
+    ax.axhline(0.0, color="0.7", ls=":", lw=1, label="random actions")
+    if rows:
+        ax.plot([r["episode"] for r in rows], [r["normalised_reward"] for r in rows], "o-", color="tab:blue",
+                label="learned policy (deterministic)")
+    ax.set_xlabel("training episodes")
+    ax.set_ylabel("normalised reward")
+    ax.set_title(title)
+    ax.legend(loc="lower right", fontsize=8)
+    ax.grid(alpha=0.3)
+    with atomic_write(path) as f:
+        fig.savefig(f, format="png", dpi=120, bbox_inches="tight")
+
+
+def _file_digest(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def resume_info(out) -> dict:
+    """What a run folder's checkpoint says about the run: config, counters, demonstrations."""
+    _, meta = load_checkpoint(Path(out) / CHECKPOINT_FILE, "madac-training")
+    return meta
+
+
+def train(learner_cfg: MADACConfig | None, cfg: TrainConfig | None, demos_path, out,
+          reference: NormalisedReward | None = None, resume: bool = False, progress: bool = True) -> list[dict]:
+    """Train (or, with ``resume``, continue) a run in folder ``out``; returns the log rows.
+
+    ``demos_path``: a dataset written by ``fisher demos``; ``reference`` (needed
+    for a new run) the random and expert returns of the normalised reward.  A
+    resumed run reads its configuration, reference and the path of its
+    demonstrations from the checkpoint (``demos_path`` None, or the same file
+    moved: its content is checked against the checkpoint's digest).
+    """
+    out = Path(out)
+    if resume:
+        arrays, meta = load_checkpoint(out / CHECKPOINT_FILE, "madac-training")
+        learner_cfg, cfg = config_from_json(meta["config"])
+        demos_path = Path(demos_path if demos_path is not None else meta["demos"]["path"])
+        if _file_digest(demos_path) != meta["demos"]["sha256"]:
+            raise ValueError(f"{demos_path}: not the demonstrations this run was trained on (content differs)")
+        torch.set_num_threads(cfg.torch_threads)
+        run = _Run(learner_cfg, cfg, load_dataset(demos_path), NormalisedReward(**meta["reference"]))
+        run.restore(arrays, meta, str(out / CHECKPOINT_FILE))
+    else:
+        if reference is None:
+            raise ValueError("a new run needs the reference returns (random, expert) of its normalised reward")
+        if out.exists() and (not out.is_dir() or any(out.iterdir())):
+            raise ValueError(f"run folder {str(out)!r} exists and is not empty; resume it or choose another")
+        demos_path = Path(demos_path)
+        torch.set_num_threads(cfg.torch_threads)
+        run = _Run(learner_cfg, cfg, load_dataset(demos_path), reference)
+        out.mkdir(exist_ok=True)
+        (out / "config.json").write_text(json.dumps(config_to_json(learner_cfg, cfg), indent=2) + "\n")
+    run.demos = {"path": str(demos_path.resolve()), "sha256": _file_digest(demos_path)}
+    bar = tqdm(total=cfg.episodes, initial=min(run.episodes, cfg.episodes), disable=not progress,
+               desc=f"{run.learner.algorithm} N={cfg.n_agents} seed {cfg.seed}", unit="episode")
+    next_eval = (run.episodes // cfg.eval_every + 1) * cfg.eval_every
+    next_ckpt = (run.episodes // cfg.checkpoint_every + 1) * cfg.checkpoint_every
+    t0 = time.perf_counter()
+    while run.episodes < cfg.episodes:
+        ended = run.step()
+        if ended:
+            bar.update(min(run.episodes, cfg.episodes) - bar.n)
+        finished = run.episodes >= cfg.episodes
+        run.wall_s += time.perf_counter() - t0
+        t0 = time.perf_counter()
+        if run.episodes >= next_eval or finished:
+            row = run.evaluate()
+            bar.set_postfix(norm_reward=f"{row['normalised_reward']:.2f}")
+            next_eval = (run.episodes // cfg.eval_every + 1) * cfg.eval_every
+        if run.episodes >= next_ckpt or finished:
+            run.write_outputs(out, checkpoint=True)
+            next_ckpt = (run.episodes // cfg.checkpoint_every + 1) * cfg.checkpoint_every
+        t0 = time.perf_counter()  # evaluation and checkpoints are not training time
+    bar.close()
+    return run.rows
