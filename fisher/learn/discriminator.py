@@ -78,6 +78,7 @@ class Discriminator(nn.Module):
 
     def update(self, policy: tuple[torch.Tensor, torch.Tensor], expert: tuple[torch.Tensor, torch.Tensor]) -> dict:
         """One step on (obs, actions) of policy and expert samples; returns the losses."""
+        self.net.power_iteration_()
         x_pi, x_e = self.inputs(*policy), self.inputs(*expert)
         logit_pi, logit_e = self.logits(x_pi), self.logits(x_e)
         bce = (F.binary_cross_entropy_with_logits(logit_e, torch.ones_like(logit_e))

@@ -3,9 +3,13 @@
 Return of an episode: the environment's *cooperative* reward, averaged over
 the N agents and summed over the steps.  The rewards are penalties, so an
 episode that terminates early (collision, lost target) would score well just
-for being short; its return therefore runs over the full horizon: the
-per-step reward of its last (terminal) step is added once for every step left
-to the scenario's time limit.
+for being short; its return therefore runs over the full horizon: every step
+left to the scenario's time limit is credited with the reward of a failed
+team, :func:`failure_reward`: the target at the sonar detection radius (the
+edge of being lost) and no connectivity (lambda = 0).  That is worse than
+any step of a team that still tracks, so a policy that collides at once
+scores below one that drifts off slowly (the last step's own reward would
+not do: two AUVs touching have a high lambda, which the reward pays for).
 
 Normalised reward: (R - R_random) / (R_expert - R_random), R_random the mean
 return of uniformly random actions and R_expert that of the demonstrations'
@@ -21,23 +25,33 @@ from fisher.data.rollout import rollout
 from fisher.sim.batch import BatchEnv
 from fisher.sim.env import TrackingEnv
 from fisher.sim.record import EpisodeRecord
-from fisher.sim.reward import reward_from_terms
+from fisher.sim.reward import SETTINGS, RewardConfig, combine, consistency_term, reward_from_terms, tracking_term
+from fisher.sim.sonar import SonarParams, detection_radius
 
 
-def horizon_return(team_rewards, max_steps: int, terminated: bool) -> float:
-    """Sum of the per-step team rewards (T,), extended to ``max_steps`` with the last
-    step's reward if the episode terminated early."""
+def failure_reward(n_agents: int, reward: RewardConfig = RewardConfig(), sonar: SonarParams = SonarParams()) -> float:
+    """Per-step cooperative reward of a failed team: every AUV at the detection radius
+    from the target (r_tc = r_c - d_min), no AUV near another or an obstacle, lambda = 0."""
+    r_track = tracking_term(detection_radius(sonar), reward.d_min_m)
+    r_l = consistency_term(0.0, reward.lambda0_per_agent * n_agents, reward.lambda_max_per_agent * n_agents)
+    a, b = SETTINGS["cooperative"]
+    return float(combine(r_track, r_track, 0.0, r_l, a, b, reward.w1, reward.w2, reward.w3_times_n / n_agents))
+
+
+def horizon_return(team_rewards, max_steps: int, terminated: bool, n_agents: int) -> float:
+    """Sum of the per-step team rewards (T,), extended to ``max_steps`` with
+    :func:`failure_reward` if the episode terminated early."""
     r = np.asarray(team_rewards, dtype=float)
     if len(r) == 0:
         raise ValueError("an episode needs at least one step")
     left = max(int(max_steps) - len(r), 0) if terminated else 0
-    return float(r.sum() + left * r[-1])
+    return float(r.sum() + left * failure_reward(n_agents))
 
 
 def record_return(record: EpisodeRecord, max_steps: int) -> float:
     """The horizon return of a recorded episode (any policy: experts run through ``rollout``)."""
     team = reward_from_terms(record.reward_terms, "cooperative", record.n_agents).mean(axis=1)
-    return horizon_return(team, max_steps, record.terminated)
+    return horizon_return(team, max_steps, record.terminated, record.n_agents)
 
 
 def batch_returns(act, scenario, n_agents: int, config, seeds) -> np.ndarray:
@@ -47,19 +61,18 @@ def batch_returns(act, scenario, n_agents: int, config, seeds) -> np.ndarray:
     env = BatchEnv(scenario, n_agents, len(seeds), config)
     obs, _ = env.reset(seed=seeds)
     sums, lengths = np.zeros(len(seeds)), np.zeros(len(seeds), dtype=int)
-    last, terminated = np.zeros(len(seeds)), np.zeros(len(seeds), dtype=bool)
+    terminated = np.zeros(len(seeds), dtype=bool)
     done = np.zeros(len(seeds), dtype=bool)
     while not done.all():
         obs, _, term, trunc, info = env.step(act(obs))
         team = reward_from_terms(info["reward_terms"], "cooperative", n_agents).mean(axis=1)
         stepped = info["stepped"]
         sums[stepped] += team[stepped]
-        last[stepped] = team[stepped]
         lengths += stepped
         terminated |= term & stepped
         done = term | trunc
     left = np.where(terminated, np.maximum(env.max_steps - lengths, 0), 0)
-    return sums + left * last
+    return sums + left * failure_reward(n_agents)
 
 
 def random_returns(scenario, n_agents: int, config, seeds, rng_seed: int = 0) -> np.ndarray:

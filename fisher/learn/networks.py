@@ -27,8 +27,10 @@ class BatchedLinear(nn.Module):
 
     Initialised like ``nn.Linear`` (uniform in +-1/sqrt(in)) for every member.
     With ``spectral_norm`` the weight of each member is divided by an estimate
-    of its largest singular value, kept by one power iteration per training
-    forward pass (Miyato et al. 2018), so each member's map is about 1-Lipschitz.
+    of its largest singular value (Miyato et al. 2018), so each member's map
+    is about 1-Lipschitz.  The estimate advances by one power iteration per
+    :meth:`power_iteration_` call (once per optimiser step); forward passes do
+    not change it, so the reward and the losses of one step see the same map.
     """
 
     def __init__(self, members: int, in_features: int, out_features: int, spectral_norm: bool = False):
@@ -41,21 +43,23 @@ class BatchedLinear(nn.Module):
             # Left/right singular vector estimates of each member's (in, out) matrix.
             self.register_buffer("_u", F.normalize(torch.randn(members, in_features), dim=1))
             self.register_buffer("_v", F.normalize(torch.randn(members, out_features), dim=1))
+            for _ in range(15):  # start from a converged estimate, not a random one
+                self.power_iteration_()
+
+    @torch.no_grad()
+    def power_iteration_(self) -> None:
+        """One power-iteration step of the singular vector estimates (not differentiated)."""
+        if self.spectral_norm:
+            w = self.weight
+            self._v.copy_(F.normalize(torch.einsum("gio,gi->go", w, self._u), dim=1, eps=1e-12))
+            self._u.copy_(F.normalize(torch.einsum("gio,go->gi", w, self._v), dim=1, eps=1e-12))
 
     def effective_weight(self) -> torch.Tensor:
         """(G, in, out): the weight used in forward (spectrally normalised if enabled)."""
         w = self.weight
         if not self.spectral_norm:
             return w
-        with torch.no_grad():  # the power iteration is not differentiated, as in torch's spectral_norm
-            if self.training:
-                v = F.normalize(torch.einsum("gio,gi->go", w, self._u), dim=1, eps=1e-12)
-                u = F.normalize(torch.einsum("gio,go->gi", w, v), dim=1, eps=1e-12)
-                self._u.copy_(u)
-                self._v.copy_(v)
-            else:
-                u, v = self._u.clone(), self._v.clone()
-        sigma = torch.einsum("gi,gio,go->g", u, w, v)
+        sigma = torch.einsum("gi,gio,go->g", self._u, w, self._v)
         return w / sigma[:, None, None]
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
@@ -78,6 +82,10 @@ class BatchedMLP(nn.Module):
             BatchedLinear(members, a, b, spectral_norm=spectral_norm and k < layers - 1)
             for k, (a, b) in enumerate(zip(sizes[:-1], sizes[1:])))
         self.members = members
+
+    def power_iteration_(self) -> None:
+        for layer in self.layers:
+            layer.power_iteration_()
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         for layer in self.layers[:-1]:
