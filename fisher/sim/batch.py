@@ -142,7 +142,7 @@ class BatchEnv:
         self.tgt_s = np.zeros(B)
         self.tgt_pos = np.zeros((B, 2))
         self.tgt_vel = np.zeros((B, 2))
-        self.path = np.zeros((B, P, 2))
+        self.path = np.full((B, P, 2), np.nan)
         self.path_len = np.ones(B)
         self.speed = np.zeros(B)
         # Padding obstacles sit far away with zero radius: never seen, never near.
@@ -167,6 +167,17 @@ class BatchEnv:
         return sample_layout(self.scenario, self.n_agents, rng, randomize=cfg.randomize,
                              randomization=cfg.randomization, n_path_points=cfg.n_path_points)
 
+    def _set_path(self, b: int, path_xy: np.ndarray) -> None:
+        """Row b's target path; shorter paths are NaN-padded (the kernel finds their end), and a
+        longer one than any so far widens the array for every row."""
+        p = len(path_xy)
+        if p > self.path.shape[1]:
+            wider = np.full((self.batch_size, p, 2), np.nan)
+            wider[:, :self.path.shape[1]] = self.path
+            self.path = wider
+        self.path[b] = np.nan
+        self.path[b, :p] = path_xy
+
     def _reset_row(self, b: int, seed: int) -> None:
         cfg = self.config
         rng = np.random.default_rng(seed)
@@ -181,7 +192,7 @@ class BatchEnv:
         self.cur_mean[b] = cfg.effective_current.mean_vector(rng)
         self.cur[b] = self.cur_mean[b]
         self.tgt_s[b] = 0.0
-        self.path[b] = lay.target_path_xy
+        self._set_path(b, lay.target_path_xy)
         self.path_len[b] = lay.path_length_m
         self.speed[b] = lay.target_speed_mps
         d0 = lay.target_path_xy[1] - lay.target_path_xy[0]
@@ -284,6 +295,7 @@ class BatchEnv:
         if m < 1:
             raise ValueError("environment state: array 'obst' must have shape (B, M, 3)")
         self._allocate(m)
+        self.path = np.full_like(np.asarray(arrays["path"], dtype=float), np.nan)  # its width follows the layouts
         for k in self._STATE_KEYS:
             want = getattr(self, k)
             got = np.asarray(arrays[k])
