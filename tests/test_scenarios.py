@@ -192,14 +192,20 @@ def test_layout_uniform_in_arc_length(name, n_points):
     for randomize in (False, True):
         layout = sample_layout(s, 2, rng(3), randomize=randomize, n_path_points=n_points)
         assert isinstance(layout, Layout)
-        assert layout.target_path_xy.shape == (n_points, 2)
+        p = layout.target_path_xy.shape[0]
+        # at least n_points; more where n points would shorten the path by more than 0.1 %
+        assert layout.target_path_xy.shape == (p, 2) and p >= n_points
+        assert layout.path_length_m >= (1 - 1e-3) * polyline_length(layout.target_path_xy[[0, -1]])
+        if n_points == 1024:  # the built-ins' default resolution is enough: no refinement
+            assert p == 1024
         seg = np.linalg.norm(np.diff(layout.target_path_xy, axis=0), axis=1)
         assert layout.path_length_m == pytest.approx(seg.sum())
-        if n_points == 1024:  # dense: the chords themselves are equal (corners cut by < 0.2 %)
+        if p >= 1024:  # dense: the chords themselves are equal (corners cut by < 0.2 %)
             assert np.ptp(seg) <= 5e-3 * seg.mean()
         if not randomize and s.generator is None:  # exactly uniform in arc length along the scenario path
             pos = arc_positions(layout.target_path_xy, s.target_path_xy)
-            np.testing.assert_allclose(pos, np.linspace(0.0, s.path_length_m(), n_points), atol=1e-6)
+            np.testing.assert_allclose(pos, np.linspace(0.0, s.path_length_m(), p), atol=1e-6)
+            assert layout.path_length_m >= (1 - 1e-3) * s.path_length_m()
 
 
 def test_resample_polyline_helper():
@@ -449,6 +455,7 @@ def test_builtin_files_are_canonical():
 def test_plot_all_scenarios_writes_png(tmp_path):
     from fisher.eval.scenario_plots import plot_all_scenarios, plot_scenario
 
+    (tmp_path / "figs").mkdir()  # output folders are not created automatically
     out = plot_all_scenarios(tmp_path / "figs" / "scenarios.png")
     data = out.read_bytes()
     assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000
@@ -461,3 +468,185 @@ def test_plot_all_scenarios_writes_png(tmp_path):
     layout = sample_layout(get_scenario("G2"), 3, rng(5))
     ax = plot_scenario(layout)
     assert len(ax.patches) == 2 * layout.obstacles.shape[0]
+
+
+# --------------------------------------------------------------------------- hardening (issue 7)
+
+
+def _write(tmp_path, content, name="s.json"):
+    file = tmp_path / name
+    file.write_text(json.dumps(content) if not isinstance(content, str) else content)
+    return file
+
+
+def _refused(file, *parts):
+    with pytest.raises(ValueError) as e:
+        load_scenario_json(file)
+    msg = str(e.value)
+    assert "\n" not in msg and str(file) in msg, msg
+    for part in parts:
+        assert part in msg, msg
+    return msg
+
+
+@pytest.mark.parametrize("start, parts", [
+    ([25.0, 20.0], ["auv_starts[0]", "inside obstacles[0]", "allowed"]),  # at the centre
+    ([25.0, 28.5], ["auv_starts[0]", "0.5 m from the surface of obstacles[0]"]),  # 0.5 m off the surface
+    ([25.0, 29.0], ["auv_starts[0]", "1 m from the surface"]),  # exactly the collision distance
+])
+def test_start_in_or_near_an_obstacle_is_refused(tmp_path, start, parts):
+    file = _write(tmp_path, {**GOOD, "auv_starts": [start, [-10.0, -8.0]]})
+    _refused(file, *parts)
+
+
+def test_start_clear_of_the_obstacle_is_accepted(tmp_path):
+    file = _write(tmp_path, {**GOOD, "auv_starts": [[25.0, 29.5], [-10.0, -8.0]]})
+    assert load_scenario_json(file).auv_starts_xy.shape == (2, 2)
+
+
+@pytest.mark.parametrize("gap, ok", [(0.5, False), (1.0, False), (1.01, True)])
+def test_starts_closer_than_the_collision_distance_are_refused(tmp_path, gap, ok):
+    file = _write(tmp_path, {**GOOD, "auv_starts": [[-10.0, -8.0], [-10.0, -8.0 + gap]]})
+    if ok:
+        load_scenario_json(file)
+    else:
+        _refused(file, "auv_starts[1]", "auv_starts[0]", "more than 1 m apart")
+
+
+def test_default_starts_inside_an_obstacle_are_refused_by_the_layout():
+    # no auv_starts: the default rule puts AUV 1 at (-10, 8), here inside an obstacle
+    s = scenario_from_dict({**GOOD, "obstacles": [{"center": [-10, 9], "radius_m": 3}]}, "x.json")
+    with pytest.raises(ValueError, match=r"scenario 'u', 2 AUVs: field 'default start\[0\]'.*inside obstacles\[0\]"):
+        sample_layout(s, 2, rng())
+
+
+def test_target_path_through_an_obstacle_is_refused(tmp_path):
+    file = _write(tmp_path, {**GOOD, "obstacles": [{"center": [25, 3], "radius_m": 8}]})
+    _refused(file, "target_path", "passes through obstacles[0]", "5 m inside its surface", "allowed")
+    # touching is not crossing; G1/G2 store only a start, so their path is not checked
+    _write(tmp_path, {**GOOD, "obstacles": [{"center": [25, 8], "radius_m": 8}]}, "touch.json")
+    load_scenario_json(tmp_path / "touch.json")
+
+
+def test_randomised_path_into_an_obstacle_is_kept_with_a_warning():
+    s = scenario_from_dict({**GOOD, "obstacles": [{"center": [25, 8.5], "radius_m": 8}]})  # 0.5 m clear
+    grow = RandomizationConfig(path_jitter_m=0.0, deviation_prob=0.0, obstacle_jitter_m=0.0,
+                               obstacle_radius_range_m=(9.0, 9.0))
+    with pytest.warns(UserWarning, match=r"scenario 'u', randomised layout: field 'target_path' passes through"):
+        lay = sample_layout(s, 2, rng(), randomize=True, randomization=grow)
+    assert lay.obstacles[0, 2] == 9.0
+
+
+def test_builtin_randomised_layouts_keep_clear(recwarn):
+    for name in FIXED:
+        for seed in range(5):
+            sample_layout(get_scenario(name), 4, rng(seed), randomize=True)
+    assert not [w for w in recwarn.list if "passes through" in str(w.message)]
+
+
+@pytest.mark.parametrize("content, parts", [
+    ({**GOOD, "target_speed_mps": 10 ** 400}, ["target_speed_mps", "finite number", "float range"]),
+    ({**GOOD, "target_path": [[0, 0], [10 ** 400, 0]]}, ["target_path[1]", "finite number"]),
+    ({**GOOD, "obstacles": [{"center": [25, 20], "radius_m": -10 ** 400}]}, ["obstacles[0].radius_m"]),
+    ({**GOOD, "duration_s": 10 ** 400}, ["duration_s"]),
+])
+def test_huge_integers_are_named(tmp_path, content, parts):
+    _refused(_write(tmp_path, content), *parts)
+
+
+def test_integers_beyond_the_json_digit_limit(tmp_path):
+    text = json.dumps({**GOOD, "start_heading_rad": 0}).replace('"start_heading_rad": 0', '"start_heading_rad": '
+                                                                + "9" * 5000)
+    _refused(_write(tmp_path, text), "start_heading_rad", "an integer of 5000 digits")
+
+
+def test_binary_file_folder_missing_file_deep_nesting(tmp_path):
+    binary = tmp_path / "noise.json"
+    binary.write_bytes(b"\xff\xfe\x00\x81" + np.random.default_rng(0).bytes(200))
+    _refused(binary, "not a text file", "UTF-8")
+    folder = tmp_path / "folder.json"
+    folder.mkdir()
+    _refused(folder, "is a folder")
+    with pytest.raises(ValueError, match="is a folder"):
+        get_scenario(str(tmp_path))  # "/" in it: a path
+    with pytest.raises(FileNotFoundError, match="nothing.json"):
+        load_scenario_json(tmp_path / "nothing.json")
+    _refused(_write(tmp_path, "[" * 100_000 + "]" * 100_000), "not valid JSON")
+
+
+def test_coordinates_are_bounded(tmp_path):
+    _refused(_write(tmp_path, {**GOOD, "target_path": [[0, 0], [1e300, 0]]}), "target_path[1]", "within +-1e+07 m")
+
+
+@pytest.mark.parametrize("n_vertices, angle_deg", [(2000, 60.0), (600, 120.0)])
+def test_finely_drawn_paths_keep_their_length(n_vertices, angle_deg):
+    # a zigzag of 1 m legs: 1024 points 2 m apart would cut every corner (the issue's 822 km -> 24.6 km)
+    heading = np.radians(angle_deg / 2) * np.where(np.arange(n_vertices) % 2, 1.0, -1.0)
+    path = np.vstack([[0.0, 0.0], np.cumsum(np.column_stack([np.cos(heading), np.sin(heading)]), axis=0)])
+    s = Scenario("zigzag", path, np.zeros((0, 3)))
+    drawn = s.path_length_m()
+    lay = sample_layout(s, 2, rng())
+    assert lay.path_length_m == pytest.approx(drawn, rel=1e-3)
+    assert lay.duration_s == pytest.approx(drawn / 1.2, rel=1e-3)  # the episode lasts as drawn
+    assert lay.target_path_xy.shape[0] > 1024
+    seg = np.linalg.norm(np.diff(lay.target_path_xy, axis=0), axis=1)  # chords of equal arcs
+    assert seg.max() <= drawn / (lay.target_path_xy.shape[0] - 1) * (1 + 1e-9)
+    # what the old fixed 1024 points kept
+    assert polyline_length(resample_polyline(path, 1024)) < 0.99 * drawn
+
+
+def test_resample_path_limit():
+    from fisher.sim.scenarios import MAX_PATH_POINTS, resample_path
+
+    zigzag = np.column_stack([np.arange(501) * 1.0, np.where(np.arange(501) % 2, 0.2, 0.0)])
+    out = resample_path(zigzag, 16)
+    assert out.shape[0] > 16 and polyline_length(out) >= (1 - 1e-3) * polyline_length(zigzag)
+    with pytest.raises(ValueError, match=f"{MAX_PATH_POINTS} points"):
+        resample_path(np.column_stack([np.arange(200_001) * 1e-3, np.where(np.arange(200_001) % 2, 1.0, 0.0)]), 16)
+
+
+def test_long_paths_and_durations_are_bounded(tmp_path):
+    # the issue's 822 km path, and episodes beyond an hour: refused at load
+    _refused(_write(tmp_path, {**GOOD, "target_path": [[0, 0], [822_000, 0]]}), "target_path", "at most 100000 m")
+    _refused(_write(tmp_path, {**GOOD, "target_path": [[0, 0], [5_000, 0]], "obstacles": []}),
+             "target_path", "4166.67 s", "at most 3600 s")
+    _refused(_write(tmp_path, {**GOOD, "duration_s": 3601}), "duration_s", "(0, 3600] s")
+    long_ok = scenario_from_dict({**GOOD, "target_path": [[0, 0], [4_000, 0]], "obstacles": []})
+    assert sample_layout(long_ok, 2, rng(), dt_s=0.08).duration_s == pytest.approx(4000 / 1.2)
+    with pytest.raises(ValueError, match=r"333334 steps of dt_s = 0.01 s; allowed: at most 50000 steps"):
+        sample_layout(long_ok, 2, rng(), dt_s=0.01)
+    # a randomised target speed can stretch an episode past the limit: refused at the layout
+    slow = RandomizationConfig(target_speed_range_mps=(0.5, 0.5))
+    with pytest.raises(ValueError, match=r"would last 80\d\d(\.\d+)? s .* allowed: at most 3600 s"):
+        sample_layout(long_ok, 2, rng(), randomize=True, randomization=slow)
+
+
+def test_builtin_layouts_and_episode_lengths_unchanged():
+    # the built-ins keep exactly 1024 points and their durations (856, 1634, 1642, 1897 steps of 0.08 s)
+    for name, steps in (("1", 856), ("2", 1634), ("3", 1642), ("4", 1897)):
+        lay = sample_layout(get_scenario(name), 2, rng(), dt_s=DT_S)
+        assert lay.target_path_xy.shape == (1024, 2)
+        assert int(np.ceil(lay.duration_s / DT_S - 1e-9)) == steps
+
+
+def test_kernel_reads_nan_padded_paths_of_fewer_points():
+    """Rows of a batch may hold paths of different lengths, padded with NaN: the
+    target moves exactly as in an unpadded array."""
+    from fisher.sim.batch import BatchEnv
+    from fisher.sim.config import config_with_overrides
+
+    cfg = config_with_overrides("sim1", {"lost_time_s": 3600.0})
+    plain, padded = BatchEnv("2", 2, 1, cfg), BatchEnv("2", 2, 1, cfg)
+    plain.reset(seed=0)
+    padded.reset(seed=0)
+    p = plain.path.shape[1]
+    padded.path = np.concatenate([plain.path, np.full((1, 3 * p, 2), np.nan)], axis=1)
+    for _ in range(1700):  # to the end of the path
+        a = np.zeros((1, 2, 2))
+        r1, r2 = plain.step(a), padded.step(a)
+        np.testing.assert_array_equal(plain.tgt_pos, padded.tgt_pos)
+        np.testing.assert_array_equal(r1[0], r2[0])
+        if r1[3][0]:
+            break
+    assert r1[3][0] and r2[3][0]  # both truncated at the end of the path
+    np.testing.assert_allclose(padded.tgt_pos[0], plain.path[0, -1])

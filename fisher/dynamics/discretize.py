@@ -71,12 +71,16 @@ class DiscreteModel:
     continuous: Model
 
 
-def discretize(model: Model, dt_s: float = 0.08, method: str = "rk4") -> DiscreteModel:
-    """Discretise a continuous :class:`Model` (open or closed loop) with ZOH input."""
+def discrete_step_expr(model: Model, x, u, c, h, method: str = "rk4"):
+    """x+ of one period ``h`` as a CasADi expression of the symbols x, u, c (and h,
+    which may be a number or a symbol), with the input held over the period.
+
+    For a closed-loop model the low-level controller's thrust is computed once
+    at the start of the period and held (the 12.5 Hz digital controller), as in
+    the simulator kernel; :func:`discretize` and
+    :func:`fisher.dynamics.stability.max_stable_dt` both build on it.
+    """
     _check_method(method)
-    if not dt_s > 0:
-        raise ValueError(f"dt_s must be > 0, got {dt_s}")
-    x, u, c = ca.SX.sym("x", model.nx), ca.SX.sym("u", model.nu), ca.SX.sym("c", NC)
     f = model.f
     if model.controller is not None:
         # Digital low-level control: tau is computed once and held over dt.
@@ -85,13 +89,21 @@ def discretize(model: Model, dt_s: float = 0.08, method: str = "rk4") -> Discret
         def f(xx, _u, cc):
             return plant(xx, tau, cc)
     if method == "euler":
-        xn = x + dt_s * f(x, u, c)
-    else:
-        k1 = f(x, u, c)
-        k2 = f(x + 0.5 * dt_s * k1, u, c)
-        k3 = f(x + 0.5 * dt_s * k2, u, c)
-        k4 = f(x + dt_s * k3, u, c)
-        xn = x + dt_s / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+        return x + h * f(x, u, c)
+    k1 = f(x, u, c)
+    k2 = f(x + 0.5 * h * k1, u, c)
+    k3 = f(x + 0.5 * h * k2, u, c)
+    k4 = f(x + h * k3, u, c)
+    return x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+
+def discretize(model: Model, dt_s: float = 0.08, method: str = "rk4") -> DiscreteModel:
+    """Discretise a continuous :class:`Model` (open or closed loop) with ZOH input."""
+    _check_method(method)
+    if not dt_s > 0:
+        raise ValueError(f"dt_s must be > 0, got {dt_s}")
+    x, u, c = ca.SX.sym("x", model.nx), ca.SX.sym("u", model.nu), ca.SX.sym("c", NC)
+    xn = discrete_step_expr(model, x, u, c, dt_s, method)
     F = ca.Function(f"{model.f.name()}_{method}", [x, u, c], [xn], ["x", "u", "c"], ["x_next"])
     return DiscreteModel(F, model.nx, model.nu, float(dt_s), method, model)
 
@@ -138,5 +150,5 @@ def casadi_step_function(dt_s: float = 0.08, method: str = "rk4", params: Vehicl
     return discretize(model, dt_s, method).F
 
 
-__all__ = ["INTEGRATORS", "DiscreteModel", "discretize", "make_step", "step_auvs", "casadi_step_function",
+__all__ = ["INTEGRATORS", "DiscreteModel", "discretize", "discrete_step_expr", "make_step", "step_auvs", "casadi_step_function",
            "CASADI_OPS"]

@@ -2,15 +2,20 @@
 from __future__ import annotations
 
 import dataclasses
+import math
+import numbers
 from dataclasses import dataclass, field
+
+import numpy as np
 
 from fisher.dynamics.current import NO_CURRENT, CurrentParams
 from fisher.dynamics.discretize import INTEGRATORS
 from fisher.dynamics.params import LowLevelParams, VehicleParams
+from fisher.dynamics.stability import max_stable_dt
 from fisher.sim import table1
 from fisher.sim.names import SIMS
 from fisher.sim.reward import RewardConfig
-from fisher.sim.scenarios import RandomizationConfig
+from fisher.sim.scenarios import MAX_PATH_POINTS, RandomizationConfig
 from fisher.sim.sonar import SonarParams
 
 ACTION_MODES = ("velocity", "unicycle")
@@ -66,32 +71,41 @@ class EnvConfig:
     target_source: str = "true"
 
     def __post_init__(self):
-        if self.sim not in SIMS:
-            raise ValueError(f"sim must be one of {SIMS}, got {self.sim!r}")
-        if self.action_mode not in ACTION_MODES:
-            raise ValueError(f"action_mode must be one of {ACTION_MODES}, got {self.action_mode!r}")
+        """Refuse every bad value with one line naming the field, the value and what is allowed."""
+        _check_choice("sim", self.sim, SIMS)
+        _check_choice("action_mode", self.action_mode, ACTION_MODES)
         if self.sim == "sim2" and self.action_mode != "unicycle":
-            raise ValueError("action_mode must be 'unicycle' in sim2 (the action is [v_des, w_des])")
-        if self.integrator not in INTEGRATORS:
-            raise ValueError(f"integrator must be one of {INTEGRATORS}, got {self.integrator!r}")
-        checks = [("dt_s", self.dt_s > 0, "> 0"), ("v_max_mps", self.v_max_mps > 0, "> 0"),
-                  ("w_max_radps", self.w_max_radps > 0, "> 0"), ("lost_time_s", self.lost_time_s > 0, "> 0"),
-                  ("n_obstacles_observed", 0 <= self.n_obstacles_observed <= 16, "in [0, 16]"),
-                  ("n_path_points", self.n_path_points >= 16, ">= 16"),
-                  ("sigma_range_m", self.sigma_range_m >= 0, ">= 0"),
-                  ("sigma_bearing_rad", self.sigma_bearing_rad >= 0, ">= 0"),
-                  ("sigma_velocity_mps", self.sigma_velocity_mps >= 0, ">= 0"),
-                  ("auv_collision_distance_m", self.auv_collision_distance_m >= 0, ">= 0")]
-        for name, ok, allowed in checks:
-            if not ok:
-                raise ValueError(f"{name} must be {allowed}, got {getattr(self, name)!r}")
-        # --- target_source (the EKF option) ---
-        if self.target_source not in TARGET_SOURCES:
-            raise ValueError(f"target_source must be one of {TARGET_SOURCES}, got {self.target_source!r}")
+            raise ValueError(f"action_mode must be 'unicycle' in sim2 (the action is [v_des, w_des]), "
+                             f"got {self.action_mode!r}")
+        _check_choice("integrator", self.integrator, INTEGRATORS)
+        _check_choice("target_source", self.target_source, TARGET_SOURCES)
+        for name, lo, open_lo in (("dt_s", 0.0, True), ("v_max_mps", 0.0, True), ("w_max_radps", 0.0, True),
+                                  ("lost_time_s", 0.0, True), ("sigma_range_m", 0.0, False),
+                                  ("sigma_bearing_rad", 0.0, False), ("sigma_velocity_mps", 0.0, False),
+                                  ("auv_collision_distance_m", 0.0, False)):
+            _check_real(name, getattr(self, name), lo, open_lo)
+        if self.lost_time_s < self.dt_s:
+            raise ValueError(f"lost_time_s = {self.lost_time_s!r} s is shorter than one step; "
+                             f"allowed: a finite number >= dt_s = {self.dt_s!r} s")
+        _check_int("n_obstacles_observed", self.n_obstacles_observed, 0, 16)
+        _check_int("n_path_points", self.n_path_points, 16, MAX_PATH_POINTS)
+        if not isinstance(self.randomize, (bool, np.bool_)):
+            raise ValueError(f"randomize must be True or False, got {self.randomize!r}")
+        for name, cls in (("reward", RewardConfig), ("sonar", SonarParams), ("vehicle", VehicleParams),
+                          ("lowlevel", LowLevelParams), ("current", CurrentParams),
+                          ("randomization", RandomizationConfig)):
+            _check_nested(name, getattr(self, name), cls)
         if self.target_source == "ekf" and self.sim != "sim2":
             raise ValueError(f"target_source='ekf' needs sim='sim2' (sim1's fixes are exact: nothing to filter), "
                              f"got sim={self.sim!r}")
-        # --- end target_source ---
+        if self.sim == "sim2":  # sim1 moves particles exactly: no integrator to destabilise
+            bound = max_stable_dt(self.vehicle, self.lowlevel, self.integrator,
+                                  float(self.v_max_mps), float(self.w_max_radps))
+            if self.dt_s > bound:
+                raise ValueError(
+                    f"dt_s = {self.dt_s!r} s is too long for the {self.integrator} step of this vehicle under its "
+                    f"low-level controller (it diverges); allowed: 0 < dt_s <= {bound:.4f} s, the largest stable "
+                    f"dt for {self.integrator} (fisher.dynamics.stability.max_stable_dt)")
 
     @property
     def limits(self) -> ActionLimits:
@@ -110,6 +124,52 @@ class EnvConfig:
     def obs_dim(self, n_agents: int) -> int:
         """4N + 2 N_o."""
         return 4 * n_agents + 2 * self.n_obstacles_observed
+
+
+
+def _check_choice(name: str, value, allowed: tuple) -> None:
+    if not isinstance(value, str) or value not in allowed:
+        raise ValueError(f"{name} must be one of {allowed}, got {value!r}")
+
+
+def _check_real(name: str, value, lo: float, open_lo: bool) -> None:
+    """A finite real number (not bool, not str) > lo (open_lo) or >= lo."""
+    sign = ">" if open_lo else ">="
+    allowed = f"a finite number {sign} {lo:g}"
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (numbers.Real, np.floating, np.integer)):
+        raise ValueError(f"{name} must be {allowed}, got {value!r} ({type(value).__name__})")
+    try:
+        v = float(value)
+    except OverflowError:  # an int beyond float range
+        raise ValueError(f"{name} must be {allowed}, got an integer of {len(str(abs(int(value))))} digits") from None
+    if not math.isfinite(v) or not (v > lo if open_lo else v >= lo):
+        raise ValueError(f"{name} must be {allowed}, got {value!r}")
+
+
+def _check_int(name: str, value, lo: int, hi: int) -> None:
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) or not lo <= value <= hi:
+        shown = value if not isinstance(value, int) or abs(value) < 10 ** 30 else f"an integer of {len(str(value))} digits"
+        raise ValueError(f"{name} must be an integer in [{lo}, {hi}], got {shown!r}")
+
+
+def _check_nested(name: str, value, cls) -> None:
+    """value is a cls whose real-number fields are all finite (None allowed where the field says so)."""
+    if not isinstance(value, cls):
+        raise ValueError(f"{name} must be a {cls.__name__}, got {type(value).__name__}")
+    for f in dataclasses.fields(value):
+        v = getattr(value, f.name)
+        items = v if isinstance(v, tuple) else (v,)
+        for item in items:
+            if isinstance(item, (bool, np.bool_, str)) or item is None:
+                continue
+            if not isinstance(item, (numbers.Real, np.floating, np.integer)):
+                raise ValueError(f"{name}.{f.name} must be a number, got {item!r}")
+            try:
+                finite = math.isfinite(item)
+            except OverflowError:
+                finite = False
+            if not finite:
+                raise ValueError(f"{name}.{f.name} must be finite, got {v!r}")
 
 
 def config_with_overrides(sim: str, overrides: dict) -> EnvConfig:

@@ -8,6 +8,19 @@ comes from its own module (dynamics, sonar, connectivity, reward, noise); this
 file only wires them together so that a step costs microseconds, not a
 hundred numpy calls.  Arrays are batch-first: B episodes of N AUVs, M
 obstacles, P path points.
+
+Target paths: row b of ``path`` (B, P, 2) holds that episode's path, uniform
+in arc length; a row with fewer than P points is padded with NaN after its
+last point (layouts may differ in their number of points, see
+:func:`fisher.sim.scenarios.resample_path`).  The kernel finds a padded row's
+length by bisection; unpadded rows cost nothing extra.
+
+Numerical divergence: when the Fossen step gives an AUV a non-finite state,
+or a speed beyond 100 (v_max + 1) m/s or a turn rate beyond 100 (w_max + 1)
+rad/s (numerically, not physically, reachable: float32 observations would
+overflow long before float64 states do), that AUV keeps its last state, the
+episode ends with status ``numerical_divergence`` (a terminal reason), and
+its observation, computed from the kept state, stays finite.
 """
 from __future__ import annotations
 
@@ -31,8 +44,9 @@ from fisher.sim.names import STATUS_NAMES
 from fisher.sim.noise import normal_pair
 
 MODE_FOSSEN, MODE_VELOCITY, MODE_UNICYCLE = 0, 1, 2
-STATUS_RUNNING, STATUS_COLLISION, STATUS_LOST, STATUS_TIME_LIMIT = (
-    STATUS_NAMES.index(n) for n in ("", "collision", "target_lost", "time_limit"))
+STATUS_RUNNING, STATUS_COLLISION, STATUS_LOST, STATUS_TIME_LIMIT, STATUS_DIVERGED = (
+    STATUS_NAMES.index(n) for n in ("", "collision", "target_lost", "time_limit", "numerical_divergence"))
+DIVERGENCE_FACTOR = 100.0  # a speed beyond 100 (v_max + 1) m/s or a rate beyond 100 (w_max + 1) rad/s diverged
 
 KernelConfig = namedtuple("KernelConfig", [
     "mode", "v_max", "w_max", "d_min", "d_safe", "collision_m", "lambda0", "lambda_max",
@@ -197,12 +211,14 @@ def build_kernels(params: VehicleParams, ll: LowLevelParams, dt_s: float, method
     dt = float(dt_s)
 
     @numba.njit
-    def finish_episode(cfg, b, collided, dmin, lost, step_idx, max_steps, tgt_s, path_len, status):
+    def finish_episode(cfg, b, diverged, collided, dmin, lost, step_idx, max_steps, tgt_s, path_len, status):
         if dmin > cfg.r_c:
             lost[b] += 1
         else:
             lost[b] = 0
-        if collided:
+        if diverged:
+            status[b] = STATUS_DIVERGED
+        elif collided:
             status[b] = STATUS_COLLISION
         elif lost[b] >= cfg.lost_limit_steps:
             status[b] = STATUS_LOST
@@ -224,9 +240,12 @@ def build_kernels(params: VehicleParams, ll: LowLevelParams, dt_s: float, method
         """Advance every active episode by one control period dt."""
         n = auv.shape[1]
         n_path = path.shape[1]
+        lim_v = DIVERGENCE_FACTOR * (cfg.v_max + 1.0)
+        lim_r = DIVERGENCE_FACTOR * (cfg.w_max + 1.0)
         for b in loop(auv.shape[0]):
             if not active[b]:
                 continue
+            diverged = False
             cx, cy = cur[b, 0], cur[b, 1]
             for i in range(n):
                 a0, a1 = act[b, i, 0], act[b, i, 1]
@@ -250,10 +269,14 @@ def build_kernels(params: VehicleParams, ll: LowLevelParams, dt_s: float, method
                     u, v, r = auv[b, i, 3], auv[b, i, 4], auv[b, i, 5]
                     X, N = lowlevel(u, v, r, a0, a1)
                     s = integrate((x, y, psi, u, v, r), X, N, cx, cy)
-                    x, y, psi, u, v, r = s[0], s[1], s[2], s[3], s[4], s[5]
-                    cp, sp_ = math.cos(psi), math.sin(psi)
-                    vel_xy[b, i, 0] = cp * u - sp_ * v + cx
-                    vel_xy[b, i, 1] = sp_ * u + cp * v + cy
+                    if (math.isfinite(s[0]) and math.isfinite(s[1]) and math.isfinite(s[2])
+                            and abs(s[3]) <= lim_v and abs(s[4]) <= lim_v and abs(s[5]) <= lim_r):
+                        x, y, psi, u, v, r = s[0], s[1], s[2], s[3], s[4], s[5]  # (NaN fails the <=)
+                        cp, sp_ = math.cos(psi), math.sin(psi)
+                        vel_xy[b, i, 0] = cp * u - sp_ * v + cx
+                        vel_xy[b, i, 1] = sp_ * u + cp * v + cy
+                    else:  # keep the last finite state; the episode ends below
+                        diverged = True
                 elif cfg.mode == MODE_VELOCITY:
                     x += dt * a0
                     y += dt * a1
@@ -282,9 +305,19 @@ def build_kernels(params: VehicleParams, ll: LowLevelParams, dt_s: float, method
             # Target: constant speed along its path (resampled uniformly in arc length).
             s_new = min(tgt_s[b] + speed[b] * dt, path_len[b])
             tgt_s[b] = s_new
-            seg = path_len[b] / (n_path - 1)
+            n_row = n_path
+            if math.isnan(path[b, n_path - 1, 0]):  # padded: the first NaN row ends the path
+                lo, hi = 1, n_path - 1  # path[b, lo] is a point, path[b, hi] padding
+                while hi - lo > 1:
+                    mid = (lo + hi) // 2
+                    if math.isnan(path[b, mid, 0]):
+                        hi = mid
+                    else:
+                        lo = mid
+                n_row = hi
+            seg = path_len[b] / (n_row - 1)
             f = s_new / seg
-            k = min(int(f), n_path - 2)
+            k = min(int(f), n_row - 2)
             f -= k
             ex, ey = path[b, k + 1, 0] - path[b, k, 0], path[b, k + 1, 1] - path[b, k, 1]
             tgt_pos[b, 0] = path[b, k, 0] + f * ex
@@ -300,6 +333,6 @@ def build_kernels(params: VehicleParams, ll: LowLevelParams, dt_s: float, method
             step_idx[b] += 1
             collided, dmin = sense_episode(cfg, b, auv, vel_xy, tgt_pos, tgt_vel, obst, key, step_idx,
                                            obs, rew, terms, lam, meas)
-            finish_episode(cfg, b, collided, dmin, lost, step_idx, max_steps, tgt_s, path_len, status)
+            finish_episode(cfg, b, diverged, collided, dmin, lost, step_idx, max_steps, tgt_s, path_len, status)
 
     return step, sense

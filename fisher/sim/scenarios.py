@@ -49,12 +49,40 @@ One JSON object; unknown keys are errors, so typos are caught::
 
 Distances are metres, speeds m/s, angles rad, time s.  Obstacles are discs;
 distances to them are measured to their surface (SPEC.md).
+
+Checks (every error is a ValueError whose one line names the file, the field,
+the value and what is allowed; a missing file is a FileNotFoundError)
+---------------------------------------------------------------------------
+* Numbers: finite, coordinates within +-MAX_COORDINATE_M (1e7 m), radii up to
+  the same; integers too large for a float (10**400) are refused by name, and
+  so are non-UTF-8 files and folders.
+* Impossible geometry is refused: a given AUV start inside an obstacle or
+  within START_CLEARANCE_M (1.0 m, the AUV collision distance of Table I /
+  SPEC.md) of its surface, or two given starts closer than that to each
+  other; :func:`sample_layout` applies the same test to the starts of the
+  episode (the default rule's too) against its obstacles, randomised or not.
+* A target path that enters an obstacle (a disc) is refused for the drawn
+  geometry of a file or a Scenario: the formation has to follow the target
+  12 m off, so such a file is a mistake, not a scenario.  Randomised layouts
+  (:class:`RandomizationConfig`) can move obstacles and the path by a few
+  metres; where that makes the path enter an obstacle, the layout is kept and
+  ``warnings.warn`` says so (the built-ins keep 9.9 m clearance and never do;
+  G1/G2 keep 10 m by construction).
+* Duration: an episode lasts at most MAX_EPISODE_DURATION_S (3600 s, 45 000
+  steps at 12.5 Hz; the longest built-in lasts 152 s) and, where
+  :func:`sample_layout` is told dt_s, at most MAX_EPISODE_STEPS (50 000)
+  steps.  That bounds an episode record (about 2 kB per step for 8 AUVs).
+  A path longer than MAX_PATH_LENGTH_M (100 km) is refused.
+* Paths keep their shape: the layout's path is uniform in arc length with
+  at least ``n_path_points`` points, more where needed to keep its length
+  within PATH_LENGTH_RTOL (0.1 %) of the drawn one (up to MAX_PATH_POINTS).
 """
 from __future__ import annotations
 
 import json
 import math
 import re
+import warnings
 from dataclasses import dataclass
 from functools import lru_cache
 from importlib import resources
@@ -62,7 +90,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fisher.sim.table1 import GENERATED_TARGET_SPEED_MPS
+from fisher.sim.table1 import AUV_COLLISION_DISTANCE_M, GENERATED_TARGET_SPEED_MPS
 from fisher.sim.table1 import TARGET_SPEED_MPS as DEFAULT_TARGET_SPEED_MPS
 from fisher.sim.table1 import V_MAX_MPS  # a target faster than the AUVs cannot be tracked
 
@@ -85,6 +113,15 @@ _OUTER_ARC_SLOTS_DEG = {1: (0.0,), 2: (-13.0, 13.0), 3: (-39.0, 0.0, 39.0), 4: (
 MAX_DEFAULT_AUVS = 8
 
 _FINE_SPACING_M = 0.25  # working resolution for path perturbation and generation
+
+# Limits of the loader (see "Checks" in the module docstring).
+MAX_COORDINATE_M = 1e7  # |x|, |y| of every point and obstacle centre; radii up to this too
+MAX_PATH_LENGTH_M = 1e5  # 100 km
+MAX_EPISODE_DURATION_S = 3600.0  # 45 000 steps at 12.5 Hz
+MAX_EPISODE_STEPS = 50_000  # bounds an episode record (about 2 kB per step for 8 AUVs)
+MAX_PATH_POINTS = 2 ** 18  # 4 MiB of path per episode
+PATH_LENGTH_RTOL = 1e-3  # resampling keeps the drawn length within 0.1 %
+START_CLEARANCE_M = AUV_COLLISION_DISTANCE_M  # starts vs each other and vs obstacle surfaces
 
 
 # --------------------------------------------------------------------------- dataclasses
@@ -147,39 +184,60 @@ class Scenario:
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not self.name:
-            raise ValueError(f"name must be a non-empty string; got {self.name!r}")
+            raise ValueError(f"field 'name' must be a non-empty string; got {_show(self.name)}")
         path = _frozen_points(self.target_path_xy, "target_path")
         if path.shape[0] < 2:
-            raise ValueError(f"target_path needs at least 2 points [x, y]; got {path.shape[0]}")
-        if polyline_length(path) <= 0.0:
-            raise ValueError("target_path has zero length (all points coincide)")
-        obstacles = np.array(self.obstacles, dtype=float)
+            raise ValueError(f"field 'target_path' needs at least 2 points [x, y]; got {path.shape[0]}")
+        length = polyline_length(path)
+        if length <= 0.0:
+            raise ValueError("field 'target_path' has zero length (all points coincide); allowed: a length > 0 m")
+        if length > MAX_PATH_LENGTH_M:
+            raise ValueError(f"field 'target_path' is {length:.6g} m long; allowed: at most {MAX_PATH_LENGTH_M:g} m")
+        obstacles = _as_float_array(self.obstacles, "obstacles")
         if obstacles.size == 0:
             obstacles = np.zeros((0, 3))
         if obstacles.ndim != 2 or obstacles.shape[1] != 3:
-            raise ValueError(f"obstacles must have shape (M, 3) rows [cx_m, cy_m, radius_m]; got {obstacles.shape}")
+            raise ValueError(f"field 'obstacles' must have shape (M, 3) rows [cx_m, cy_m, radius_m]; "
+                             f"got {obstacles.shape}")
         if not np.all(np.isfinite(obstacles)):
-            raise ValueError("obstacles must be finite numbers [cx_m, cy_m, radius_m]")
-        for i, r in enumerate(obstacles[:, 2]):
-            if r <= 0.0:
-                raise ValueError(f"obstacles[{i}].radius_m must be > 0; got {r}")
+            raise ValueError("field 'obstacles' must be finite numbers [cx_m, cy_m, radius_m]")
+        for i, (cx, cy, r) in enumerate(obstacles):
+            if not 0.0 < r <= MAX_COORDINATE_M:
+                raise ValueError(f"field 'obstacles[{i}].radius_m' must be in (0, {MAX_COORDINATE_M:g}] m; got {r}")
+            if max(abs(cx), abs(cy)) > MAX_COORDINATE_M:
+                raise ValueError(f"field 'obstacles[{i}].center' must lie within +-{MAX_COORDINATE_M:g} m; "
+                                 f"got {[cx, cy]}")
         obstacles.setflags(write=False)
         starts = None if self.auv_starts_xy is None else _frozen_points(self.auv_starts_xy, "auv_starts")
         if starts is not None and starts.shape[0] == 0:
             starts = None
-        speed = float(self.target_speed_mps)
+        speed = _as_float(self.target_speed_mps, "target_speed_mps")
         if not (0.0 < speed <= V_MAX_MPS):
-            raise ValueError(f"target_speed_mps must be in (0, {V_MAX_MPS}] m/s; got {self.target_speed_mps}")
-        heading = float(self.start_heading_rad)
+            raise ValueError(f"field 'target_speed_mps' must be in (0, {V_MAX_MPS}] m/s; got {speed}")
+        heading = _as_float(self.start_heading_rad, "start_heading_rad")
         if not math.isfinite(heading):
-            raise ValueError(f"start_heading_rad must be finite; got {self.start_heading_rad}")
-        duration = None if self.duration_s is None else float(self.duration_s)
-        if duration is not None and not (math.isfinite(duration) and duration > 0.0):
-            raise ValueError(f"duration_s must be a finite number > 0; got {self.duration_s}")
+            raise ValueError(f"field 'start_heading_rad' must be finite; got {heading}")
+        duration = None if self.duration_s is None else _as_float(self.duration_s, "duration_s")
+        if duration is not None and not (math.isfinite(duration) and 0.0 < duration <= MAX_EPISODE_DURATION_S):
+            raise ValueError(f"field 'duration_s' must be in (0, {MAX_EPISODE_DURATION_S:g}] s; got {duration}")
         if self.generator is not None and self.generator not in GENERATORS:
-            raise ValueError(f"generator must be one of {list(GENERATORS)} or absent; got {self.generator!r}")
+            raise ValueError(f"field 'generator' must be one of {list(GENERATORS)} or absent; "
+                             f"got {_show(self.generator)}")
         if not isinstance(self.description, str):
-            raise ValueError(f"description must be a string; got {self.description!r}")
+            raise ValueError(f"field 'description' must be a string; got {_show(self.description)}")
+        if duration is None and self.generator is None and length / speed > MAX_EPISODE_DURATION_S:
+            raise ValueError(
+                f"field 'target_path' is {length:.6g} m long: at target_speed_mps = {speed} the episode would last "
+                f"{length / speed:.6g} s; allowed: at most {MAX_EPISODE_DURATION_S:g} s (set duration_s, "
+                "or a shorter path or a faster target)")
+        if starts is not None:
+            problem = _starts_problem(starts, obstacles, "auv_starts")
+            if problem:
+                raise ValueError(problem)
+        if self.generator is None:  # generated paths are drawn fresh, clear of their obstacles
+            problem = _path_problem(path, obstacles)
+            if problem:
+                raise ValueError(problem)
         for key, value in (
             ("target_path_xy", path),
             ("obstacles", obstacles),
@@ -212,8 +270,12 @@ class Scenario:
 class Layout:
     """The concrete geometry of one episode (what the simulator engine reads).
 
-    target_path_xy: (n_path_points, 2) metres, uniformly spaced in arc length;
-        row 0 is the target start, row -1 its end.
+    target_path_xy: (P, 2) metres, uniformly spaced in arc length; row 0 is
+        the target start, row -1 its end.  P >= n_path_points of
+        :func:`sample_layout`, more when needed to keep the drawn length
+        within 0.1 % (:func:`resample_path`), so P may differ between
+        layouts; the simulator kernel takes rows of different P padded with
+        NaN (:func:`fisher.sim.kernel.build_kernels`).
     path_length_m: length of that polyline, metres.
     target_speed_mps: the target's constant speed along the path.
     obstacles: (M, 3) rows [cx_m, cy_m, radius_m].
@@ -265,6 +327,34 @@ def resample_polyline(xy, n_points: int) -> np.ndarray:
     return np.column_stack([np.interp(t, s, p[:, 0]), np.interp(t, s, p[:, 1])])
 
 
+def resample_path(xy, min_points: int) -> np.ndarray:
+    """(P, 2) points uniform in arc length along xy (P_in, 2), P >= min_points.
+
+    P is min_points where that keeps the polyline's length within
+    PATH_LENGTH_RTOL (0.1 %) of the input's; otherwise P grows until it does.
+    Corners are what cost length: a chord across a vertex of turn theta is
+    shorter by up to a factor cos(theta / 2), so the length lost falls like
+    1 / P; each refinement aims at 80 % of the tolerance from the loss
+    measured so far.  More than MAX_PATH_POINTS points raise ValueError.
+    """
+    n = int(min_points)
+    if not 2 <= n <= MAX_PATH_POINTS:
+        raise ValueError(f"n_path_points must be an integer in [2, {MAX_PATH_POINTS}]; got {min_points}")
+    length = polyline_length(xy)
+    while True:
+        out = resample_polyline(xy, n)
+        kept = polyline_length(out)
+        if kept >= (1.0 - PATH_LENGTH_RTOL) * length:
+            return out
+        if n >= MAX_PATH_POINTS:
+            raise ValueError(
+                f"field 'target_path' ({length:.6g} m) has so many sharp corners that {MAX_PATH_POINTS} points "
+                f"uniform in arc length keep only {kept:.6g} m of it; allowed: a path whose length "
+                f"{MAX_PATH_POINTS} points keep within {PATH_LENGTH_RTOL:.1%} (fewer or gentler corners)")
+        lost = 1.0 - kept / length
+        n = min(max(n + 1, math.ceil(n * lost / (0.8 * PATH_LENGTH_RTOL))), MAX_PATH_POINTS)
+
+
 def obstacle_clearance_m(path_xy, obstacles) -> float:
     """Smallest distance in metres from the polyline path_xy (P, 2) to the
     surface of any obstacle (M, 3); +inf without obstacles, negative inside one."""
@@ -279,6 +369,45 @@ def obstacle_clearance_m(path_xy, obstacles) -> float:
     u = np.clip(np.sum((c - a) * ab, axis=2) / ab2, 0.0, 1.0)  # closest point parameter (M, S)
     d = np.linalg.norm(a + u[..., None] * ab - c, axis=2)
     return float(np.min(d.min(axis=1) - obs[:, 2]))
+
+
+def _fmt_point(p) -> str:
+    return f"[{p[0]:.6g}, {p[1]:.6g}]"
+
+
+def _starts_problem(starts: np.ndarray, obstacles: np.ndarray, label: str) -> str | None:
+    """Why AUV starts (K, 2) are impossible among obstacles (M, 3), or None: two starts
+    within START_CLEARANCE_M of each other, or one inside or within START_CLEARANCE_M
+    of an obstacle surface (both are a collision at the first step)."""
+    limit = START_CLEARANCE_M
+    if starts.shape[0] > 1:
+        d = np.linalg.norm(starts[:, None, :] - starts[None, :, :], axis=2)
+        d[np.triu_indices(starts.shape[0])] = np.inf
+        if d.min() <= limit:
+            i, j = np.unravel_index(np.argmin(d), d.shape)
+            return (f"field '{label}[{i}]' {_fmt_point(starts[i])} is {d[i, j]:.3g} m from {label}[{j}] "
+                    f"{_fmt_point(starts[j])}; allowed: AUV starts more than {limit:g} m apart "
+                    "(the AUV collision distance)")
+    if obstacles.shape[0]:
+        surf = np.linalg.norm(starts[:, None, :] - obstacles[None, :, :2], axis=2) - obstacles[None, :, 2]
+        if surf.min() <= limit:
+            i, k = np.unravel_index(np.argmin(surf), surf.shape)
+            where = "inside" if surf[i, k] < 0 else f"{surf[i, k]:.3g} m from the surface of"
+            return (f"field '{label}[{i}]' {_fmt_point(starts[i])} is {where} obstacles[{k}] "
+                    f"(centre {_fmt_point(obstacles[k])}, radius {obstacles[k, 2]:g} m); allowed: AUV starts "
+                    f"more than {limit:g} m from every obstacle surface")
+    return None
+
+
+def _path_problem(path: np.ndarray, obstacles: np.ndarray) -> str | None:
+    """Why the target path is impossible among obstacles, or None: it enters one."""
+    for k, ob in enumerate(obstacles):
+        clearance = obstacle_clearance_m(path, ob[None, :])
+        if clearance < 0.0:
+            return (f"field 'target_path' passes through obstacles[{k}] (centre {_fmt_point(ob)}, radius "
+                    f"{ob[2]:g} m), {-clearance:.3g} m inside its surface; allowed: a target path clear of "
+                    "every obstacle")
+    return None
 
 
 def default_start_positions(target_start_xy, heading_rad: float, n_agents: int) -> np.ndarray:
@@ -318,16 +447,50 @@ def _check_n_agents(n_agents, stored_starts) -> int:
     return n
 
 
+def _as_float(value, field_name: str) -> float:
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"field '{field_name}' must be a number; got {_show(value)}")
+    try:
+        return float(value)
+    except OverflowError:
+        raise ValueError(f"field '{field_name}' must be a finite number; got {_show(value)}") from None
+
+
+def _as_float_array(value, field_name: str) -> np.ndarray:
+    try:
+        return np.array(value, dtype=float)
+    except OverflowError:
+        raise ValueError(f"field '{field_name}' holds an integer too large for a float; allowed: finite numbers") \
+            from None
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"field '{field_name}' must be numbers ({e})") from None
+
+
 def _frozen_points(value, field_name: str) -> np.ndarray:
-    a = np.array(value, dtype=float)
+    a = _as_float_array(value, field_name)
     if a.size == 0:
         a = a.reshape(0, 2)
     if a.ndim != 2 or a.shape[1] != 2:
-        raise ValueError(f"{field_name} must be a list of [x, y] points; got shape {a.shape}")
+        raise ValueError(f"field '{field_name}' must be a list of [x, y] points; got shape {a.shape}")
     if not np.all(np.isfinite(a)):
-        raise ValueError(f"{field_name} must hold finite numbers (no NaN or inf)")
+        raise ValueError(f"field '{field_name}' must hold finite numbers (no NaN or inf)")
+    if a.size and np.abs(a).max() > MAX_COORDINATE_M:
+        i = int(np.argmax(np.abs(a).max(axis=1)))
+        raise ValueError(f"field '{field_name}[{i}]' must lie within +-{MAX_COORDINATE_M:g} m; "
+                         f"got {_fmt_point(a[i])}")
     a.setflags(write=False)
     return a
+
+
+def _show(value, limit: int = 80) -> str:
+    """repr(value), shortened; never fails (an int of 5000 digits has no repr)."""
+    if isinstance(value, int) and not isinstance(value, bool) and value.bit_length() > 1000:
+        return f"an integer of about {int(value.bit_length() * 0.30103) + 1} digits"
+    try:
+        text = repr(value)
+    except Exception:  # e.g. ValueError: an int too long to print, RecursionError
+        text = f"<a {type(value).__name__}>"
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def _tangents_normals(path: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -358,11 +521,13 @@ def sample_layout(
     randomize: bool = False,
     randomization: RandomizationConfig = RandomizationConfig(),
     n_path_points: int = 1024,
+    dt_s: float | None = None,
 ) -> Layout:
     """The layout of one episode of ``scenario`` with ``n_agents`` AUVs.
 
-    randomize=False gives the nominal geometry (the path resampled to
-    n_path_points points uniform in arc length) and does not touch rng.
+    randomize=False gives the nominal geometry (the path resampled uniformly
+    in arc length, see :func:`resample_path`: n_path_points points, more where
+    that would shorten it by more than 0.1 %) and does not touch rng.
     randomize=True applies RandomizationConfig: target speed drawn in range,
     obstacle centres jittered and radii redrawn, a smooth lateral jitter of the
     path (zero at the start, so the start formation stays valid), and with
@@ -370,13 +535,22 @@ def sample_layout(
     scenarios (G1, G2) draw a fresh path and obstacles on every call whatever
     randomize says.  Every random number comes from rng, so one seed gives one
     layout.
+
+    Raises ValueError (naming the scenario) when an AUV start is within
+    START_CLEARANCE_M of another or of an obstacle surface, when the episode
+    would last more than MAX_EPISODE_DURATION_S, or, with ``dt_s`` given, more
+    than MAX_EPISODE_STEPS steps of dt_s.  A randomised path that enters an
+    obstacle is kept, with a warning (see the module docstring).
     """
     if not isinstance(scenario, Scenario):
         raise TypeError(f"scenario must be a Scenario (see get_scenario); got {type(scenario).__name__}")
     if not isinstance(rng, np.random.Generator):
         raise TypeError(f"rng must be a numpy.random.Generator (np.random.default_rng(seed)); got {type(rng).__name__}")
-    if int(n_path_points) < 2:
-        raise ValueError(f"n_path_points must be >= 2; got {n_path_points}")
+    if (isinstance(n_path_points, bool) or not isinstance(n_path_points, (int, np.integer))
+            or not 2 <= n_path_points <= MAX_PATH_POINTS):
+        raise ValueError(f"n_path_points must be an integer in [2, {MAX_PATH_POINTS}]; got {_show(n_path_points)}")
+    if dt_s is not None and not (isinstance(dt_s, (int, float, np.floating)) and math.isfinite(dt_s) and dt_s > 0):
+        raise ValueError(f"dt_s must be a finite number > 0 (or None); got {_show(dt_s)}")
     starts = scenario.start_positions(n_agents)  # validates n_agents before any rng draw
 
     if scenario.generator is not None:
@@ -385,15 +559,38 @@ def sample_layout(
         path, obstacles, speed = _randomize(scenario, rng, randomization)
     else:
         path, obstacles, speed = scenario.target_path_xy, scenario.obstacles, scenario.target_speed_mps
+    obstacles = np.asarray(obstacles, dtype=float).reshape(-1, 3)
 
-    path = resample_polyline(path, int(n_path_points))
+    def fail(what: str):
+        raise ValueError(f"scenario {scenario.name!r}, {n_agents} AUVs: {what}")
+
+    label = "auv_starts" if scenario.auv_starts_xy is not None and scenario.auv_starts_xy.shape[0] >= n_agents \
+        else "default start"
+    problem = _starts_problem(starts, obstacles, label)
+    if problem:
+        fail(problem + (" (after randomising the obstacles)" if randomize and scenario.generator is None else ""))
+    if scenario.generator is None and randomize:
+        problem = _path_problem(path, obstacles)
+        if problem:
+            warnings.warn(f"scenario {scenario.name!r}, randomised layout: {problem}", stacklevel=2)
+
+    try:
+        path = resample_path(path, int(n_path_points))
+    except ValueError as e:
+        fail(str(e))
     length = polyline_length(path)
     duration = scenario.duration_s if scenario.duration_s is not None else length / speed
+    if duration > MAX_EPISODE_DURATION_S:
+        fail(f"the episode would last {duration:.6g} s (path {length:.6g} m at {speed:.3g} m/s); "
+             f"allowed: at most {MAX_EPISODE_DURATION_S:g} s")
+    if dt_s is not None and math.ceil(duration / dt_s - 1e-9) > MAX_EPISODE_STEPS:
+        fail(f"the episode of {duration:.6g} s is {math.ceil(duration / dt_s - 1e-9)} steps of dt_s = {dt_s} s; "
+             f"allowed: at most {MAX_EPISODE_STEPS} steps (a longer dt_s or a shorter episode)")
     return Layout(
         target_path_xy=path,
         path_length_m=length,
         target_speed_mps=float(speed),
-        obstacles=np.asarray(obstacles, dtype=float).reshape(-1, 3),
+        obstacles=obstacles,
         auv_starts_xy=starts,
         start_heading_rad=scenario.start_heading_rad,
         duration_s=float(duration),
@@ -577,27 +774,28 @@ def scenario_to_dict(s: Scenario) -> dict:
 
 
 def scenario_from_dict(d, source: str = "<dict>") -> Scenario:
-    """Scenario from a JSON-schema dict; ValueError names source, field and what is allowed."""
+    """Scenario from a JSON-schema dict; ValueError names source, field, value and what is allowed."""
 
     def fail(field_name: str, what: str):
         raise ValueError(f"{source}: field '{field_name}' {what}")
 
     if not isinstance(d, dict):
         raise ValueError(f"{source}: a scenario must be a JSON object {{...}}; got {type(d).__name__}")
-    unknown = sorted(set(d) - set(_ALLOWED_KEYS))
+    unknown = sorted((_show(k) if not isinstance(k, str) else k) for k in d if k not in _ALLOWED_KEYS or
+                     not isinstance(k, str))
     if unknown:
         fail(unknown[0], f"is not a scenario field; allowed fields: {', '.join(_ALLOWED_KEYS)}")
     for required in ("name", "target_path"):
         if required not in d:
             fail(required, "is required")
     if not isinstance(d["name"], str) or not d["name"].strip():
-        fail("name", f"must be a non-empty string; got {d['name']!r}")
+        fail("name", f"must be a non-empty string; got {_show(d['name'])}")
 
     path = _points_field(d["target_path"], "target_path", fail)
     if len(path) < 2:
         fail("target_path", f"needs at least 2 points [x, y]; got {len(path)}")
     if polyline_length(path) <= 0.0:
-        fail("target_path", "has zero length (all points coincide)")
+        fail("target_path", "has zero length (all points coincide); allowed: a length > 0 m")
 
     speed = _number_field(d.get("target_speed_mps", DEFAULT_TARGET_SPEED_MPS), "target_speed_mps", fail)
     if not 0.0 < speed <= V_MAX_MPS:
@@ -605,13 +803,14 @@ def scenario_from_dict(d, source: str = "<dict>") -> Scenario:
 
     raw_obstacles = d.get("obstacles", [])
     if not isinstance(raw_obstacles, list):
-        fail("obstacles", 'must be a list of {"center": [x, y], "radius_m": r}')
+        fail("obstacles", f'must be a list of {{"center": [x, y], "radius_m": r}}; got {_show(raw_obstacles)}')
     obstacles = []
     for i, ob in enumerate(raw_obstacles):
         where = f"obstacles[{i}]"
         if not isinstance(ob, dict):
-            fail(where, 'must be an object {"center": [x, y], "radius_m": r}')
-        extra = sorted(set(ob) - set(_OBSTACLE_KEYS))
+            fail(where, f'must be an object {{"center": [x, y], "radius_m": r}}; got {_show(ob)}')
+        extra = sorted((_show(k) if not isinstance(k, str) else k) for k in ob if k not in _OBSTACLE_KEYS or
+                       not isinstance(k, str))
         if extra:
             fail(f"{where}.{extra[0]}", f"is not an obstacle field; allowed: {', '.join(_OBSTACLE_KEYS)}")
         for key in _OBSTACLE_KEYS:
@@ -619,8 +818,8 @@ def scenario_from_dict(d, source: str = "<dict>") -> Scenario:
                 fail(f"{where}.{key}", "is required")
         cx, cy = _point_field(ob["center"], f"{where}.center", fail)
         r = _number_field(ob["radius_m"], f"{where}.radius_m", fail)
-        if r <= 0.0:
-            fail(f"{where}.radius_m", f"must be > 0 m; got {r}")
+        if not 0.0 < r <= MAX_COORDINATE_M:
+            fail(f"{where}.radius_m", f"must be in (0, {MAX_COORDINATE_M:g}] m; got {r}")
         obstacles.append((cx, cy, r))
 
     starts = None
@@ -633,61 +832,102 @@ def scenario_from_dict(d, source: str = "<dict>") -> Scenario:
     duration = None
     if "duration_s" in d:
         duration = _number_field(d["duration_s"], "duration_s", fail)
-        if duration <= 0.0:
-            fail("duration_s", f"must be > 0 s; got {duration}")
+        if not 0.0 < duration <= MAX_EPISODE_DURATION_S:
+            fail("duration_s", f"must be in (0, {MAX_EPISODE_DURATION_S:g}] s; got {duration}")
     description = d.get("description", "")
     if not isinstance(description, str):
-        fail("description", "must be a string")
+        fail("description", f"must be a string; got {_show(description)}")
     generator = d.get("generator")
-    if generator is not None and generator not in GENERATORS:
-        fail("generator", f"must be one of {', '.join(GENERATORS)} (or left out); got {generator!r}")
+    if generator is not None and not (isinstance(generator, str) and generator in GENERATORS):
+        fail("generator", f"must be one of {', '.join(GENERATORS)} (or left out); got {_show(generator)}")
 
-    return Scenario(
-        name=d["name"],
-        target_path_xy=np.array(path),
-        obstacles=np.array(obstacles, dtype=float).reshape(-1, 3),
-        target_speed_mps=speed,
-        auv_starts_xy=None if starts is None else np.array(starts),
-        start_heading_rad=heading,
-        duration_s=duration,
-        description=description,
-        generator=generator,
-    )
+    try:
+        return Scenario(
+            name=d["name"],
+            target_path_xy=np.array(path),
+            obstacles=np.array(obstacles, dtype=float).reshape(-1, 3),
+            target_speed_mps=speed,
+            auv_starts_xy=None if starts is None else np.array(starts),
+            start_heading_rad=heading,
+            duration_s=duration,
+            description=description,
+            generator=generator,
+        )
+    except ValueError as e:  # the geometry checks: the message names the field
+        raise ValueError(f"{source}: {e}") from None
+
+
+class _HugeInt:
+    """A JSON integer too long to convert (json.loads refuses > 4300 digits)."""
+
+    def __init__(self, digits: int):
+        self.digits = digits
+
+    def __repr__(self) -> str:
+        return f"an integer of {self.digits} digits"
+
+
+def _parse_int(text: str):
+    return int(text) if len(text) <= 1000 else _HugeInt(len(text.lstrip("-")))
 
 
 def _number_field(value, field_name, fail) -> float:
     # bool is an int in Python; "true" for a radius is a typo, not 1.0
+    if isinstance(value, _HugeInt):
+        fail(field_name, f"must be a finite number; got {value!r}")
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        fail(field_name, f"must be a number; got {value!r}")
-    if not math.isfinite(value):
-        fail(field_name, f"must be finite (no NaN or Infinity); got {value}")
-    return float(value)
+        fail(field_name, f"must be a number; got {_show(value)}")
+    try:
+        number = float(value)
+    except OverflowError:  # an int beyond the float range, e.g. 10**400
+        fail(field_name, f"must be a finite number; got {_show(value)} (beyond the float range)")
+    if not math.isfinite(number):
+        fail(field_name, f"must be finite (no NaN or Infinity); got {number}")
+    return number
 
 
 def _point_field(value, field_name, fail) -> tuple[float, float]:
     if not isinstance(value, list) or len(value) != 2:
-        fail(field_name, f"must be a point [x, y] in metres; got {value!r}")
-    return _number_field(value[0], field_name, fail), _number_field(value[1], field_name, fail)
+        fail(field_name, f"must be a point [x, y] in metres; got {_show(value)}")
+    x, y = _number_field(value[0], field_name, fail), _number_field(value[1], field_name, fail)
+    if max(abs(x), abs(y)) > MAX_COORDINATE_M:
+        fail(field_name, f"must lie within +-{MAX_COORDINATE_M:g} m; got [{x:g}, {y:g}]")
+    return x, y
 
 
 def _points_field(value, field_name, fail) -> list[tuple[float, float]]:
     if not isinstance(value, list):
-        fail(field_name, "must be a list of [x, y] points in metres")
+        fail(field_name, f"must be a list of [x, y] points in metres; got {_show(value)}")
     return [_point_field(p, f"{field_name}[{i}]", fail) for i, p in enumerate(value)]
 
 
 def load_scenario_json(path) -> Scenario:
     """Scenario from a JSON file (schema in the module docstring).
 
-    Malformed content raises ValueError naming the file, the field and what is
-    allowed; a missing file raises FileNotFoundError.
+    Malformed content (also a binary file, a folder, JSON nested too deep)
+    raises ValueError naming the file, the field and what is allowed; a
+    missing file raises FileNotFoundError naming it.
     """
     path = Path(path)
-    text = path.read_text(encoding="utf-8")
+    if path.is_dir():
+        raise ValueError(f"{path}: is a folder, not a scenario file; allowed: a .json file or a built-in name")
     try:
-        data = json.loads(text)
+        raw = path.read_bytes()
+    except FileNotFoundError:
+        raise FileNotFoundError(f"{path}: no such scenario file") from None
+    except OSError as e:
+        raise ValueError(f"{path}: cannot be read ({e.strerror or e})") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise ValueError(f"{path}: not a text file (byte {e.start} is not UTF-8); "
+                         "allowed: a UTF-8 JSON scenario file") from None
+    try:
+        data = json.loads(text, parse_int=_parse_int)
     except json.JSONDecodeError as e:
         raise ValueError(f"{path}: not valid JSON ({e})") from None
+    except (ValueError, RecursionError) as e:
+        raise ValueError(f"{path}: not valid JSON ({type(e).__name__}: {str(e)[:200]})") from None
     return scenario_from_dict(data, source=str(path))
 
 

@@ -8,6 +8,7 @@ the learners) imports its value from here.  SI units in the names.
 V_MAX_MPS = 2.4  # top commanded speed; the action is [v_des, w_des] in [0, V_MAX] x [-W_MAX, W_MAX]
 W_MAX_RADPS = 1.0  # top commanded turn rate
 DT_S = 0.08  # 12.5 Hz control
+AUV_COLLISION_DISTANCE_M = 1.0  # two AUVs closer than this have collided (SPEC.md)
 TARGET_SPEED_MPS = 1.2  # scenarios 1-5; G1/G2 draw 0.8 to 1.5 m/s
 GENERATED_TARGET_SPEED_MPS = (0.8, 1.5)
 
