@@ -313,3 +313,25 @@ def test_npy_instead_of_npz(tmp_path):
     np.save(path, np.zeros(3))
     with pytest.raises(ValueError, match="single.npy.*npz"):
         EpisodeRecord.load(path)
+
+
+def test_random_bytes_are_not_a_valid_npz_and_no_pickle_hint(tmp_path):
+    path = tmp_path / "noise.npz"
+    path.write_bytes(np.random.default_rng(1).bytes(4000))
+    with pytest.raises(ValueError) as e:
+        EpisodeRecord.load(path)
+    msg = str(e.value)
+    assert str(path) in msg and "not a valid .npz file" in msg
+    assert "unsafely" not in msg and "allow_pickle" not in msg and "pickle" not in msg
+    empty = tmp_path / "empty.npz"
+    empty.write_bytes(b"")
+    with pytest.raises(ValueError, match="empty.npz: not a valid .npz file \\(the file is empty\\)"):
+        EpisodeRecord.load(empty)
+
+
+def test_a_folder_is_reported_as_a_folder(tmp_path):
+    folder = tmp_path / "records.npz"
+    folder.mkdir()
+    with pytest.raises(ValueError, match="records.npz: is a folder, not a file") as e:
+        EpisodeRecord.load(folder)
+    assert "no such file" not in str(e.value)

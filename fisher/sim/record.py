@@ -406,21 +406,41 @@ class RecordBuilder:
         return record
 
 
+_ZIP_MAGICS = (b"PK\x03\x04", b"PK\x05\x06")  # a zip member, an empty zip
+_NPY_MAGIC = b"\x93NUMPY"
+
+
 def read_npz(path: Path, what: str) -> dict[str, np.ndarray]:
     """Every array of the .npz archive at ``path``, never unpickling anything.
 
-    A missing file gives FileNotFoundError; anything unreadable a ValueError
-    naming the file (and the key), ``what`` saying what was expected.
+    A missing file gives FileNotFoundError; a folder, or anything unreadable,
+    a ValueError naming the file (and the key), ``what`` saying what was
+    expected.  A file that does not even start like a zip archive is "not a
+    valid .npz file" (numpy would take it for a pickle and print its hint
+    about loading it unsafely).
     """
+    path = Path(path)
+    if path.is_dir():
+        raise ValueError(f"{path}: is a folder, not a file; expected an .npz archive of an {what}")
     if not path.is_file():
         raise FileNotFoundError(f"{what}: no such file: {path}")
+    try:
+        with open(path, "rb") as f:
+            head = f.read(6)
+    except OSError as e:
+        raise ValueError(f"{path}: cannot be read ({e.strerror or e})") from None
+    if head.startswith(_NPY_MAGIC):
+        raise ValueError(f"{path}: expected an .npz archive of an {what}, found a single .npy array")
+    if not head.startswith(_ZIP_MAGICS):
+        why = "the file is empty" if not head else "it does not start like a zip archive"
+        raise ValueError(f"{path}: not a valid .npz file ({why}); expected an .npz archive of an {what}")
     # np.load and the zip reader raise many kinds of errors on damaged
     # files (BadZipFile, EOFError, zlib.error, ValueError, ...); all of
     # them mean the same thing to the caller: this is not a valid file.
     try:
         npz = np.load(path, allow_pickle=False)
     except Exception as e:
-        raise ValueError(f"{path}: not a readable .npz archive ({type(e).__name__}: {e})") from e
+        raise ValueError(f"{path}: not a valid .npz file ({type(e).__name__}: {e})") from e
     if not isinstance(npz, np.lib.npyio.NpzFile):
         raise ValueError(f"{path}: expected an .npz archive of an {what}, found a single .npy array")
     with npz:
