@@ -11,7 +11,8 @@ import pytest
 from fisher import make_env
 from fisher.eval.metrics import metrics
 from fisher.data.rollout import rollout
-from fisher.experts.apf import APFConfig, APFPolicy, fit_shape, formation_slots
+from fisher.experts.apf import APFConfig, APFPolicy
+from fisher.experts.formation import fit_shape, formation_slots
 from fisher.sim.connectivity import algebraic_connectivity
 from fisher.sim.sonar import pairwise_snr_db
 
@@ -68,9 +69,9 @@ def pair_distances(record):
 
 @pytest.mark.parametrize("n", SIZES)
 def test_formation_holds_d_min_and_the_paper_consistency(n):
-    b, l, b_col = formation_slots(n)
+    b, lat, b_col = formation_slots(n)
     target = n * pairwise_snr_db(14.02)
-    nominal = np.stack([-b, l], axis=1)
+    nominal = np.stack([-b, lat], axis=1)
     column = np.stack([-b_col, np.zeros(n)], axis=1)
     for shape in (nominal, column):
         assert np.hypot(shape[:, 0], shape[:, 1]).min() == pytest.approx(12.0, abs=1e-6)
@@ -82,11 +83,11 @@ def test_formation_holds_d_min_and_the_paper_consistency(n):
 
 
 def test_formation_shapes_are_the_expected_polygons():
-    b, l, b_col = formation_slots(2)
-    assert abs(l[0] - l[1]) == pytest.approx(14.02, abs=1e-6) and b[0] == pytest.approx(b[1])
+    b, lat, b_col = formation_slots(2)
+    assert abs(lat[0] - lat[1]) == pytest.approx(14.02, abs=1e-6) and b[0] == pytest.approx(b[1])
     assert sorted(b_col)[1] - sorted(b_col)[0] == pytest.approx(14.02, abs=1e-6)
-    b, l, _ = formation_slots(4)
-    pts = np.stack([b, l], axis=1)
+    b, lat, _ = formation_slots(4)
+    pts = np.stack([b, lat], axis=1)
     d = np.sort(np.linalg.norm(pts[:, None] - pts[None], axis=-1)[np.triu_indices(4, 1)])
     side = d[:4].mean()
     assert side == pytest.approx(11.8, abs=0.05)  # a square: four sides, two diagonals
@@ -95,8 +96,8 @@ def test_formation_shapes_are_the_expected_polygons():
 
 def test_fit_shape_scales_then_slides():
     lam = 3 * pairwise_snr_db(14.02)
-    b, l = fit_shape([0.0, 1.0, 2.0], [0.0, 0.0, 0.0], 12.0, lam)
-    assert np.hypot(b, l).min() == pytest.approx(12.0) and algebraic_connectivity(np.stack([b, l], 1)) == \
+    b, lat = fit_shape([0.0, 1.0, 2.0], [0.0, 0.0, 0.0], 12.0, lam)
+    assert np.hypot(b, lat).min() == pytest.approx(12.0) and algebraic_connectivity(np.stack([b, lat], 1)) == \
         pytest.approx(lam)
     with pytest.raises(ValueError, match="same place"):
         fit_shape([1.0, 1.0], [0.0, 0.0], 12.0, lam)
@@ -159,9 +160,10 @@ def test_without_the_squeeze_the_formation_crowds_into_the_gap():
 def test_outputs_are_dynamically_feasible(scenario, n):
     record, _, out, psi0 = episode(scenario, n)
     cfg, dt = APFConfig(), record.dt_s
+    lim = make_env(scenario, n, sim="sim1").config.limits
     assert out.shape == (record.n_steps, n, 2) and np.all(np.isfinite(out))
     speed = np.hypot(out[..., 0], out[..., 1])
-    assert speed.max() <= cfg.v_max_mps
+    assert speed.max() <= lim.v_max_mps
     assert np.all(record.extras["action_clip_count"] == 0)
     assert np.abs(np.diff(speed, axis=0)).max() <= cfg.accel_max_mps2 * dt + 1e-9
     assert speed[0].max() <= cfg.accel_max_mps2 * dt + 1e-9  # the AUVs start at rest
@@ -171,7 +173,7 @@ def test_outputs_are_dynamically_feasible(scenario, n):
         for k in np.flatnonzero(speed[:, i] > 1e-9):
             psi = math.atan2(out[k, i, 1], out[k, i, 0])
             turn = abs((psi - last_psi + math.pi) % (2 * math.pi) - math.pi)
-            assert turn <= cfg.w_max_radps * dt * (k - last_k) + 1e-9, (i, k)
+            assert turn <= lim.w_max_radps * dt * (k - last_k) + 1e-9, (i, k)
             last_psi, last_k = psi, k
 
 
@@ -188,6 +190,28 @@ def test_unicycle_mode_gives_commands_inside_the_box():
     assert metrics(record)["danger_time_s"] == 0.0
 
 
+@pytest.mark.parametrize("action_mode", ["velocity", "unicycle"])
+@pytest.mark.parametrize("v_max, w_max", [(1.6, 0.4), (3.0, 1.5)])
+def test_the_limits_are_the_envs(action_mode, v_max, w_max):
+    # A slower, less agile vehicle than Table I's, and a faster one: the expert keeps to the
+    # env's box (it has no limits of its own), and the env never has to clip.
+    env = make_env("3", 2, sim="sim1", action_mode=action_mode, v_max_mps=v_max, w_max_radps=w_max)
+    rec_policy = Recorder(APFPolicy())
+    record = rollout(env, rec_policy, seed=0)
+    out = np.array(rec_policy.outputs)
+    pol = rec_policy.policy
+    assert (pol.v_max, pol.w_max, pol.dt_s) == (v_max, w_max, env.config.dt_s)
+    speed = np.hypot(out[..., 0], out[..., 1]) if action_mode == "velocity" else out[..., 0]
+    assert speed.max() <= v_max
+    if action_mode == "unicycle":
+        assert np.abs(out[..., 1]).max() <= w_max + 1e-12
+    if v_max < 2.4:  # the tighter box is reached, so it is the one enforced
+        assert speed.max() > 0.9 * v_max
+        assert action_mode == "velocity" or np.abs(out[..., 1]).max() > 0.9 * w_max
+    assert np.all(record.extras["action_clip_count"] == 0)
+    assert record.termination_reason == "time_limit"
+
+
 def test_squeeze_is_recorded_and_used_only_near_obstacles():
     record, _, _, _ = episode("1", 2)
     sq = record.extras["apf_squeeze"]
@@ -200,8 +224,9 @@ def test_squeeze_is_recorded_and_used_only_near_obstacles():
 
 
 @pytest.mark.parametrize("field, value", [
-    ("d_min_m", 0.0), ("pair_spacing_m", -14.0), ("gain_per_s", float("nan")), ("v_max_mps", float("inf")),
-    ("w_max_radps", 0.0), ("accel_max_mps2", -0.5), ("turn_speed_mps", "fast"), ("morph_speed_mps", 0.0),
+    ("d_min_m", 0.0), ("pair_spacing_m", -14.0), ("gain_per_s", float("nan")),
+    ("obstacle_influence_m", float("inf")), ("accel_max_mps2", -0.5), ("turn_speed_mps", "fast"),
+    ("morph_speed_mps", 0.0),
     ("slot_clearance_m", -1.0), ("lookahead_margin_s", -2.0), ("auv_separation_m", -5.0),
     ("squeeze_levels", 1), ("squeeze_levels", 2.5), ("squeeze_period_s", 0.0), ("heading_window_m", 0.0),
     ("obstacle_keep_m", 11.0), ("correction_max_mps", True),
@@ -209,6 +234,12 @@ def test_squeeze_is_recorded_and_used_only_near_obstacles():
 def test_bad_config_raises_naming_the_field(field, value):
     with pytest.raises(ValueError, match=field):
         APFConfig(**{field: value})
+
+
+def test_the_config_has_no_limits_of_its_own():
+    # The action box is the env's alone (env.config.limits), so it cannot disagree with it.
+    with pytest.raises(TypeError):
+        APFConfig(v_max_mps=2.0)
 
 
 def test_policy_needs_a_config_and_a_reset():
