@@ -55,13 +55,13 @@ scenario_like = st.fixed_dictionaries(
     {}, optional={**field_values, "extra": json_like})
 
 
-def _check(call):
-    """call() returns, or raises ValueError with a non-empty message."""
+def _check(call, allowed=(ValueError,)):
+    """call() returns, or raises ValueError (or ``allowed``) with a one-line message."""
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # a randomised path near an obstacle may warn: allowed
             return call()
-    except ValueError as e:
+    except allowed as e:
         assert str(e).strip(), "a ValueError needs a message"
         assert "\n" not in str(e)
         return None
@@ -128,3 +128,27 @@ def test_nan_and_huge_numbers_in_every_numeric_field():
     for key in ("target_speed_mps", "start_heading_rad", "duration_s"):
         for bad in (math.nan, math.inf, 10 ** 400, -(10 ** 5000)):
             assert _check(lambda: scenario_from_dict({**base, key: bad})) is None
+
+
+@SETTINGS
+@given(st.fixed_dictionaries({}, optional={
+    "path_jitter_m": scalars, "deviation_prob": scalars, "deviation_amplitude_m": scalars,
+    "obstacle_jitter_m": scalars, "obstacle_radius_range_m": st.one_of(st.tuples(numbers, numbers), json_like),
+    "target_speed_range_mps": st.one_of(st.tuples(numbers, numbers), json_like)}))
+def test_randomization_config(kw):
+    from fisher.sim.scenarios import RandomizationConfig
+
+    cfg = _check(lambda: RandomizationConfig(**kw))
+    if cfg is not None:  # an accepted randomisation gives layouts (or a ValueError naming the problem)
+        _check(lambda: sample_layout(get_scenario("3"), 3, np.random.default_rng(1), randomize=True,
+                                     randomization=cfg))
+
+
+@SETTINGS
+@given(st.one_of(json_like, st.integers(min_value=-(10 ** 400), max_value=10 ** 400)))
+def test_get_scenario_and_n_agents(value):
+    # a string with "/" or ending in ".json" is a path: missing files are FileNotFoundError
+    _check(lambda: get_scenario(value) if not isinstance(value, (dict, list)) else None,
+           (ValueError, FileNotFoundError))
+    _check(lambda: get_scenario(f"{value}/x.json"), (ValueError, FileNotFoundError))
+    _check(lambda: get_scenario("3").start_positions(value))

@@ -650,3 +650,25 @@ def test_kernel_reads_nan_padded_paths_of_fewer_points():
             break
     assert r1[3][0] and r2[3][0]  # both truncated at the end of the path
     np.testing.assert_allclose(padded.tgt_pos[0], plain.path[0, -1])
+
+
+def test_an_episode_on_a_finely_drawn_path_lasts_as_drawn():
+    """End to end: the episode on a zigzag of 1 m legs (more than 1024 points needed)
+    lasts drawn length / speed, and the target ends where the drawing ends."""
+    from fisher.sim.batch import BatchEnv
+    from fisher.sim.config import config_with_overrides
+
+    heading = np.radians(30.0) * np.where(np.arange(400) % 2, 1.0, -1.0)
+    path = np.vstack([[0.0, 0.0], np.cumsum(np.column_stack([np.cos(heading), np.sin(heading)]), axis=0)])
+    s = Scenario("zigzag", path, np.zeros((0, 3)))
+    env = BatchEnv(s, 2, 1, config_with_overrides("sim1", {"lost_time_s": 3600.0}))
+    env.reset(seed=0)
+    steps = 0
+    while True:
+        _, _, term, trunc, _ = env.step(np.zeros((1, 2, 2)))
+        steps += 1
+        if term[0] or trunc[0]:
+            break
+    assert trunc[0]
+    assert steps == pytest.approx(400.0 / 1.2 / DT_S, rel=1e-3)
+    np.testing.assert_allclose(env.tgt_pos[0], path[-1], atol=1e-9)

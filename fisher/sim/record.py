@@ -420,14 +420,16 @@ def read_npz(path: Path, what: str) -> dict[str, np.ndarray]:
     about loading it unsafely).
     """
     path = Path(path)
-    if path.is_dir():
-        raise ValueError(f"{path}: is a folder, not a file; expected an .npz archive of an {what}")
-    if not path.is_file():
-        raise FileNotFoundError(f"{what}: no such file: {path}")
     try:
+        if path.is_dir():
+            raise ValueError(f"{path}: is a folder, not a file; expected an .npz archive of an {what}")
+        if path.exists() and not path.is_file():
+            raise ValueError(f"{path}: not a regular file; expected an .npz archive of an {what}")
         with open(path, "rb") as f:
             head = f.read(6)
-    except OSError as e:
+    except FileNotFoundError:
+        raise FileNotFoundError(f"{what}: no such file: {path}") from None
+    except OSError as e:  # e.g. a name too long, no permission
         raise ValueError(f"{path}: cannot be read ({e.strerror or e})") from None
     if head.startswith(_NPY_MAGIC):
         raise ValueError(f"{path}: expected an .npz archive of an {what}, found a single .npy array")

@@ -141,16 +141,30 @@ class RandomizationConfig:
     target_speed_range_mps: tuple[float, float] = GENERATED_TARGET_SPEED_MPS
 
     def __post_init__(self):
+        def real(name, value) -> float:
+            try:
+                v = _as_float(value, f"RandomizationConfig.{name}")
+            except ValueError:
+                v = math.nan
+            if not math.isfinite(v):
+                raise ValueError(f"RandomizationConfig.{name} must be a finite number; got {_show(value)}")
+            return v
+
+        def pair(name) -> tuple[float, float]:
+            value = getattr(self, name)
+            if not isinstance(value, (tuple, list)) or len(value) != 2:
+                raise ValueError(f"RandomizationConfig.{name} must be a pair (lo, hi); got {_show(value)}")
+            return real(name, value[0]), real(name, value[1])
+
         for name in ("path_jitter_m", "deviation_amplitude_m", "obstacle_jitter_m"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v >= 0.0):
-                raise ValueError(f"RandomizationConfig.{name} must be finite and >= 0; got {v}")
-        if not 0.0 <= self.deviation_prob <= 1.0:
+            if not real(name, getattr(self, name)) >= 0.0:
+                raise ValueError(f"RandomizationConfig.{name} must be finite and >= 0; got {getattr(self, name)}")
+        if not 0.0 <= real("deviation_prob", self.deviation_prob) <= 1.0:
             raise ValueError(f"RandomizationConfig.deviation_prob must be in [0, 1]; got {self.deviation_prob}")
-        lo, hi = self.obstacle_radius_range_m
-        if not (0.0 < lo <= hi and math.isfinite(hi)):
+        lo, hi = pair("obstacle_radius_range_m")
+        if not (0.0 < lo <= hi <= MAX_COORDINATE_M):
             raise ValueError(f"RandomizationConfig.obstacle_radius_range_m must be 0 < lo <= hi; got {(lo, hi)}")
-        lo, hi = self.target_speed_range_mps
+        lo, hi = pair("target_speed_range_mps")
         if not (0.0 < lo <= hi <= V_MAX_MPS):
             raise ValueError(
                 f"RandomizationConfig.target_speed_range_mps must be 0 < lo <= hi <= {V_MAX_MPS}; got {(lo, hi)}"
@@ -434,15 +448,15 @@ def default_start_positions(target_start_xy, heading_rad: float, n_agents: int) 
 
 def _check_n_agents(n_agents, stored_starts) -> int:
     if isinstance(n_agents, bool) or not isinstance(n_agents, (int, np.integer)):
-        raise ValueError(f"n_agents must be an integer >= 2; got {n_agents!r}")
+        raise ValueError(f"n_agents must be an integer >= 2; got {_show(n_agents)}")
     n = int(n_agents)
     if n < 2:
         raise ValueError(f"n_agents must be >= 2 (a multi-AUV team); got {n}")
     stored = 0 if stored_starts is None else stored_starts.shape[0]
     if n > MAX_DEFAULT_AUVS and n > stored:
         raise ValueError(
-            f"n_agents = {n}: the default start rule places 2 to {MAX_DEFAULT_AUVS} AUVs; "
-            f"give the scenario at least {n} auv_starts for more"
+            f"n_agents = {_show(n)}: the default start rule places 2 to {MAX_DEFAULT_AUVS} AUVs; "
+            f"give the scenario at least {_show(n)} auv_starts for more"
         )
     return n
 
@@ -480,6 +494,11 @@ def _frozen_points(value, field_name: str) -> np.ndarray:
                          f"got {_fmt_point(a[i])}")
     a.setflags(write=False)
     return a
+
+
+def _label(key) -> str:
+    """A dict key as it may appear in a one-line message: plain names as they are, others as repr."""
+    return key if isinstance(key, str) and key.isidentifier() else _show(key)
 
 
 def _show(value, limit: int = 80) -> str:
@@ -781,8 +800,7 @@ def scenario_from_dict(d, source: str = "<dict>") -> Scenario:
 
     if not isinstance(d, dict):
         raise ValueError(f"{source}: a scenario must be a JSON object {{...}}; got {type(d).__name__}")
-    unknown = sorted((_show(k) if not isinstance(k, str) else k) for k in d if k not in _ALLOWED_KEYS or
-                     not isinstance(k, str))
+    unknown = sorted(_label(k) for k in d if not (isinstance(k, str) and k in _ALLOWED_KEYS))
     if unknown:
         fail(unknown[0], f"is not a scenario field; allowed fields: {', '.join(_ALLOWED_KEYS)}")
     for required in ("name", "target_path"):
@@ -809,8 +827,7 @@ def scenario_from_dict(d, source: str = "<dict>") -> Scenario:
         where = f"obstacles[{i}]"
         if not isinstance(ob, dict):
             fail(where, f'must be an object {{"center": [x, y], "radius_m": r}}; got {_show(ob)}')
-        extra = sorted((_show(k) if not isinstance(k, str) else k) for k in ob if k not in _OBSTACLE_KEYS or
-                       not isinstance(k, str))
+        extra = sorted(_label(k) for k in ob if not (isinstance(k, str) and k in _OBSTACLE_KEYS))
         if extra:
             fail(f"{where}.{extra[0]}", f"is not an obstacle field; allowed: {', '.join(_OBSTACLE_KEYS)}")
         for key in _OBSTACLE_KEYS:
@@ -909,13 +926,15 @@ def load_scenario_json(path) -> Scenario:
     missing file raises FileNotFoundError naming it.
     """
     path = Path(path)
-    if path.is_dir():
-        raise ValueError(f"{path}: is a folder, not a scenario file; allowed: a .json file or a built-in name")
     try:
+        if path.is_dir():
+            raise ValueError(f"{path}: is a folder, not a scenario file; allowed: a .json file or a built-in name")
+        if path.exists() and not path.is_file():
+            raise ValueError(f"{path}: not a regular file; allowed: a .json scenario file")
         raw = path.read_bytes()
     except FileNotFoundError:
         raise FileNotFoundError(f"{path}: no such scenario file") from None
-    except OSError as e:
+    except OSError as e:  # e.g. a name too long, no permission
         raise ValueError(f"{path}: cannot be read ({e.strerror or e})") from None
     try:
         text = raw.decode("utf-8")
@@ -947,7 +966,7 @@ def get_scenario(name_or_path) -> Scenario:
     if isinstance(name_or_path, Path):
         return load_scenario_json(name_or_path)
     if isinstance(name_or_path, (int, np.integer)) and not isinstance(name_or_path, bool):
-        name_or_path = str(int(name_or_path))
+        name_or_path = str(int(name_or_path)) if abs(int(name_or_path)) < 10 ** 6 else _show(int(name_or_path))
     if isinstance(name_or_path, str):
         if name_or_path.lower().endswith(".json") or "/" in name_or_path or "\\" in name_or_path:
             return load_scenario_json(name_or_path)
@@ -957,7 +976,7 @@ def get_scenario(name_or_path) -> Scenario:
         if canonical is not None:
             return _load_builtin(canonical)
     raise ValueError(
-        f"scenario: unknown scenario {name_or_path!r}; allowed: {', '.join(_BUILTIN_NAMES)} "
+        f"scenario: unknown scenario {_show(name_or_path)}; allowed: {', '.join(_BUILTIN_NAMES)} "
         "(also 'scenario1', 'g1', ...) or a path to a .json file"
     )
 
