@@ -16,6 +16,7 @@ folder is created only once the inputs are valid.
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 from pathlib import Path
 
@@ -102,6 +103,13 @@ def _check_env(scenario, n_agents: int, sim: str, **overrides):
         raise UsageError(f"environment: {e}") from None
 
 
+def _file_label(spec: str) -> str:
+    """A file-name-safe label of a policy spec: ``madac:/runs/x`` -> ``madac-x``."""
+    name, _, arg = spec.partition(":")
+    text = f"{name}-{Path(arg).name}" if arg else name
+    return re.sub(r"[^A-Za-z0-9._-]+", "_", text)[:60]
+
+
 def _make_out(out: Path) -> Path:
     out.mkdir(exist_ok=True)
     return out
@@ -172,7 +180,7 @@ def cmd_demos(args) -> int:
     # Diversity (Section V-B): path jitter, deviations, obstacle jitter and radius, target speed.
     env = _check_env(scenario, args.agents, "sim2", randomize=not args.nominal)
     seeds = range(args.seed, args.seed + args.episodes)
-    name = f"demos_{scenario.name}_n{args.agents}_{spec.replace(':', '-')}.npz"
+    name = f"demos_{scenario.name}_n{args.agents}_{_file_label(spec)}.npz"
     _make_out(out)
     try:
         # The file is rewritten after every episode: an interrupt keeps the episodes done.
@@ -207,8 +215,9 @@ def cmd_compare(args) -> int:
     rows, firsts = {}, []
     _make_out(out)
     (out / "records").mkdir(exist_ok=True)
-    for spec, policy in zip(specs, policies):
-        label = spec.replace(":", "-")
+    labels = [_file_label(spec) for spec in specs]
+    labels = [f"{lab}-{k}" if labels.count(lab) > 1 else lab for k, lab in enumerate(labels)]
+    for spec, policy, label in zip(specs, policies, labels):
         per_ep = []
         for seed in seeds:
             rec = rollout(env, policy, seed=seed, progress=not args.quiet)

@@ -1,0 +1,143 @@
+"""MADAC end to end on quick settings: it imitates a synthetic expert, resumes exactly, refuses bad input."""
+import numpy as np
+import pytest
+import torch
+
+from fisher import make_env
+from fisher.cli import main
+from fisher.data.dataset import load_dataset, record_dataset
+from fisher.learn import train as train_module
+from fisher.learn.checkpoint import load_checkpoint
+from fisher.learn.discriminator import DiscriminatorConfig
+from fisher.learn.evaluate import NormalisedReward
+from fisher.learn.madac import MADACConfig
+from fisher.learn.policy import load_policy
+from fisher.learn.sac import SACConfig
+from fisher.learn.train import TrainConfig, train
+from fisher.policies import make_policy
+
+REFERENCE = NormalisedReward(random=-3000.0, expert=-50.0)
+EXPERT_ACTION = [2.0, -0.5]  # far from the action box's centre [1.2, 0], where an untrained actor starts
+
+
+class ConstantPolicy:
+    """A synthetic expert: every AUV commands the same (v, w)."""
+
+    name = "constant"
+
+    def __init__(self, action):
+        self.action = np.asarray(action, float)
+
+    def reset(self, env):
+        self.n = env.n_agents
+
+    def act(self, obs, world):
+        return np.tile(self.action, (self.n, 1))
+
+
+@pytest.fixture(scope="module")
+def constant_demos(tmp_path_factory):
+    path = tmp_path_factory.mktemp("demos") / "constant.npz"
+    record_dataset(make_env("1", 2, sim="sim2"), ConstantPolicy(EXPERT_ACTION), [0, 1], scenario="1", expert="pursuit",
+                   randomize=False, path=path, progress=False)
+    return path
+
+
+def _quick(hidden=32, batch=64, lr=3e-4, gamma=0.99, alpha=1.0, **train_kw):
+    learner = MADACConfig(sac=SACConfig(hidden=hidden, batch_size=batch, lr=lr, gamma=gamma, initial_alpha=alpha),
+                          disc=DiscriminatorConfig(hidden=hidden, lr=lr))
+    kw = dict(episodes=4, n_envs=4, warmup_steps=200, updates_per_step=1, eval_every=2, checkpoint_every=2,
+              eval_episodes=1, randomize=False)
+    kw.update(train_kw)
+    return learner, TrainConfig(**kw)
+
+
+def test_madac_recovers_a_synthetic_experts_actions(constant_demos, tmp_path):
+    torch.manual_seed(0)
+    # With gamma = 0 the critic learns D's reward itself, so the actor's optimum is the action
+    # where D rates the expert most likely: the expert's own.  (With gamma > 0 the learner also
+    # trades actions for the states they lead to, and need not copy a per-step action exactly.)
+    # The machinery is the full one: D -> reward -> twin critics -> actor, absorbing states and all.
+    learner, cfg = _quick(lr=1e-3, gamma=0.0, alpha=0.05, episodes=16, updates_per_step=4, eval_every=16,
+                          checkpoint_every=16)
+    train(learner, cfg, constant_demos, tmp_path / "run", reference=REFERENCE, progress=False)
+    policy = load_policy(tmp_path / "run")
+    policy.reset(make_env("1", 2, sim="sim2"))
+    # The learned (deterministic) actions on every state the expert visited.
+    states = np.concatenate([r.extras["observations"][:-1] for r in load_dataset(constant_demos).episodes])
+    acts = np.stack([policy.act(o, None) for o in states[::5]])
+    err = np.median(np.abs(acts - EXPERT_ACTION), axis=(0, 1))  # (speed, turn rate)
+    # The untrained actor's error, on the same states, for scale.
+    for p in policy.actor.parameters():
+        p.data.normal_(0, 0.1)
+    untrained = np.median(np.abs(np.stack([policy.act(o, None) for o in states[::5]]) - EXPERT_ACTION), axis=(0, 1))
+    assert np.all(untrained > [0.6, 0.3]), untrained
+    assert np.all(err < 0.5 * untrained), (err, untrained)
+
+
+def test_resume_equals_uninterrupted(constant_demos, tmp_path, monkeypatch):
+    learner, cfg = _quick(hidden=16, batch=32)
+    full = train(learner, cfg, constant_demos, tmp_path / "full", reference=REFERENCE, progress=False)
+
+    real_save, calls = train_module.save_checkpoint, []
+
+    def save_then_interrupt(*args, **kwargs):
+        real_save(*args, **kwargs)
+        calls.append(1)
+        if len(calls) == 1:
+            raise KeyboardInterrupt  # as if Ctrl-C hit right after the first checkpoint
+
+    monkeypatch.setattr(train_module, "save_checkpoint", save_then_interrupt)
+    with pytest.raises(KeyboardInterrupt):
+        train(learner, cfg, constant_demos, tmp_path / "cut", reference=REFERENCE, progress=False)
+    monkeypatch.setattr(train_module, "save_checkpoint", real_save)
+    _, meta = load_checkpoint(tmp_path / "cut" / "checkpoint.safetensors", "madac-training")
+    assert meta["counters"]["episodes"] < cfg.episodes  # it really stopped part-way
+    resumed = train(None, None, None, tmp_path / "cut", resume=True, progress=False)
+
+    drop = lambda rows: [{k: v for k, v in r.items() if k != "wall_s"} for r in rows]  # noqa: E731
+    assert drop(resumed) == drop(full)
+    a, _ = load_checkpoint(tmp_path / "full" / "policy.safetensors", "policy")
+    b, _ = load_checkpoint(tmp_path / "cut" / "policy.safetensors", "policy")
+    assert a.keys() == b.keys()
+    for k in a:
+        np.testing.assert_array_equal(a[k], b[k])
+
+
+def test_a_run_folder_is_not_overwritten_and_demos_must_match(constant_demos, tmp_path):
+    learner, cfg = _quick(hidden=16, batch=32, episodes=2, eval_every=2)
+    (tmp_path / "taken").mkdir()
+    (tmp_path / "taken" / "x").write_text("keep me")
+    with pytest.raises(ValueError, match="not empty"):
+        train(learner, cfg, constant_demos, tmp_path / "taken", reference=REFERENCE, progress=False)
+    assert (tmp_path / "taken" / "x").read_text() == "keep me"
+    _, cfg3 = _quick(hidden=16, batch=32, n_agents=3)
+    with pytest.raises(ValueError, match="demonstrations: 2 AUVs"):
+        train(learner, cfg3, constant_demos, tmp_path / "n3", reference=REFERENCE, progress=False)
+
+
+def test_cli_train_refuses_bad_input_before_any_work(constant_demos, tmp_path, capsys):
+    (tmp_path / "full").mkdir()
+    (tmp_path / "full" / "f").write_text("x")
+    cases = [
+        (["train", "madac", "--demos", str(constant_demos), "--out", str(tmp_path / "full")], "not empty"),
+        (["train", "madac", "--demos", str(constant_demos), "--agents", "3", "--out", str(tmp_path / "a")], "N = 2"),
+        (["train", "madac", "--demos", str(tmp_path / "none.npz"), "--out", str(tmp_path / "b")], "none.npz"),
+        (["train", "madac", "--resume", str(tmp_path / "full")], "checkpoint"),
+        (["train", "madac", "--out", str(tmp_path / "c")], "--demos"),
+        (["simulate", "--policy", f"madac:{tmp_path / 'nothing'}", "--out", str(tmp_path / "d")], "madac"),
+    ]
+    for argv, message in cases:
+        assert main(argv) == 2, argv
+        assert message in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["full"]
+
+
+def test_a_trained_policy_runs_through_the_cli_like_an_expert(constant_demos, tmp_path):
+    learner, cfg = _quick(hidden=16, batch=32, episodes=2, eval_every=2, checkpoint_every=2)
+    train(learner, cfg, constant_demos, tmp_path / "run", reference=REFERENCE, progress=False)
+    assert make_policy(f"madac:{tmp_path / 'run'}").name.startswith("madac:")
+    assert main(["compare", "--scenario", "1", "--agents", "2", "--controllers", f"pursuit,madac:{tmp_path / 'run'}",
+                 "--episodes", "1", "--out", str(tmp_path / "cmp"), "--quiet"]) == 0
+    rows = (tmp_path / "cmp" / "metrics.csv").read_text().splitlines()
+    assert len(rows) == 3 and rows[2].startswith("madac:")
