@@ -28,6 +28,11 @@ def _batch(n, d, seed=0):
             "env_reward": torch.randn(n, B, generator=g)}
 
 
+def _rate(benchmark, key: str, per_call: float) -> None:
+    if benchmark.stats is not None:  # None under --benchmark-disable
+        benchmark.extra_info[key] = per_call / benchmark.stats.stats.mean
+
+
 @pytest.fixture(autouse=True)
 def _threads():
     before = torch.get_num_threads()
@@ -40,7 +45,7 @@ def test_sac_update_n4_batched(benchmark):
     sac = SAC(4, 17, LOW, HIGH)
     batch = _batch(4, 17)
     benchmark.pedantic(lambda: sac.update(batch, batch["env_reward"]), rounds=200, warmup_rounds=10)
-    benchmark.extra_info["updates_per_s"] = 1.0 / benchmark.stats.stats.mean
+    _rate(benchmark, "updates_per_s", 1.0)
 
 
 def test_sac_update_n4_as_four_separate_learners(benchmark):
@@ -51,7 +56,7 @@ def test_sac_update_n4_as_four_separate_learners(benchmark):
         for s, b in zip(sacs, batches):
             s.update(b, b["env_reward"])
     benchmark.pedantic(four, rounds=100, warmup_rounds=5)
-    benchmark.extra_info["updates_per_s"] = 1.0 / benchmark.stats.stats.mean
+    _rate(benchmark, "updates_per_s", 1.0)
 
 
 @pytest.mark.parametrize("centralised", [True, False])
@@ -69,7 +74,7 @@ def test_madac_update(benchmark, n):
     learner = MADAC(n, d, LOW, HIGH, scaler)
     p, e = _batch(n, d + 1, 1), _batch(n, d + 1, 2)
     benchmark.pedantic(lambda: learner.update(p, e), rounds=100, warmup_rounds=5)
-    benchmark.extra_info["updates_per_s"] = 1.0 / benchmark.stats.stats.mean
+    _rate(benchmark, "updates_per_s", 1.0)
 
 
 @pytest.mark.parametrize("n", [2, 3, 4])
@@ -83,4 +88,4 @@ def test_training_env_step_with_actor(benchmark, n):
     def step():
         state["obs"] = env.step(learner.act(state["obs"]))[0]
     benchmark.pedantic(step, rounds=500, warmup_rounds=10)
-    benchmark.extra_info["env_steps_per_s"] = 4 / benchmark.stats.stats.mean
+    _rate(benchmark, "env_steps_per_s", 4)
