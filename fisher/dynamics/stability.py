@@ -24,9 +24,10 @@ the sway speed at which the hull settles in that turn
     continuous-time test "closed-loop eigenvalue times dt inside the stability
     region" misses the hold: inside an RK4 period the held thrust no longer
     cancels the quadratic yaw damping, and RK4 diverges near 0.3 s where that
-    test allows 0.8 s.)  Position and heading are exact integrators
-    (eigenvalue 1) when the restoring terms g_* are zero; the test is then on
-    the (u, v, r) block, otherwise on the whole 6 x 6 map.
+    test allows 0.76 s; for Euler it allows 0.54 s, and Euler diverges near
+    0.37 s, see (b).)  Position and heading are exact integrators (eigenvalue
+    1) when the restoring terms g_* are zero; the test is then on the
+    (u, v, r) block, otherwise on the whole 6 x 6 map.
 (b) The envelope stays the envelope.  One step from any trim state of the
     envelope (v = v_eq), under any command of a 5 x 5 grid over the action
     box, ends with a surge speed and a turn rate the thrusters can hold (u
