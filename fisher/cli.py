@@ -275,7 +275,7 @@ def cmd_train(args) -> int:
                           n_envs=args.n_envs, warmup_steps=args.warmup_steps, updates_per_step=args.updates_per_step,
                           eval_every=args.eval_every, eval_episodes=args.eval_episodes,
                           checkpoint_every=args.checkpoint_every, torch_threads=args.threads,
-                          randomize=not args.nominal)
+                          randomize=not args.nominal, bc_steps=args.bc_steps)
         learner = MADACConfig(sac=SACConfig(hidden=args.hidden), disc=DiscriminatorConfig(
             hidden=args.hidden, centralised=args.algorithm == "madac"))
     except (ValueError, OSError) as e:
@@ -360,6 +360,8 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--threads", type=_int_in("--threads", 1, 65), default=1, help="torch threads")
     t.add_argument("--hidden", type=_int_in("--hidden", 8, 4097), default=128, help="hidden units of every MLP")
     t.add_argument("--nominal", action="store_true", help="train on the nominal layout (default: randomised)")
+    t.add_argument("--bc-steps", type=_int_in("--bc-steps", 0, 10 ** 7), default=0,
+                   help="behaviour-cloning warm start of the actors, in gradient steps (not in the paper; default 0)")
     t.add_argument("--quiet", action="store_true")
     t.set_defaults(func=cmd_train)
     c = sub.add_parser("scenarios", help="list the built-in scenarios")

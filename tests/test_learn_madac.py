@@ -141,3 +141,19 @@ def test_a_trained_policy_runs_through_the_cli_like_an_expert(constant_demos, tm
                  "--episodes", "1", "--out", str(tmp_path / "cmp"), "--quiet"]) == 0
     rows = (tmp_path / "cmp" / "metrics.csv").read_text().splitlines()
     assert len(rows) == 3 and rows[2].startswith("madac:")
+
+
+def test_behaviour_cloning_warm_start_fits_the_expert_actions(constant_demos):
+    from fisher.learn.buffers import ObservationScaler, ReplayBuffer
+    from fisher.learn.madac import MADAC
+    torch.manual_seed(0)
+    ds = load_dataset(constant_demos)
+    obs = np.concatenate([r.extras["observations"] for r in ds.episodes])
+    learner = MADAC(2, 12, [0.0, -1.0], [2.4, 1.0], ObservationScaler.fit(obs),
+                    MADACConfig(sac=SACConfig(hidden=32, batch_size=64, lr=1e-3)))
+    expert = ReplayBuffer(20_000, 2, 12, [0.0, -1.0], [2.4, 1.0])
+    expert.add_dataset(ds)
+    before = np.abs(learner.act(obs[::7], deterministic=True) - EXPERT_ACTION).max()
+    learner.behaviour_cloning(expert, 300)
+    after = np.abs(learner.act(obs[::7], deterministic=True) - EXPERT_ACTION).max()
+    assert before > 0.5 and after < 0.05, (before, after)

@@ -68,6 +68,22 @@ class MADAC(nn.Module):
         self.updates += 1
         return out
 
+    def behaviour_cloning(self, expert_buffer, steps: int) -> float:
+        """Warm start (optional, not in the paper): ``steps`` Adam steps of the actors' mean
+        action towards the expert's (MSE in normalised action units) on the expert buffer's
+        real states.  Returns the last loss."""
+        actor, loss = self.sac.actor, torch.zeros(())
+        for _ in range(steps):
+            b = self._scaled(expert_buffer.sample(self.config.sac.batch_size))
+            real = 1.0 - b["obs"][..., -1]  # absorbing self-loops carry a random action: skip them
+            _, _, mean = actor(b["obs"])
+            err = (actor.normalise_action(mean) - actor.normalise_action(b["actions"])).pow(2).sum(-1)
+            loss = (err * real).sum() / real.sum().clamp(min=1.0)
+            self.sac.actor_opt.zero_grad(set_to_none=True)
+            loss.backward()
+            self.sac.actor_opt.step()
+        return float(loss)
+
     @torch.no_grad()
     def act(self, obs: np.ndarray, deterministic: bool = False) -> np.ndarray:
         """Team actions (E, N, 2) for env observations (E, N, D) of E episodes."""

@@ -70,11 +70,12 @@ class TrainConfig:
     checkpoint_every: int = 10
     randomize: bool = True
     torch_threads: int = 1
+    bc_steps: int = 0  # behaviour-cloning warm start of the actors (not in the paper; reported when used)
 
     def __post_init__(self):
         ints = [("n_agents", 2), ("episodes", 1), ("n_envs", 1), ("warmup_steps", 0), ("updates_per_step", 0),
                 ("buffer_capacity", 1000), ("eval_every", 1), ("eval_episodes", 1), ("eval_seed", 0),
-                ("checkpoint_every", 1), ("torch_threads", 1), ("seed", 0)]
+                ("checkpoint_every", 1), ("torch_threads", 1), ("seed", 0), ("bc_steps", 0)]
         for name, low in ints:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < low:
@@ -295,6 +296,10 @@ def train(learner_cfg: MADACConfig | None, cfg: TrainConfig | None, demos_path, 
         demos_path = Path(demos_path)
         torch.set_num_threads(cfg.torch_threads)
         run = _Run(learner_cfg, cfg, load_dataset(demos_path), reference)
+        if cfg.bc_steps:
+            loss = run.learner.behaviour_cloning(run.expert, cfg.bc_steps)
+            if progress:
+                print(f"behaviour-cloning warm start: {cfg.bc_steps} steps, final loss {loss:.4f}")
         out.mkdir(exist_ok=True)
         (out / "config.json").write_text(json.dumps(config_to_json(learner_cfg, cfg), indent=2) + "\n")
     run.demos = {"path": str(demos_path.resolve()), "sha256": _file_digest(demos_path)}
