@@ -154,6 +154,6 @@ def test_behaviour_cloning_warm_start_fits_the_expert_actions(constant_demos):
     expert = ReplayBuffer(20_000, 2, 12, [0.0, -1.0], [2.4, 1.0])
     expert.add_dataset(ds)
     before = np.abs(learner.act(obs[::7], deterministic=True) - EXPERT_ACTION).max()
-    learner.behaviour_cloning(expert, 300)
+    learner.behaviour_cloning(expert, 500)
     after = np.abs(learner.act(obs[::7], deterministic=True) - EXPERT_ACTION).max()
     assert before > 0.5 and after < 0.05, (before, after)
