@@ -117,8 +117,8 @@ def _make_out(out: Path) -> Path:
 
 def _ended_badly(record) -> None:
     if record.termination_reason == "numerical_divergence":
-        raise RunError(f"seed {record.seed}: the simulation diverged (non-finite state) after "
-                       f"{record.n_steps} steps; choose a smaller dt_s or check the vehicle parameters")
+        raise RunError(f"seed {record.seed}: the simulation diverged at step {record.n_steps}; dt_s is too long for "
+                       "the integrator (see fisher.dynamics.stability.max_stable_dt) or the vehicle parameters are off")
 
 
 # ------------------------------------------------------------ commands

@@ -165,7 +165,7 @@ class BatchEnv:
         """The episode's layout: the first draw of its generator ``np.random.default_rng(seed)``."""
         cfg = self.config
         return sample_layout(self.scenario, self.n_agents, rng, randomize=cfg.randomize,
-                             randomization=cfg.randomization, n_path_points=cfg.n_path_points)
+                             randomization=cfg.randomization, n_path_points=cfg.n_path_points, dt_s=cfg.dt_s)
 
     def _set_path(self, b: int, path_xy: np.ndarray) -> None:
         """Row b's target path; shorter paths are NaN-padded (the kernel finds their end), and a

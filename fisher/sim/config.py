@@ -43,7 +43,7 @@ class EnvConfig:
     controller of a Fossen AUV under current, and adds sonar noise.
     ``target_source`` "true" gives each AUV its own sonar fix of the target
     (exact in sim1, noisy in sim2); "ekf" (sim2 only) replaces it by the
-    estimate of a filter fusing all AUVs' fixes (:mod:`fisher.experts.ekf`).
+    estimate of a filter fusing all AUVs' fixes (:mod:`fisher.sim.estimation`).
     Out-of-range actions are clipped to the action box (the velocity norm in
     sim1) and counted in ``info["action_clip_count"]``; NaN actions raise.
     """
@@ -64,10 +64,10 @@ class EnvConfig:
     sigma_bearing_rad: float = 0.01
     sigma_velocity_mps: float = 0.05
     lost_time_s: float = 2.0
-    auv_collision_distance_m: float = 1.0
+    auv_collision_distance_m: float = table1.AUV_COLLISION_DISTANCE_M
     randomize: bool = False
     randomization: RandomizationConfig = field(default_factory=RandomizationConfig)
-    n_path_points: int = 1024
+    n_path_points: int = 1024  # the least number of target-path points; more where the length needs them
     target_source: str = "true"
 
     def __post_init__(self):
