@@ -14,7 +14,6 @@ from fisher.dynamics.params import LowLevelParams, VehicleParams
 from fisher.dynamics.stability import max_stable_dt
 from fisher.sim.config import EnvConfig, config_with_overrides
 from fisher.sim.reward import RewardConfig
-from fisher.sim.scenarios import RandomizationConfig
 from fisher.sim.sonar import SonarParams
 
 INF, NAN = float("inf"), float("nan")

@@ -1,12 +1,11 @@
 """Demonstration datasets: round trip, MDP view, bad files."""
 import json
-import zipfile
 
 import numpy as np
 import pytest
 
 from fisher import make_env
-from fisher.data.dataset import Dataset, load_dataset, record_dataset, save_dataset
+from fisher.data.dataset import load_dataset, record_dataset, save_dataset
 from fisher.experts.pursuit import PursuitPolicy
 from fisher.sim.reward import reward_from_terms
 
@@ -38,7 +37,8 @@ def test_transitions_view(dataset):
         t = dataset.transitions(setting)
         M = sum(r.n_steps for r in dataset.episodes)
         assert t["obs"].shape == (M, 2, 12) and t["next_obs"].shape == (M, 2, 12)
-        np.testing.assert_array_equal(t["obs"][1:dataset.episodes[0].n_steps], t["next_obs"][:dataset.episodes[0].n_steps - 1])
+        T0 = dataset.episodes[0].n_steps
+        np.testing.assert_array_equal(t["obs"][1:T0], t["next_obs"][:T0 - 1])
         terms = np.concatenate([r.reward_terms for r in dataset.episodes])
         np.testing.assert_allclose(t["rewards"], reward_from_terms(terms, setting, 2))
         ends = np.flatnonzero(t["terminated"] | t["truncated"])

@@ -1,5 +1,4 @@
 """Physics and numerics of fisher.dynamics."""
-import casadi as ca
 import control as ct
 import numpy as np
 import pytest
@@ -109,10 +108,12 @@ def _central_difference(fun, x, u, c, eps=1e-6):
     nx, nu = len(x), len(u)
     A, B = np.zeros((nx, nx)), np.zeros((nx, nu))
     for i in range(nx):
-        d = np.zeros(nx); d[i] = eps
+        d = np.zeros(nx)
+        d[i] = eps
         A[:, i] = (np.array(fun(x + d, u, c)) - np.array(fun(x - d, u, c))).ravel() / (2 * eps)
     for i in range(nu):
-        d = np.zeros(nu); d[i] = eps
+        d = np.zeros(nu)
+        d[i] = eps
         B[:, i] = (np.array(fun(x, u + d, c)) - np.array(fun(x, u - d, c))).ravel() / (2 * eps)
     return A, B
 

@@ -8,7 +8,8 @@ from fisher import make_env
 
 AGENTS = ["auv_0", "auv_1"]
 
-_scalar = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers(min_value=-10 ** 400, max_value=10 ** 400),
+_scalar = st.one_of(st.floats(allow_nan=True, allow_infinity=True),
+                    st.integers(min_value=-10 ** 400, max_value=10 ** 400),
                     st.text(max_size=3), st.none(), st.booleans())
 _action = st.one_of(
     st.lists(st.floats(-5, 5), min_size=2, max_size=2).map(np.array),  # well formed

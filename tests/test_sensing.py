@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from fisher.sim.connectivity import algebraic_connectivity, lambda2_of_laplacian, snr_laplacian
-from fisher.sim.sonar import (SonarParams, communication_range, detection_radius, echo_margin_db,
+from fisher.sim.sonar import (communication_range, detection_radius, echo_margin_db,
                               pairwise_snr_db, thorp_alpha_db_per_km)
 
 

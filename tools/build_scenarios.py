@@ -76,7 +76,8 @@ def fig5_scenario(name: str, raw: dict) -> Scenario:
     lines = raw["lines"]
     return Scenario(
         name=name,
-        target_path_xy=np.round(smooth_path(np.array(lines["pink"], dtype=float)), 3) + 0.0,  # mm: rounding must not add heading noise
+        # mm: rounding must not add heading noise
+        target_path_xy=np.round(smooth_path(np.array(lines["pink"], dtype=float)), 3) + 0.0,
         obstacles=np.array(obstacles, dtype=float).reshape(-1, 3),
         target_speed_mps=1.2,
         auv_starts_xy=np.array([lines["green"][0], lines["blue"][0]], dtype=float),

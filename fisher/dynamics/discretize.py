@@ -131,7 +131,8 @@ def step_auvs(states, actions, current_xy=(0.0, 0.0), dt_s: float = 0.08, method
     else:
         raise ValueError(f"backend must be 'numpy' or 'torch', got {backend!r}")
     if states.shape[-1] != NX or actions.shape[-1] != 2:
-        raise ValueError(f"states must be (..., 6) and actions (..., 2); got {tuple(states.shape)}, {tuple(actions.shape)}")
+        raise ValueError(f"states must be (..., 6) and actions (..., 2); got {tuple(states.shape)}, "
+                         f"{tuple(actions.shape)}")
     step = make_step(make_rhs(params, ops), dt_s, method)
     s = tuple(states[..., i] for i in range(NX))
     if ll is None:
@@ -150,5 +151,6 @@ def casadi_step_function(dt_s: float = 0.08, method: str = "rk4", params: Vehicl
     return discretize(model, dt_s, method).F
 
 
-__all__ = ["INTEGRATORS", "DiscreteModel", "discretize", "discrete_step_expr", "make_step", "step_auvs", "casadi_step_function",
+__all__ = ["INTEGRATORS", "DiscreteModel", "discretize", "discrete_step_expr", "make_step", "step_auvs",
+           "casadi_step_function",
            "CASADI_OPS"]

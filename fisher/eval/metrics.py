@@ -37,8 +37,7 @@ from fisher.sim.sonar import SonarParams
 
 # Table I: the danger threshold on the obstacle-surface distance, the tracking
 # distance and the consistency offset lambda_0 = 50 N.
-from fisher.sim.table1 import D_MIN_M, D_SAFE_M  # noqa: E402
-from fisher.sim.table1 import LAMBDA0_PER_AGENT as LAMBDA_0_PER_AUV  # noqa: E402
+from fisher.sim.table1 import D_SAFE_M  # noqa: E402
 
 METRIC_KEYS = ("min_distance_mean", "min_distance_std", "consistency_mean", "consistency_std",
                "min_obstacle_distance", "danger_time_s")

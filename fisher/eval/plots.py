@@ -14,9 +14,7 @@ from typing import Sequence
 
 import numpy as np
 from matplotlib.axes import Axes
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
-from matplotlib.patches import Circle
 
 from fisher.eval.metrics import (D_MIN_M, D_SAFE_M, LAMBDA_0_PER_AUV, consistency_series,
                                  min_distance_series, obstacle_distance_series)

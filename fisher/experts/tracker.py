@@ -211,7 +211,8 @@ def flyable(speed_mps, turn_rate_radps, params: VehicleParams = REMUS100, lowlev
 
 
 def max_turn_rate(speed_mps: float, params: VehicleParams = REMUS100, lowlevel: LowLevelParams = LowLevelParams(),
-                  v_max_mps: float = V_MAX_MPS, w_max_radps: float = W_MAX_RADPS, limit_fraction: float = 0.85) -> float:
+                  v_max_mps: float = V_MAX_MPS, w_max_radps: float = W_MAX_RADPS,
+                  limit_fraction: float = 0.85) -> float:
     """Largest flyable |omega| (rad/s) at water-relative speed V (bisection; flyability shrinks with |omega|)."""
     kw = dict(params=params, lowlevel=lowlevel, v_max_mps=v_max_mps, w_max_radps=w_max_radps,
               limit_fraction=limit_fraction)
@@ -543,7 +544,7 @@ def _circle(V, w, t):
 
 
 def _why_not_flyable(V, w, tracker: WaypointTracker) -> str:
-    f, ll = tracker.config.limit_fraction, tracker.lowlevel
+    f = tracker.config.limit_fraction
     if abs(w) > f * tracker.w_max_radps + 1e-12:
         return f"|omega| above {f:g} w_max: no turn-rate headroom for corrections"
     u, v, _ = equilibrium(V, w, tracker.params)

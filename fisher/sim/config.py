@@ -148,7 +148,8 @@ def _check_real(name: str, value, lo: float, open_lo: bool) -> None:
 
 def _check_int(name: str, value, lo: int, hi: int) -> None:
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) or not lo <= value <= hi:
-        shown = value if not isinstance(value, int) or abs(value) < 10 ** 30 else f"an integer of {len(str(value))} digits"
+        shown = (value if not isinstance(value, int) or abs(value) < 10 ** 30
+                 else f"an integer of {len(str(value))} digits")
         raise ValueError(f"{name} must be an integer in [{lo}, {hi}], got {shown!r}")
 
 

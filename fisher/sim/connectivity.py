@@ -73,7 +73,7 @@ def lambda2_of_laplacian(lap):
     # p = Q^T L Q by explicit sums: small fixed sizes, no allocation or BLAS call.
     p = np.empty((3, 3))
     for k in range(m):
-        for l in range(k, m):
+        for l in range(k, m):  # noqa: E741 (the textbook's index names)
             acc = 0.0
             for i in range(k + 2):
                 for j in range(l + 2):
