@@ -1,0 +1,34 @@
+"""The policies shipped with the package load with one call and drive the env like any policy."""
+import numpy as np
+import pytest
+
+from fisher import make_env
+from fisher.data.rollout import rollout
+from fisher.learn.pretrained import available_pretrained, pretrained
+from fisher.policies import make_policy
+
+SHIPPED = available_pretrained()
+
+
+def test_something_is_shipped():
+    assert ("madac", "1", 2) in SHIPPED
+
+
+@pytest.mark.parametrize("algorithm,scenario,n", SHIPPED)
+def test_shipped_policy_runs(algorithm, scenario, n):
+    policy = pretrained(algorithm, scenario, n)
+    assert policy.n_agents == n and policy.meta["algorithm"] == algorithm
+    env = make_env(scenario, n, sim="sim2", seed=0)
+    obs, _ = env.reset()
+    policy.reset(env)
+    act = policy.act(np.stack([obs[a] for a in env.possible_agents]), None)
+    assert act.shape == (n, 2) and np.all(act[:, 0] >= 0) and np.all(np.abs(act[:, 1]) <= 1.0)
+
+
+def test_pretrained_spec_picks_the_envs_scenario_and_n():
+    policy = make_policy("madac:pretrained")
+    env = make_env("1", 2, sim="sim2", seed=0)
+    rec = rollout(env, policy, seed=0)
+    assert rec.n_steps > 10 and rec.controller == "madac:pretrained"
+    with pytest.raises(ValueError, match="no pretrained madac policy for scenario '5'"):
+        policy.reset(make_env("5", 2, sim="sim2", seed=0))
