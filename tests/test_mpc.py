@@ -8,11 +8,16 @@
   200.2).  These four take about 2 of the file's ~3 minutes (2 cores).
 - Without slot adaptation the constraints alone keep the team out of the
   danger zone (scenario 3).
+- Real time: every step's planning stays inside the control period (the N = 4
+  episodes), the deadline stops a solve before an iteration that would overrun
+  it, and a team planning under a tiny budget still flies.
 - A forced solver failure is survived and counted; distributed mode; the
-  solver choice (ipopt, fatrop); configuration errors; the NLP is built once.
+  solver choice (sqpmethod, fatrop); the env's action box is the one planned
+  with; configuration errors; the NLP is built once.
 """
 import dataclasses
 import functools
+import time
 from itertools import combinations
 
 import casadi as ca
@@ -22,13 +27,14 @@ import pytest
 from fisher import make_env
 from fisher.eval.metrics import metrics
 from fisher.data.rollout import rollout
-from fisher.experts.mpc import (FormationPlanner, MPCConfig, MPCPolicy, column_lags, nominal_slots)
+from fisher.experts.formation import RotateSqueezePlanner
+from fisher.experts.mpc import MPCConfig, MPCPolicy
+from fisher.experts.mpc_nlp import ShootingNLP
 from fisher.sim.batch import WorldState
 from fisher.sim.connectivity import algebraic_connectivity
 from fisher.sim.scenarios import get_scenario
 
 PAPER_CONSISTENCY = {2: 100.1, 3: 150.2, 4: 200.2}
-V_MAX, W_MAX = 2.4, 1.0
 
 
 @functools.lru_cache(maxsize=None)
@@ -54,6 +60,7 @@ class PlanChecker:
 
     def reset(self, env):
         self.policy.reset(env)
+        self.limits = env.config.limits
         self.worst = dict(input=0.0, start=0.0, dynamics=0.0, obstacle=0.0, separation=0.0, danger=0.0, slack=0.0,
                           off_L=0.0)
 
@@ -64,7 +71,8 @@ class PlanChecker:
         n = len(X)
         w = self.worst
         # input bounds: exactly, for every planned input and for the action
-        lo, hi = np.array([0.0, -W_MAX]), np.array([V_MAX, W_MAX])
+        lim = self.limits  # the env's box, not the policy's copy of it
+        lo, hi = np.array([0.0, -lim.w_max_radps]), np.array([lim.v_max_mps, lim.w_max_radps])
         w["input"] = max(w["input"], float(np.max(np.maximum(lo - U, 0) + np.maximum(U - hi, 0))),
                          float(np.max(np.maximum(lo - a, 0) + np.maximum(a - hi, 0))))
         # the plan starts at the true state and is a trajectory of the prediction model
@@ -92,7 +100,7 @@ class PlanChecker:
                 d = np.linalg.norm(p[i] - p[j], axis=-1)
                 w["separation"] = max(w["separation"], float(np.max(need_s - S[:, n + m] - d)))
         w["slack"] = max(w["slack"], float(np.abs(S).max()))
-        # the formation planner only rotates or squeezes, never both (see FormationPlanner)
+        # the formation planner only rotates or squeezes, never both (see RotateSqueezePlanner)
         f = pol.formation
         w["off_L"] = max(w["off_L"], min(1.0 - f.s, abs(f.beta)))
         return a
@@ -111,25 +119,32 @@ def _episode(scenario: str, n: int, check: bool = False, duration_s: float | Non
 
 
 # ------------------------------------------------------------ formation
+def _planner(n: int, cfg: MPCConfig = MPCConfig()) -> RotateSqueezePlanner:
+    # the policy's own planner, as MPCPolicy.reset builds it
+    return RotateSqueezePlanner(n, 0.08, d_min_m=cfg.d_min_m, clearance_m=cfg.d_safe_m + cfg.obstacle_margin_m,
+                                slot_margin_m=cfg.slot_margin_m, column_min_gap_m=cfg.d_sep_m + cfg.sep_margin_m + 0.5,
+                                pair_spacing_m=cfg.pair_spacing_m)
+
+
 @pytest.mark.parametrize("n", [2, 3, 4])
 def test_nominal_formation_puts_the_front_row_at_d_min_with_the_paper_consistency(n):
-    cfg = MPCConfig()
-    slots = nominal_slots(n, cfg)  # target at the origin, heading +x
+    slots = _planner(n).nominal  # target at the origin, heading +x
     dist = np.linalg.norm(slots, axis=1)
     assert dist.min() == pytest.approx(12.0)
     assert np.all(slots[:, 0] < 0)  # all behind the target
     pair = [np.linalg.norm(slots[i] - slots[j]) for i, j in combinations(range(n), 2)]
-    assert min(pair) >= 11.8 - 1e-9
+    assert min(pair) >= 11.75  # the square's side; 14.02 m for N = 2, 3
     assert float(algebraic_connectivity(slots)) == pytest.approx(PAPER_CONSISTENCY[n], rel=0.005)
 
 
 @pytest.mark.parametrize("n", [2, 3, 4])
 def test_column_and_blends_keep_the_auvs_apart(n):
     cfg = MPCConfig()
-    lags = column_lags(nominal_slots(n, cfg), cfg)
+    planner = _planner(n, cfg)
+    lags = planner.lags
     assert sorted(lags)[0] == pytest.approx(cfg.d_min_m)
+    # wider than the lambda-matched column (6.47 m for N = 4) where separation needs it
     assert np.min(np.diff(np.sort(lags))) >= cfg.d_sep_m + cfg.sep_margin_m
-    planner = FormationPlanner(n, cfg, 0.08)
     world = WorldState(0.0, 0, np.zeros((n, 6)), np.zeros((n, 2)), np.zeros(2), np.array([1.2, 0.0]),
                        np.zeros((0, 3)), np.zeros(2))
     planner.reset(world, 0.0)
@@ -179,6 +194,14 @@ def test_n4_full_episodes_meet_the_expert_figures(scenario):
     assert abs(m["min_distance_mean"] - 12.0) <= 1.0
     assert abs(m["consistency_mean"] / PAPER_CONSISTENCY[4] - 1.0) <= 0.03
     assert rec.extras["solver_failures"].sum() <= 0.01 * rec.n_steps
+    # Real time: no step's planning (formation update and solves) outlasts the control period.
+    # The solves' budget is 60 % of it (48 ms), which leaves 32 ms for CI's noisy cores.  The work
+    # itself (CPU time) always fits; wall-clock time may exceed it only where the OS gave the core
+    # to another job for a while (a shared 2-core machine): at most 2 steps in 1000.
+    assert rec.extras["solve_cpu_s"].max() < rec.dt_s
+    assert np.mean(rec.extras["solve_time_s"] >= rec.dt_s) <= 0.002
+    # ... and the deadline was rarely needed, so it costs the figures nothing
+    assert rec.extras["solver_stopped"].mean() <= 0.05
 
 
 def test_the_constraints_alone_keep_the_team_out_of_the_danger_zone():
@@ -194,17 +217,66 @@ def test_the_constraints_alone_keep_the_team_out_of_the_danger_zone():
     assert m["min_distance_std"] > 2 * adaptive["min_distance_std"]
 
 
+# ------------------------------------------------------------ real time
+def test_the_deadline_stops_the_solver_before_an_iteration_would_overrun_it(monkeypatch):
+    # A real N = 4 problem from scenario 4, solved from the safe default plan (a cold start:
+    # it needs far more iterations than a warm-started step).
+    pol = _policy(4)
+    env = make_env(_shortened("4", 1.0), 4, sim="sim2")
+    rollout(env, pol, seed=0)
+    nlp, world, seen = pol._nlp, env.world(), []
+    solve = nlp.solve
+    monkeypatch.setattr(nlp, "solve", lambda w0, p, *a, **k: seen.append(p) or solve(w0, p, *a, **k))
+    pol.act(None, world)
+    p = seen[-1]
+    w0 = nlp.pack(*pol._cold_start(world.auv_state, world))
+    free = nlp.solve(w0, p)
+    assert free.iterations >= 5 and not free.stopped  # without a deadline: it iterates to the end
+    # A deadline already past: the callback stops it at its first call, before any iteration.
+    r = nlp.solve(w0, p, deadline=time.perf_counter() - 1.0)
+    assert r.stopped and r.return_status == "User_Requested_Stop" and r.iterations == 0
+    assert r.status == "failed"  # the cold-start guess is not feasible: the caller falls back
+    # A deadline about two iterations away: it stops after fewer iterations than the free solve,
+    # and (not starting one that would overrun) well inside the time the free solve took.
+    r = nlp.solve(w0, p, deadline=time.perf_counter() + 2 * free.time_s / free.iterations)
+    assert r.stopped and 0 < r.iterations < free.iterations / 2
+    assert r.time_s < free.time_s / 2
+
+
+def test_a_tiny_budget_cuts_solves_short_and_the_team_still_flies():
+    # 5 % of the control period (4 ms) is about one ipopt iteration at N = 4: the deadline
+    # stops many solves, their feasible iterates (or the shifted plan) are flown.
+    rec, worst = _episode("1", 4, check=True, duration_s=10.0, solve_time_fraction=0.05)
+    stopped = rec.extras["solver_stopped"]
+    assert stopped.sum() >= 0.1 * rec.n_steps
+    assert rec.termination_reason == "time_limit"
+    assert worst["input"] == 0.0 and worst["start"] <= 1e-9
+    # the solve times sit near the budget, not at a free solve's
+    assert np.median(rec.extras["solve_cpu_s"]) < 4 * 0.05 * rec.dt_s
+
+
 # ------------------------------------------------------- failures, modes
-def test_a_forced_solver_failure_is_survived_and_counted():
-    forced = {0, 5, 6, 7, 60}  # step 0: no plan yet, so the safe default flies
-    pol = MPCPolicy(MPCConfig(fail_on_steps=frozenset(forced)))
-    rec = rollout(make_env(_shortened("1", 8.0), 2, sim="sim2"), pol, seed=0)
+def test_a_forced_solver_failure_is_survived_and_counted(monkeypatch):
+    # The solver is fed a NaN initial state at these steps, so it fails for real.  Step 0 and
+    # the first plan (solved in reset, while _t is 0): no plan at all, so the safe default flies.
+    forced = {0, 5, 6, 7, 60}
+    pol = MPCPolicy(MPCConfig())
+    pack = ShootingNLP.pack_params
+
+    def poisoned(self, x0, *args, **kw):
+        return pack(self, np.full_like(x0, np.nan) if pol._t in forced else x0, *args, **kw)
+
+    monkeypatch.setattr(ShootingNLP, "pack_params", poisoned)
+    env = make_env(_shortened("1", 8.0), 2, sim="sim2")
+    rec = rollout(env, pol, seed=0)
+    assert pol.reset_status == ["failed"]
     assert rec.termination_reason == "time_limit" and rec.n_steps == 100
     fails = rec.extras["solver_failures"]
     assert set(np.flatnonzero(fails)) == forced
     assert all(pol.statuses[k] == "failed" for k in forced)
-    assert np.all(rec.actions[:, :, 0] >= 0) and np.all(rec.actions[:, :, 0] <= V_MAX)
-    assert np.all(np.abs(rec.actions[:, :, 1]) <= W_MAX)
+    lim = env.config.limits
+    assert np.all(rec.actions[:, :, 0] >= 0) and np.all(rec.actions[:, :, 0] <= lim.v_max_mps)
+    assert np.all(np.abs(rec.actions[:, :, 1]) <= lim.w_max_radps)
     # after the failures it solves again, and the team still closes in on its slots
     assert fails[61:].sum() == 0
     assert metrics(rec)["min_distance_mean"] < 14.0
@@ -222,8 +294,8 @@ def test_distributed_mode_avoids_collisions_through_the_gap():
     assert pol._nlp.n_veh == 1 and pol._nlp.n_others == 1
 
 
-def test_ipopt_is_selectable():
-    rec, worst = _episode("1", 2, check=True, duration_s=8.0, solver="ipopt")
+def test_sqpmethod_is_selectable():
+    rec, worst = _episode("1", 2, check=True, duration_s=8.0, solver="sqpmethod")
     assert rec.termination_reason == "time_limit"
     assert rec.extras["solver_failures"].sum() == 0
     assert worst["input"] == 0.0
@@ -246,8 +318,26 @@ def test_missing_fatrop_is_a_clear_error(monkeypatch):
         MPCConfig(solver="fatrop")
 
 
+def test_the_action_box_is_the_envs():
+    # A slower, less agile vehicle than Table I's: the NLP is rebuilt with the env's box, and
+    # every planned input and action keeps to it; the config has no box of its own.
+    v_max, w_max = 1.6, 0.5
+    pol = MPCPolicy(MPCConfig())
+    checker = PlanChecker(pol)
+    env = make_env(_shortened("1", 8.0), 2, sim="sim2", v_max_mps=v_max, w_max_radps=w_max)
+    rec = rollout(env, checker, seed=0)
+    assert (pol._nlp.v_max_mps, pol._nlp.w_max_radps) == (v_max, w_max)
+    assert checker.worst["input"] == 0.0
+    assert rec.actions[:, :, 0].max() > 0.9 * v_max  # the team sprints to its slots: the box binds
+    assert np.all(rec.extras["action_clip_count"] == 0)
+    with pytest.raises(TypeError):
+        MPCConfig(v_max_mps=2.0)
+
+
 @pytest.mark.parametrize("field, value", [("mode", "central"), ("solver", "snopt"), ("horizon", 1),
-                                          ("dt_s", 0.0), ("max_obstacles", 0)])
+                                          ("dt_s", 0.0), ("max_obstacles", 0), ("solve_time_fraction", 0.0),
+                                          ("solve_time_fraction", 1.5), ("cold_start_solves", 0),
+                                          ("acceptable_tol_du", 1e-3)])
 def test_bad_config_raises_naming_the_field(field, value):
     with pytest.raises(ValueError, match=field):
         MPCConfig(**{field: value})
