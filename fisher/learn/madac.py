@@ -82,7 +82,7 @@ class MADAC(nn.Module):
             self.sac.actor_opt.zero_grad(set_to_none=True)
             loss.backward()
             self.sac.actor_opt.step()
-        return float(loss)
+        return float(loss.detach())
 
     @torch.no_grad()
     def act(self, obs: np.ndarray, deterministic: bool = False) -> np.ndarray:
