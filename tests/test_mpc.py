@@ -301,6 +301,13 @@ def test_sqpmethod_is_selectable():
     assert worst["input"] == 0.0
 
 
+def test_the_gauss_newton_hessian_is_selectable_for_ipopt():
+    rec, worst = _episode("1", 2, check=True, duration_s=4.0, hessian="gauss-newton")
+    assert rec.termination_reason == "time_limit"
+    assert rec.extras["solver_failures"].sum() == 0
+    assert worst["input"] == 0.0 and worst["dynamics"] <= MPCConfig().accept_violation
+
+
 def test_fatrop_is_selectable_or_refused_by_name():
     if not ca.has_nlpsol("fatrop"):
         with pytest.raises(ValueError, match="solver"):
@@ -337,7 +344,7 @@ def test_the_action_box_is_the_envs():
 @pytest.mark.parametrize("field, value", [("mode", "central"), ("solver", "snopt"), ("horizon", 1),
                                           ("dt_s", 0.0), ("max_obstacles", 0), ("solve_time_fraction", 0.0),
                                           ("solve_time_fraction", 1.5), ("cold_start_solves", 0),
-                                          ("acceptable_tol_du", 1e-3)])
+                                          ("acceptable_tol_du", 1e-3), ("hessian", "bfgs")])
 def test_bad_config_raises_naming_the_field(field, value):
     with pytest.raises(ValueError, match=field):
         MPCConfig(**{field: value})

@@ -90,17 +90,22 @@ like one at the iteration limit (below).  The first plan, from a cold start,
 is solved in ``reset`` (before the first control step, without the budget),
 so no control step has to chain cold-start solves.  ipopt is the default
 because it was measured faster than sqpmethod at N = 4 (scenario 4, seed 0,
-whole episode, one core of a shared 2-core machine, before this bound and
-the Gauss-Newton Hessian for ipopt: ipopt mean 14.9 ms, p95 26.6 ms;
-sqpmethod mean 19.7 ms, p95 50.9 ms, 22 steps over 80 ms); see
-``benchmarks/test_bench_mpc.py`` for the present figures.
+whole episode, one core of a shared, loaded 2-core machine; per-step planning
+time mean / p95 / worst): with this bound ipopt 13.0 / 22.5 / 46.9 ms,
+sqpmethod 18.6 / 42.5 / 80.8 ms (its QPs cannot be interrupted); before it
+ipopt 18.2 / 32.9 / 586 ms and sqpmethod 19.5 / 48.7 / 1252 ms, the worst
+steps the first one, which chained cold-start solves.  At N = 2 sqpmethod is
+the faster (3.7 vs 5.2 ms mean), but both are far inside the budget there.
+``benchmarks/test_bench_mpc.py`` measures these figures.
 
 Failures never stop a rollout.  A step is "converged", "feasible" (the
 iteration limit or the deadline was hit, but no constraint is violated by
 more than ``accept_violation``: the iterate is flown, as in real-time-iteration
 MPC) or "failed" (anything else, or an exception): then the policy flies the
-previous plan shifted by one env step (without its duals next time), or, with
-no plan yet, a safe default (the target's speed, turning to its heading).
+previous plan shifted by one env step, or, with no plan yet, a safe default
+(the target's speed, turning to its heading).  If the deadline cut the solve
+short, the next step goes on from the unfinished iterate and its duals;
+otherwise it starts from the plan flown, without duals.
 ``episode_extras()`` reports per-step ``solver_failures``, ``solver_stopped``
 (the deadline cut a solve short), ``solve_time_s`` and ``solve_cpu_s``.
 """
@@ -201,6 +206,7 @@ class MPCConfig:
                   ("pair_spacing_m", self.pair_spacing_m > 0, "> 0"),
                   ("solve_time_fraction", 0 < self.solve_time_fraction <= 1, "in (0, 1]"),
                   ("cold_start_solves", self.cold_start_solves >= 1, ">= 1"),
+                  ("hessian", self.hessian in ("exact", "gauss-newton"), "'exact' or 'gauss-newton'"),
                   ("acceptable_tol_du", self.acceptable_tol_du is None or self.acceptable_tol_du >= self.tol_du,
                    f">= tol_du ({self.tol_du}) or None")]
         for name, ok, allowed in checks:

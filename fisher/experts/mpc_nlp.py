@@ -363,7 +363,11 @@ def _solver_options(cfg: MPCConfig, equality: list[bool]) -> dict:
                 "ipopt.tol": cfg.tol_du, "ipopt.constr_viol_tol": cfg.tol_pr,
                 # warm start from the shifted plan and its duals, with a small barrier
                 "ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-3,
-                "ipopt.warm_start_bound_push": 1e-6, "ipopt.warm_start_mult_bound_push": 1e-6}
+                "ipopt.warm_start_bound_push": 1e-6, "ipopt.warm_start_mult_bound_push": 1e-6,
+                # MUMPS's own scaling of the KKT matrix costs ~20 % of a solve here and is not
+                # needed: the variables are in m, m/s and rad, all O(1) to O(100) (measured on
+                # scenarios 3 and 4, N = 4: same iterations, 13.5 -> 11.1 ms CPU per solve)
+                "ipopt.mumps_scaling": 0, "ipopt.mumps_permuting_scaling": 0}
         if cfg.acceptable_tol_du is not None:
             # Stop at the first iterate within these looser tolerances: the next step re-solves
             # from it anyway (real-time iteration), and this halves the iterations (measured).
