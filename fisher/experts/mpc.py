@@ -86,7 +86,11 @@ env's control period (0.6 x 80 ms = 48 ms), enforced by the solver's
 iteration callback (it does not start an iteration that would end past the
 deadline) on top of the iteration limit ``max_iter``; in distributed mode the
 AUVs' solves split what is left of it.  An iterate stopped there is treated
-like one at the iteration limit (below).  The first plan, from a cold start,
+like one at the iteration limit (below).  So where the deadline bites (a hard
+step, or a machine busy with other jobs) the plan flown depends on the
+machine's speed and load; ``solve_time_fraction=None`` drops the deadline
+(iteration limits only) for reproducible runs, e.g. demonstrations to learn
+from.  The first plan, from a cold start,
 is solved in ``reset`` (before the first control step, without the budget),
 so no control step has to chain cold-start solves.  ipopt is the default
 because it was measured faster than sqpmethod at N = 4 (scenario 4, seed 0,
@@ -184,7 +188,7 @@ class MPCConfig:
     acceptable_tol_du: float | None = 0.05
     acceptable_tol_pr: float = 1e-3
     accept_violation: float = 0.02  # an unconverged iterate this feasible (m, m/s, rad) is still flown
-    solve_time_fraction: float = 0.6  # of the control period: the rest is for the env step and the planner
+    solve_time_fraction: float | None = 0.6  # of the control period (the rest: env step, planner); None: no deadline
     cold_start_solves: int = 5  # the first plan re-solves from its own iterate up to this often
 
     def __post_init__(self):
@@ -204,7 +208,8 @@ class MPCConfig:
                   ("n_substeps", self.n_substeps >= 1, ">= 1"), ("max_obstacles", self.max_obstacles >= 1, ">= 1"),
                   ("max_iter", self.max_iter >= 0, ">= 0"), ("d_min_m", self.d_min_m > 0, "> 0"),
                   ("pair_spacing_m", self.pair_spacing_m > 0, "> 0"),
-                  ("solve_time_fraction", 0 < self.solve_time_fraction <= 1, "in (0, 1]"),
+                  ("solve_time_fraction", self.solve_time_fraction is None or 0 < self.solve_time_fraction <= 1,
+                   "in (0, 1] or None"),
                   ("cold_start_solves", self.cold_start_solves >= 1, ">= 1"),
                   ("hessian", self.hessian in ("exact", "gauss-newton"), "'exact' or 'gauss-newton'"),
                   ("acceptable_tol_du", self.acceptable_tol_du is None or self.acceptable_tol_du >= self.tol_du,
@@ -247,7 +252,7 @@ class MPCPolicy:
     ``solve_times`` (s: the formation update and all of the step's solves; ``solve_cpu_times`` the
     thread's CPU time in them), ``failures`` (0/1),
     ``stopped`` (0/1: the deadline cut a solve short).  ``budget_s``: the
-    step's solve budget; ``reset_status``: how the first plan (solved in
+    step's solve budget (None: none); ``reset_status``: how the first plan (solved in
     ``reset``) ended, per NLP.
     """
 
@@ -267,7 +272,7 @@ class MPCPolicy:
         n = env.n_agents
         self.n, self.dt_env = n, float(lim.dt_s)
         self.a_lo, self.a_hi = np.array([0.0, -lim.w_max_radps]), np.array([lim.v_max_mps, lim.w_max_radps])
-        self.budget_s = cfg.solve_time_fraction * self.dt_env
+        self.budget_s = None if cfg.solve_time_fraction is None else cfg.solve_time_fraction * self.dt_env
         key = (n, ec.vehicle, ec.lowlevel, lim.v_max_mps, lim.w_max_radps)
         if key != self._key:  # the NLP is built once per team size, vehicle and action box
             n_veh, n_oth = (n, 0) if cfg.mode == "centralized" else (1, n - 1)
@@ -323,7 +328,7 @@ class MPCPolicy:
     def act(self, obs, world: WorldState) -> np.ndarray:
         """Actions (N, 2) [v_des_mps, w_des_radps] from the true world state (obs unused)."""
         t0, c0 = time.perf_counter(), time.thread_time()
-        ok, stopped = self._plan(world, deadline=t0 + self.budget_s, chain=1)
+        ok, stopped = self._plan(world, deadline=None if self.budget_s is None else t0 + self.budget_s, chain=1)
         self.solve_times.append(time.perf_counter() - t0)
         self.solve_cpu_times.append(time.thread_time() - c0)
         self.failures.append(0 if ok else 1)
