@@ -20,8 +20,9 @@ from fisher.sim.scenarios import Scenario, get_scenario, sample_layout
 from fisher.sim.sonar import detection_radius, thorp_alpha_db_per_km
 
 
-_TERMINAL_CODES = [STATUS_NAMES.index(r) for r in TERMINAL_REASONS]
-_TRUNCATION_CODES = [STATUS_NAMES.index(r) for r in TRUNCATION_REASONS]
+# status code -> terminated / truncated (a table lookup: np.isin costs 13 us per call)
+_IS_TERMINAL = np.array([name in TERMINAL_REASONS for name in STATUS_NAMES])
+_IS_TRUNCATION = np.array([name in TRUNCATION_REASONS for name in STATUS_NAMES])
 
 # Below this many episodes, thread start-up costs more than it saves (measured).
 PARALLEL_MIN_BATCH = 256
@@ -250,20 +251,24 @@ class BatchEnv:
                           self.key, self.step_idx, self.max_steps, self.lost, self.obs, self.rew, self.terms,
                           self.lam, self.meas, self.status)
         # A frozen row (no autoreset) keeps reporting how it ended.
-        terminated = np.isin(self.status, _TERMINAL_CODES)
-        truncated = np.isin(self.status, _TRUNCATION_CODES)
-        rew = np.where(active[:, None], self.rew, 0.0)
+        terminated = _IS_TERMINAL[self.status]
+        truncated = _IS_TRUNCATION[self.status]
+        rew = self.rew.copy()
+        if not active.all():  # rows that did not step report reward 0 and action 0
+            rew[~active] = 0.0
+            act[~active] = 0.0
         info = self._info()
         info["stepped"] = active
-        info["applied_action"] = np.where(active[:, None, None], act, 0.0)
-        info["final_obs"] = self.obs.copy()
+        info["applied_action"] = act
+        info["final_obs"] = obs = self.obs.copy()
         ended = (terminated | truncated) & active
+        info["reset"] = ended & self.autoreset
         if self.autoreset and ended.any():
             for b in np.flatnonzero(ended):
                 self._reset_row(b, int(self.seeds[b]) + self.batch_size)
             self._sense(ended)
-        info["reset"] = ended if self.autoreset else np.zeros(self.batch_size, dtype=bool)
-        return self.obs.copy(), rew, terminated, truncated, info
+            obs = self.obs.copy()
+        return obs, rew, terminated, truncated, info
 
     def _action_range_text(self) -> str:
         c = self.config
