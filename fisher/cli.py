@@ -245,7 +245,7 @@ def cmd_train(args) -> int:
     from fisher.learn.evaluate import NormalisedReward, policy_returns, random_returns
     from fisher.learn.madac import MADACConfig
     from fisher.learn.sac import SACConfig
-    from fisher.learn.train import CHECKPOINT_FILE, TrainConfig, resume_info, train
+    from fisher.learn.train import CHECKPOINT_FILE, TrainConfig, check_demos, resume_info, train
 
     if args.resume:
         if args.out:
@@ -280,10 +280,11 @@ def cmd_train(args) -> int:
             hidden=args.hidden, centralised=args.algorithm == "madac"))
     except (ValueError, OSError) as e:
         raise UsageError(f"{e}") from None
+    try:
+        check_demos(demos, cfg)
+    except ValueError as e:
+        raise UsageError(f"--demos {args.demos!r}: {e}") from None
     m = demos.metadata
-    if (m["n_agents"], m["sim"]) != (args.agents, "sim2") or scenario.name != m["scenario"]:
-        raise UsageError(f"--demos {args.demos!r}: scenario {m['scenario']}, N = {m['n_agents']}, {m['sim']}; "
-                         f"training asks for scenario {scenario.name}, N = {args.agents}, sim2")
     expert_policy = _check_policy("--demos (its expert)", m["expert"], "sim2")
     env_cfg = cfg.env_config()
     print(f"reference returns on evaluation seeds {cfg.eval_seeds().start}..{cfg.eval_seeds().stop - 1}: "

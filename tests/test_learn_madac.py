@@ -121,7 +121,7 @@ def test_cli_train_refuses_bad_input_before_any_work(constant_demos, tmp_path, c
     (tmp_path / "full" / "f").write_text("x")
     cases = [
         (["train", "madac", "--demos", str(constant_demos), "--out", str(tmp_path / "full")], "not empty"),
-        (["train", "madac", "--demos", str(constant_demos), "--agents", "3", "--out", str(tmp_path / "a")], "N = 2"),
+        (["train", "madac", "--demos", str(constant_demos), "--agents", "3", "--out", str(tmp_path / "a")], "2 AUVs"),
         (["train", "madac", "--demos", str(tmp_path / "none.npz"), "--out", str(tmp_path / "b")], "none.npz"),
         (["train", "madac", "--resume", str(tmp_path / "full")], "checkpoint"),
         (["train", "madac", "--out", str(tmp_path / "c")], "--demos"),

@@ -108,7 +108,9 @@ def config_from_json(doc: dict) -> tuple[MADACConfig, TrainConfig]:
     return learner, TrainConfig(**doc["train"])
 
 
-def _check_demos(demos: Dataset, cfg: TrainConfig, obs_dim: int) -> None:
+def check_demos(demos: Dataset, cfg: TrainConfig) -> None:
+    """ValueError unless the demonstrations fit the run: sim2, the same scenario, N and observation size."""
+    obs_dim = cfg.env_config().obs_dim(cfg.n_agents)
     m = demos.metadata
     if m["n_agents"] != cfg.n_agents or m["obs_dim"] != obs_dim or m["sim"] != "sim2":
         raise ValueError(f"demonstrations: {m['n_agents']} AUVs, observation size {m['obs_dim']}, {m['sim']}; "
@@ -128,7 +130,7 @@ class _Run:
         self.low, self.high = [0.0, -lim.w_max_radps], [lim.v_max_mps, lim.w_max_radps]
         self.env = BatchEnv(cfg.scenario, cfg.n_agents, cfg.n_envs, self.env_cfg, autoreset=True)
         obs_dim = self.env.obs_dim
-        _check_demos(demos, cfg, obs_dim)
+        check_demos(demos, cfg)
         torch.manual_seed(cfg.seed)
         scaler = ObservationScaler.fit(np.concatenate([r.extras["observations"] for r in demos.episodes]))
         self.learner = MADAC(cfg.n_agents, obs_dim, self.low, self.high, scaler, learner_cfg)
