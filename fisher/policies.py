@@ -119,3 +119,5 @@ register_policy(PolicyEntry("mpc", _mpc, ("sim2",), None,
                             "CasADi model predictive control on the Fossen model"))
 register_policy(PolicyEntry("madac", _learned("madac"), ("sim2",), "run",
                             "MADAC actors from a training run folder (or policy file), or 'pretrained'"))
+register_policy(PolicyEntry("maidac", _learned("maidac"), ("sim2",), "run",
+                            "MAIDAC (decentralised discriminators) actors from a training run folder"))

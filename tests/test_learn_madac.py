@@ -157,3 +157,14 @@ def test_behaviour_cloning_warm_start_fits_the_expert_actions(constant_demos):
     learner.behaviour_cloning(expert, 500)
     after = np.abs(learner.act(obs[::7], deterministic=True) - EXPERT_ACTION).max()
     assert before > 0.5 and after < 0.05, (before, after)
+
+
+def test_maidac_trains_decentralised_discriminators_and_loads_as_maidac(constant_demos, tmp_path):
+    learner, cfg = _quick(hidden=16, batch=32, episodes=2, eval_every=2, checkpoint_every=2)
+    learner = MADACConfig(sac=learner.sac, disc=DiscriminatorConfig(hidden=16, centralised=False))
+    train(learner, cfg, constant_demos, tmp_path / "run", reference=REFERENCE, progress=False)
+    assert make_policy(f"maidac:{tmp_path / 'run'}").meta["algorithm"] == "maidac"
+    with pytest.raises(ValueError, match="a maidac policy, not madac"):
+        make_policy(f"madac:{tmp_path / 'run'}")
+    _, meta = load_checkpoint(tmp_path / "run" / "checkpoint.safetensors", "madac-training")
+    assert meta["algorithm"] == "maidac"

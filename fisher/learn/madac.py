@@ -43,8 +43,6 @@ class MADACConfig:
 class MADAC(nn.Module):
     """The learner: SAC for N agents, the discriminator and the observation scaler."""
 
-    algorithm = "madac"
-
     def __init__(self, n_agents: int, obs_dim: int, action_low, action_high, scaler: ObservationScaler,
                  config: MADACConfig = MADACConfig()):
         super().__init__()
@@ -52,6 +50,11 @@ class MADAC(nn.Module):
         self.sac = SAC(n_agents, obs_dim + 1, action_low, action_high, config.sac)  # + absorbing indicator
         self.disc = Discriminator(n_agents, obs_dim + 1, len(action_low), config.disc)
         self.updates = 0
+
+    @property
+    def algorithm(self) -> str:
+        """"madac" with the centralised discriminator, "maidac" with decentralised ones."""
+        return "madac" if self.config.disc.centralised else "maidac"
 
     def _scaled(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         return dict(batch, obs=self.scaler(batch["obs"]), next_obs=self.scaler(batch["next_obs"]))
