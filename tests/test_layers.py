@@ -8,7 +8,9 @@ ROOT = Path(fisher.__file__).parent
 # Rank of each layer; a module may import its own layer and lower ranks.  experts and
 # learn share a rank but must not import each other.
 RANK = {"dynamics": 0, "sim": 1, "data": 2, "experts": 3, "learn": 3, "eval": 4, "policies": 5, "cli": 6}
-ALWAYS_ALLOWED = {"fisher", "fisher.protocol"}  # the package root (version) and the policy protocol
+# The package root (version), the policy protocol and Table I's values: modules of constants
+# and types that import nothing of fisher, so any layer may use them.
+ALWAYS_ALLOWED = {"fisher", "fisher.protocol", "fisher.table1"}
 
 
 def _layer(module: str) -> str | None:

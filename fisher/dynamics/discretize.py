@@ -15,6 +15,7 @@ import numpy as np
 
 from fisher.dynamics.fossen import (CASADI_OPS, NC, NUMPY_OPS, NX, Model, make_lowlevel, make_rhs)
 from fisher.dynamics.params import REMUS100, LowLevelParams, VehicleParams
+from fisher.table1 import DT_S
 
 INTEGRATORS = ("rk4", "euler")
 
@@ -97,7 +98,7 @@ def discrete_step_expr(model: Model, x, u, c, h, method: str = "rk4"):
     return x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
 
 
-def discretize(model: Model, dt_s: float = 0.08, method: str = "rk4") -> DiscreteModel:
+def discretize(model: Model, dt_s: float = DT_S, method: str = "rk4") -> DiscreteModel:
     """Discretise a continuous :class:`Model` (open or closed loop) with ZOH input."""
     _check_method(method)
     if not dt_s > 0:
@@ -108,7 +109,7 @@ def discretize(model: Model, dt_s: float = 0.08, method: str = "rk4") -> Discret
     return DiscreteModel(F, model.nx, model.nu, float(dt_s), method, model)
 
 
-def step_auvs(states, actions, current_xy=(0.0, 0.0), dt_s: float = 0.08, method: str = "rk4",
+def step_auvs(states, actions, current_xy=(0.0, 0.0), dt_s: float = DT_S, method: str = "rk4",
               params: VehicleParams = REMUS100, ll: LowLevelParams | None = LowLevelParams(),
               backend: str = "numpy"):
     """Step many AUVs at once.
@@ -143,7 +144,7 @@ def step_auvs(states, actions, current_xy=(0.0, 0.0), dt_s: float = 0.08, method
     return xp.stack(out, -1) if backend == "numpy" else xp.stack(out, dim=-1)
 
 
-def casadi_step_function(dt_s: float = 0.08, method: str = "rk4", params: VehicleParams = REMUS100,
+def casadi_step_function(dt_s: float = DT_S, method: str = "rk4", params: VehicleParams = REMUS100,
                          ll: LowLevelParams | None = LowLevelParams()) -> ca.Function:
     """The discrete closed-loop (or open-loop when ``ll`` is None) step as a CasADi Function."""
     from fisher.dynamics.fossen import closed_loop_model, fossen_model

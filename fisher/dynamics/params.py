@@ -23,7 +23,7 @@ class VehicleParams:
       controller turns on a circle about 3.2 m across at 1.5 m/s (steady
       state: r = 1 rad/s, sway -0.49 m/s).  A real REMUS 100 (Prestero 2001
       coefficients, 10-30 deg rudder) needs 8-13 m.  The paper's limits stay
-      the defaults (``fisher.sim.table1``); a lower ``w_max_radps`` in the env
+      the defaults (``fisher.table1``); a lower ``w_max_radps`` in the env
       config gives a more realistic turn.
     * Open-loop instability.  The full Munk moment of the 3-DOF Coriolis term
       (from M, with m22 > m11) makes the open-loop sway-yaw plant unstable:

@@ -64,6 +64,7 @@ import numpy as np
 from fisher.dynamics.discretize import INTEGRATORS, discrete_step_expr, make_step
 from fisher.dynamics.fossen import NC, NUMPY_OPS, NX, closed_loop_model, make_lowlevel, make_rhs
 from fisher.dynamics.params import REMUS100, LowLevelParams, VehicleParams
+from fisher.table1 import V_MAX_MPS, W_MAX_RADPS
 
 _H_START_S = 1e-3  # first period tried
 _H_STOP_S = 100.0  # stable up to here counts as "no bound" (inf)
@@ -165,7 +166,7 @@ def is_stable(params: VehicleParams, ll: LowLevelParams, method: str, dt_s: floa
 
 @lru_cache(maxsize=None)
 def max_stable_dt(params: VehicleParams = REMUS100, ll: LowLevelParams = LowLevelParams(),
-                  method: str = "rk4", v_max_mps: float = 2.4, w_max_radps: float = 1.0) -> float:
+                  method: str = "rk4", v_max_mps: float = V_MAX_MPS, w_max_radps: float = W_MAX_RADPS) -> float:
     """Largest control period (s) for which the discrete closed-loop AUV step is
     stable on the operating envelope (speeds 0..v_max_mps, turn rates within
     w_max_radps); math.inf if stable up to 100 s.

@@ -34,7 +34,7 @@ import numpy as np
 from fisher.sim.connectivity import algebraic_connectivity
 from fisher.sim.record import EpisodeRecord, atomic_write
 from fisher.sim.sonar import SonarParams
-from fisher.sim.table1 import D_SAFE_M  # Table I: the danger threshold on the obstacle-surface distance
+from fisher.table1 import D_SAFE_M  # Table I: the danger threshold on the obstacle-surface distance
 
 METRIC_KEYS = ("min_distance_mean", "min_distance_std", "consistency_mean", "consistency_std",
                "min_obstacle_distance", "danger_time_s")

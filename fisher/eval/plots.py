@@ -18,8 +18,8 @@ from matplotlib.figure import Figure
 
 from fisher.eval.metrics import consistency_series, min_distance_series, obstacle_distance_series
 from fisher.sim.record import EpisodeRecord, atomic_write
-from fisher.sim.table1 import D_MIN_M, D_SAFE_M
-from fisher.sim.table1 import LAMBDA0_PER_AGENT as LAMBDA_0_PER_AUV
+from fisher.table1 import D_MIN_M, D_SAFE_M
+from fisher.table1 import LAMBDA0_PER_AGENT as LAMBDA_0_PER_AUV
 from fisher.sim.render import COLOURS, LINESTYLES, TARGET_COLOUR, draw_obstacles, new_figure
 
 FIGURE_FORMATS = ("png", "pdf", "svg")

@@ -80,7 +80,7 @@ import numpy as np
 from fisher.dynamics.angles import wrap_angle
 from fisher.experts.formation import EXPERT_PAIR_SPACING_M, SqueezePlanner
 from fisher.sim.batch import WorldState
-from fisher.sim.table1 import D_MIN_M
+from fisher.table1 import D_MIN_M
 
 
 

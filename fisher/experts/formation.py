@@ -40,7 +40,7 @@ from scipy.optimize import brentq, linear_sum_assignment
 from fisher.sim.batch import WorldState
 from fisher.sim.connectivity import algebraic_connectivity
 from fisher.sim.sonar import SonarParams, pairwise_snr_db
-from fisher.sim.table1 import D_MIN_M
+from fisher.table1 import D_MIN_M
 
 # The pairwise distance whose SNR, a(14.02 m) = 50.05 dB, makes N AUVs at equal spacing
 # reach the paper's expert consistency N a = 100.1 / 150.2 / 200.2 (SPEC.md).

@@ -126,7 +126,7 @@ from fisher.dynamics.angles import wrap_angle
 from fisher.experts.formation import EXPERT_PAIR_SPACING_M, RotateSqueezePlanner
 from fisher.experts.mpc_nlp import NA, NX, SOLVERS, ShootingNLP
 from fisher.sim.batch import WorldState
-from fisher.sim.table1 import D_MIN_M, D_SAFE_M
+from fisher.table1 import D_MIN_M, D_SAFE_M
 
 MODES = ("centralized", "distributed")
 _FAR_M = 1e4  # padding obstacles sit here with zero radius

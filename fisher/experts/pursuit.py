@@ -15,7 +15,7 @@ import numpy as np
 
 from fisher.dynamics.angles import wrap_angle
 from fisher.sim.batch import WorldState
-from fisher.sim.table1 import D_MIN_M, V_MAX_MPS, W_MAX_RADPS
+from fisher.table1 import D_MIN_M, V_MAX_MPS, W_MAX_RADPS
 
 
 @dataclass

@@ -77,7 +77,7 @@ from fisher.dynamics.discretize import discretize, step_auvs
 from fisher.dynamics.fossen import closed_loop_model
 from fisher.dynamics.linearize import linearize
 from fisher.dynamics.params import REMUS100, LowLevelParams, VehicleParams
-from fisher.sim.table1 import V_MAX_MPS, W_MAX_RADPS
+from fisher.table1 import DT_S, V_MAX_MPS, W_MAX_RADPS
 
 NE = 8  # error-state size
 ERROR_STATE_NAMES = ("e_along_m", "e_cross_m", "e_heading_rad", "du_mps", "dv_mps", "dr_radps",
@@ -304,7 +304,7 @@ class GainSchedule:
 
 @functools.lru_cache(maxsize=8)
 def design_schedule(config: TrackerConfig = TrackerConfig(), params: VehicleParams = REMUS100,
-                    lowlevel: LowLevelParams = LowLevelParams(), dt_s: float = 0.08, integrator: str = "rk4",
+                    lowlevel: LowLevelParams = LowLevelParams(), dt_s: float = DT_S, integrator: str = "rk4",
                     v_max_mps: float = V_MAX_MPS, w_max_radps: float = W_MAX_RADPS) -> GainSchedule:
     """dlqr gains over the schedule grid of ``config`` (cached: the design takes a fraction of a second)."""
     dmodel = discretize(closed_loop_model(params, lowlevel), dt_s, integrator)
@@ -336,7 +336,7 @@ class WaypointTracker:
     """
 
     def __init__(self, config: TrackerConfig = TrackerConfig(), params: VehicleParams = REMUS100,
-                 lowlevel: LowLevelParams = LowLevelParams(), dt_s: float = 0.08, integrator: str = "rk4",
+                 lowlevel: LowLevelParams = LowLevelParams(), dt_s: float = DT_S, integrator: str = "rk4",
                  v_max_mps: float = V_MAX_MPS, w_max_radps: float = W_MAX_RADPS, schedule: GainSchedule | None = None):
         self.config, self.params, self.lowlevel = config, params, lowlevel
         self.dt_s, self.integrator = float(dt_s), integrator

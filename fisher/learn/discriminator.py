@@ -26,7 +26,7 @@ from torch import nn
 from torch.nn import functional as F
 
 from fisher.learn.networks import BatchedMLP
-from fisher.sim.table1 import GRADIENT_PENALTY, HIDDEN_UNITS, LR_SAC, MLP_LAYERS
+from fisher.table1 import GRADIENT_PENALTY, HIDDEN_UNITS, LR_SAC, MLP_LAYERS
 
 
 @dataclass(frozen=True)

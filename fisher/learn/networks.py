@@ -19,7 +19,7 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-from fisher.sim.table1 import HIDDEN_UNITS, MLP_LAYERS
+from fisher.table1 import HIDDEN_UNITS, MLP_LAYERS
 
 
 class BatchedLinear(nn.Module):

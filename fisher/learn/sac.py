@@ -19,7 +19,7 @@ import torch
 from torch import nn
 
 from fisher.learn.networks import SquashedGaussianActor, TwinCritic
-from fisher.sim.table1 import BATCH_SIZE, GAMMA, HIDDEN_UNITS, LR_SAC, MLP_LAYERS
+from fisher.table1 import BATCH_SIZE, GAMMA, HIDDEN_UNITS, LR_SAC, MLP_LAYERS
 
 
 @dataclass(frozen=True)

@@ -12,7 +12,7 @@ from fisher.dynamics.current import NO_CURRENT, CurrentParams
 from fisher.dynamics.discretize import INTEGRATORS
 from fisher.dynamics.params import LowLevelParams, VehicleParams
 from fisher.dynamics.stability import max_stable_dt
-from fisher.sim import table1
+from fisher import table1
 from fisher.sim.names import SIMS
 from fisher.sim.reward import RewardConfig
 from fisher.sim.scenarios import MAX_PATH_POINTS, RandomizationConfig

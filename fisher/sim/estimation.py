@@ -35,6 +35,7 @@ import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
 
 from fisher.dynamics.angles import wrap_angle  # to [-pi, pi), re-exported for the tests
+from fisher.table1 import DT_S
 
 
 # A noise-free sensor (sigma 0) would make R singular; the filter then uses these floors.
@@ -58,7 +59,7 @@ class EKFConfig:
         covers target speeds up to 1.5 m/s.
     """
 
-    dt_s: float = 0.08
+    dt_s: float = DT_S
     accel_psd_m2ps3: float = 0.05
     sigma_range_m: float = 0.1
     sigma_bearing_rad: float = 0.01

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fisher.sim import table1
+from fisher import table1
 from fisher.sim.names import REWARD_SETTINGS
 
 # (a, b) of each setting, in the order of REWARD_SETTINGS: cooperative, mixed, split.

@@ -90,9 +90,9 @@ from pathlib import Path
 
 import numpy as np
 
-from fisher.sim.table1 import AUV_COLLISION_DISTANCE_M, GENERATED_TARGET_SPEED_MPS
-from fisher.sim.table1 import TARGET_SPEED_MPS as DEFAULT_TARGET_SPEED_MPS
-from fisher.sim.table1 import V_MAX_MPS  # a target faster than the AUVs cannot be tracked
+from fisher.table1 import AUV_COLLISION_DISTANCE_M, GENERATED_TARGET_SPEED_MPS
+from fisher.table1 import TARGET_SPEED_MPS as DEFAULT_TARGET_SPEED_MPS
+from fisher.table1 import V_MAX_MPS  # a target faster than the AUVs cannot be tracked
 
 GENERATORS = ("G1", "G2")
 

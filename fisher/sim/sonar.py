@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
-from fisher.sim import table1
+from fisher import table1
 
 
 @dataclass(frozen=True)

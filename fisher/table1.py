@@ -1,7 +1,8 @@
 """The paper's Table I (and the values its text fixes), each defined once.
 
-Every default elsewhere (the env config, the reward, the sonar, the experts,
-the learners) imports its value from here.  SI units in the names.
+Every default elsewhere (the dynamics, the env config, the reward, the sonar,
+the experts, the learners) imports its value from here; it imports nothing of
+``fisher``, so every layer may.  SI units in the names.
 """
 
 # Vehicle and control
