@@ -289,7 +289,7 @@ def cmd_train(args) -> int:
     env_cfg = cfg.env_config()
     print(f"reference returns on evaluation seeds {cfg.eval_seeds().start}..{cfg.eval_seeds().stop - 1}: "
           f"random actions and the demonstrations' expert ({m['expert']}) ...", flush=True)
-    rand = random_returns(scenario, args.agents, env_cfg, cfg.eval_seeds(), rng_seed=args.seed)
+    rand = random_returns(scenario, args.agents, env_cfg, cfg.eval_seeds())  # the same for every training seed
     exp = policy_returns(expert_policy, scenario, args.agents, env_cfg, cfg.eval_seeds())
     reference = NormalisedReward(float(rand.mean()), float(exp.mean()))
     print(f"  random {reference.random:.1f}, expert {reference.expert:.1f}")

@@ -75,8 +75,9 @@ def batch_returns(act, scenario, n_agents: int, config, seeds) -> np.ndarray:
     return sums + left * failure_reward(n_agents)
 
 
-def random_returns(scenario, n_agents: int, config, seeds, rng_seed: int = 0) -> np.ndarray:
-    """Returns (E,) of uniformly random actions in the action box."""
+def random_returns(scenario, n_agents: int, config, seeds, rng_seed: int = 0, repeats: int = 8) -> np.ndarray:
+    """Returns (E * repeats,) of uniformly random actions in the action box, ``repeats``
+    random episodes per layout (one random episode per layout varies by thousands)."""
     lim = config.limits
     rng = np.random.default_rng(rng_seed)
 
@@ -84,7 +85,7 @@ def random_returns(scenario, n_agents: int, config, seeds, rng_seed: int = 0) ->
         shape = obs.shape[:2]
         return np.stack([rng.uniform(0.0, lim.v_max_mps, shape), rng.uniform(-lim.w_max_radps, lim.w_max_radps,
                                                                                 shape)], axis=-1)
-    return batch_returns(act, scenario, n_agents, config, seeds)
+    return batch_returns(act, scenario, n_agents, config, [s for s in seeds for _ in range(repeats)])
 
 
 def policy_returns(policy, scenario, n_agents: int, config, seeds) -> np.ndarray:
