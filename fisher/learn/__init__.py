@@ -1,1 +1,1 @@
-"""Learning from demonstrations: stage 1 (MADAC / MAIDAC) now; see train.py for the loop and policy.py for the results."""
+"""Learning from demonstrations: stage 1 (MADAC / MAIDAC); train.py holds the loop, policy.py the results."""
