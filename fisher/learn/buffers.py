@@ -154,3 +154,144 @@ class ObservationScaler:
         """obs (..., D + 1) with the indicator last -> scaled, same shape."""
         real = 1.0 - obs[..., -1:]
         return torch.cat([(obs[..., :-1] - self.mean) / self.std * real, obs[..., -1:]], dim=-1)
+
+
+# --------------------------------------------------------------------------------------------------
+# On-policy rollouts (PPO, GAIL+PPO): generalised advantage estimation and the rollout of one iteration.
+
+
+def compute_gae(rewards, values, next_values, terminated, truncated_or_end, gamma: float, lam: float):
+    """Generalised advantage estimation (Schulman et al. 2016) -> (advantages, returns), both shaped like rewards.
+
+    rewards, values, next_values: (T, ...) with the time axis first and any batch
+    axes after it, e.g. (T, E, N).  ``values[t]`` = V(s_t); ``next_values[t]`` =
+    V(s'_t), the value of the observation step t *led to* (at an autoreset, the
+    env's ``info["final_obs"]``, not the next episode's first observation).
+    terminated, truncated_or_end: bool (T, ...) of the leading axes of rewards
+    (e.g. (T, E); trailing axes are broadcast).  A termination has no future:
+    its TD target is r_t alone.  A truncation (time limit) is not the end of the
+    task: its target r_t + gamma V(s'_t) bootstraps, but the advantage sum stops
+    there because s_{t+1} belongs to another episode.  The rollout's last row
+    bootstraps from next_values in the same way whether it is marked or not.
+
+        delta_t = r_t + gamma (1 - terminated_t) next_values_t - values_t
+        A_t = delta_t + gamma lam (1 - terminated_t) (1 - truncated_or_end_t) A_{t+1},  A_T = 0
+        returns_t = A_t + values_t   (the value function's regression target)
+
+    Works on numpy arrays or torch tensors and returns the same kind.
+    """
+    as_numpy = isinstance(rewards, np.ndarray)
+    r = torch.as_tensor(rewards, dtype=torch.float32)
+    v = torch.as_tensor(values, dtype=torch.float32)
+    nv = torch.as_tensor(next_values, dtype=torch.float32)
+    term = torch.as_tensor(terminated, dtype=torch.bool)
+    cut = torch.as_tensor(truncated_or_end, dtype=torch.bool) | term
+    if not (r.shape == v.shape == nv.shape) or term.shape != cut.shape or r.shape[:term.ndim] != term.shape:
+        raise ValueError(f"compute_gae: rewards {tuple(r.shape)}, values {tuple(v.shape)}, next_values "
+                         f"{tuple(nv.shape)} must match, and the flags {tuple(term.shape)} / {tuple(cut.shape)} "
+                         f"must be their leading axes")
+    trailing = (1,) * (r.ndim - term.ndim)
+    alive = (~term).float().reshape(term.shape + trailing)  # broadcast the flags over e.g. the agent axis
+    carry = (~cut).float().reshape(cut.shape + trailing)
+    delta = r + gamma * alive * nv - v
+    adv = torch.zeros_like(r)
+    running = torch.zeros_like(r[0])
+    for t in range(r.shape[0] - 1, -1, -1):  # T is a few hundred: a Python loop over time, vectorised over the batch
+        running = delta[t] + gamma * lam * carry[t] * running
+        adv[t] = running
+    ret = adv + v
+    return (adv.numpy(), ret.numpy()) if as_numpy else (adv, ret)
+
+
+class RolloutBuffer:
+    """One on-policy iteration: T batch steps of E parallel episodes of N agents (preallocated, float32 tensors).
+
+    Per step (``add``): obs, next_obs (T, E, N, D) (next_obs: the env's
+    ``info["final_obs"]``), actions (T, E, N, A) in the env's units, pre_tanh
+    (T, E, N, A) (the Gaussian sample u with actions = box(tanh u), on which
+    the log-probability is exact), logp (T, E, N) (log-density of u under the
+    behaviour policy), values (T, E, N) (V(obs)), rewards (T, E, N) (the env's;
+    GAIL+PPO overwrites them with the discriminator's), terminated, truncated
+    (T, E) bool.  After :meth:`compute_gae`: next_values, advantages, returns
+    (T, E, N).  :meth:`minibatches` serves the rows agent-first, (N, B, ...),
+    the layout of the batched networks; all agents of one (t, e) are in the
+    same minibatch, so a centralised discriminator could score them together.
+    """
+
+    def __init__(self, n_steps: int, n_envs: int, n_agents: int, obs_dim: int, act_dim: int = ACT_DIM):
+        if min(n_steps, n_envs, n_agents, obs_dim, act_dim) < 1:
+            raise ValueError(f"RolloutBuffer needs positive sizes, got T={n_steps}, E={n_envs}, N={n_agents}, "
+                             f"D={obs_dim}, A={act_dim}")
+        self.n_steps, self.n_envs, self.n_agents = n_steps, n_envs, n_agents
+        self.obs_dim, self.act_dim = obs_dim, act_dim
+        t, e, n = n_steps, n_envs, n_agents
+        self.obs = torch.zeros(t, e, n, obs_dim)
+        self.next_obs = torch.zeros(t, e, n, obs_dim)
+        self.actions = torch.zeros(t, e, n, act_dim)
+        self.pre_tanh = torch.zeros(t, e, n, act_dim)
+        self.logp = torch.zeros(t, e, n)
+        self.values = torch.zeros(t, e, n)
+        self.rewards = torch.zeros(t, e, n)
+        self.next_values = torch.zeros(t, e, n)
+        self.advantages = torch.zeros(t, e, n)
+        self.returns = torch.zeros(t, e, n)
+        self.terminated = torch.zeros(t, e, dtype=torch.bool)
+        self.truncated = torch.zeros(t, e, dtype=torch.bool)
+        self.step = 0
+
+    @property
+    def full(self) -> bool:
+        return self.step == self.n_steps
+
+    def reset(self) -> None:
+        """Empty the buffer for the next iteration (the arrays are reused)."""
+        self.step = 0
+
+    def add(self, obs, actions, pre_tanh, logp, value, reward, terminated, truncated, next_obs) -> None:
+        """One batch step: obs, next_obs (E, N, D); actions, pre_tanh (E, N, A); logp, value, reward (E, N);
+        terminated, truncated (E,) bool.  numpy arrays or tensors."""
+        if self.full:
+            raise RuntimeError(f"RolloutBuffer is full ({self.n_steps} steps); update, then reset()")
+        t = self.step
+        for name, x in (("obs", obs), ("next_obs", next_obs), ("actions", actions), ("pre_tanh", pre_tanh),
+                        ("logp", logp), ("values", value), ("rewards", reward)):
+            getattr(self, name)[t] = torch.as_tensor(np.asarray(x, np.float32))
+        self.terminated[t] = torch.as_tensor(np.asarray(terminated, bool))
+        self.truncated[t] = torch.as_tensor(np.asarray(truncated, bool))
+        self.step += 1
+
+    def compute_gae(self, next_values: torch.Tensor, gamma: float, lam: float) -> None:
+        """Fill next_values, advantages and returns of the stored steps from next_values (T, E, N) = V(next_obs)."""
+        t = self.step
+        self.next_values[:t] = next_values
+        adv, ret = compute_gae(self.rewards[:t], self.values[:t], self.next_values[:t], self.terminated[:t],
+                               self.truncated[:t], gamma, lam)
+        self.advantages[:t], self.returns[:t] = adv, ret
+
+    def agent_first(self, name: str) -> torch.Tensor:
+        """A stored field as (N, T E, ...): agent axis first, the (t, e) rows flattened t-major."""
+        x = getattr(self, name)[:self.step]
+        x = x.reshape((self.step * self.n_envs,) + x.shape[2:])  # (M, N, ...), M = T E
+        return x.transpose(0, 1)
+
+    def minibatches(self, batch_size: int, generator: torch.Generator | None = None, obs_fn=None):
+        """One epoch: shuffled minibatches covering every stored (t, e) row exactly once.
+
+        Yields dicts of agent-first tensors: obs (N, B, D'), actions, pre_tanh (N, B, A), logp, values,
+        advantages, returns (N, B); B = batch_size except a smaller last minibatch where T E is not a
+        multiple of it.  ``obs_fn`` (optional) maps stored observations (..., D) to the networks'
+        input (..., D') (e.g. the observation scaler), once for the whole rollout.
+        """
+        if batch_size < 1:
+            raise ValueError(f"batch_size must be >= 1, got {batch_size}")
+        if self.step == 0:
+            raise RuntimeError("minibatches() of an empty rollout")
+        data = {k: self.agent_first(k) for k in ("obs", "actions", "pre_tanh", "logp", "values", "advantages",
+                                                 "returns")}
+        if obs_fn is not None:
+            data["obs"] = obs_fn(data["obs"])
+        m = self.step * self.n_envs
+        perm = torch.randperm(m, generator=generator)
+        for start in range(0, m, batch_size):
+            idx = perm[start:start + batch_size]
+            yield {k: v[:, idx] for k, v in data.items()}
