@@ -8,6 +8,8 @@ per-episode arrays (solver failures, tracking errors) to the record.
 """
 from __future__ import annotations
 
+from typing import Sequence
+
 import numpy as np
 from tqdm.auto import tqdm
 
@@ -21,15 +23,25 @@ def _add_state(builder: RecordBuilder, world) -> None:
 
 
 def rollout(env: TrackingEnv, policy: Policy, seed: int | None = None, progress: bool = False,
-            record_observations: bool = False) -> EpisodeRecord:
+            record_observations: bool = False, info_keys: Sequence[str] = ()) -> EpisodeRecord:
     """One episode of ``policy`` in ``env`` from ``reset(seed)``; returns its record.
 
     The record stores the applied (clipped) actions, the rewards of the env's
     setting and the raw reward terms; ``extras`` hold the action clip count
     per AUV, the current at every state and, with ``record_observations``,
     every AUV's observation at every state ("observations", (T+1, N, D) float32).
+    ``info_keys`` names entries of the env's per-agent infos to record at
+    every state too, as ``extras["info_" + key]`` (T+1, N, *shape), the reset
+    info first: e.g. ``("target_estimate", "target_covariance")`` of an env
+    with ``target_source="ekf"``.  A key the reset info lacks raises ValueError.
     """
-    obs, _ = env.reset(seed=seed)
+    obs, infos = env.reset(seed=seed)
+    info_keys = tuple(info_keys)
+    missing = [k for k in info_keys if k not in infos[env.possible_agents[0]]]
+    if missing:
+        raise ValueError(f"info_keys: {missing} not in the env's infos; they hold "
+                         f"{sorted(infos[env.possible_agents[0]])}")
+    recorded = {k: [np.stack([infos[a][k] for a in env.possible_agents])] for k in info_keys}
     observations = [np.stack([obs[a] for a in env.possible_agents])] if record_observations else None
     agents = env.possible_agents
     policy.reset(env)
@@ -56,6 +68,8 @@ def rollout(env: TrackingEnv, policy: Policy, seed: int | None = None, progress:
         currents.append(world.current_xy)
         if observations is not None:
             observations.append(np.stack([obs[a] for a in agents]))
+        for k in info_keys:
+            recorded[k].append(np.stack([infos[a][k] for a in agents]))
         bar.update(1)
     bar.close()
     reason = env.termination_reason
@@ -63,6 +77,7 @@ def rollout(env: TrackingEnv, policy: Policy, seed: int | None = None, progress:
               "current_xy": np.array(currents)}
     if observations is not None:
         extras["observations"] = np.stack(observations).astype(np.float32)
+    extras.update({f"info_{k}": np.stack(v) for k, v in recorded.items()})
     # A policy may report its own per-episode arrays (e.g. MPC solver failures).
     extras.update(episode_extras(policy))
     return builder.finish(terminated=bool(term[agents[0]]), truncated=bool(trunc[agents[0]]),

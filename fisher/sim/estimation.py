@@ -235,6 +235,37 @@ class TargetEKF:
         return auv_xy, meas
 
 
+def nees(truth, estimate, covariance) -> np.ndarray:
+    """Normalised estimation error squared e' P^-1 e, e = truth - estimate.
+
+    truth, estimate (..., D) (e.g. [x_m, y_m, vx_mps, vy_mps]); covariance
+    (..., D, D) of the estimate.  Returns (...): chi-square with D degrees of
+    freedom for a consistent filter.  NaN where the estimate or its covariance
+    is NaN (the env's ``target_estimate`` before the first detection).
+    """
+    e = np.asarray(truth, float) - np.asarray(estimate, float)
+    P = np.asarray(covariance, float)
+    if P.shape != e.shape + e.shape[-1:]:
+        raise ValueError(f"covariance must have shape {e.shape + e.shape[-1:]} for errors of shape {e.shape}; "
+                         f"got {P.shape}")
+    bad = np.isnan(e).any(axis=-1) | np.isnan(P).any(axis=(-2, -1))
+    P_ok = np.where(bad[..., None, None], np.eye(e.shape[-1]), P)
+    e_ok = np.where(bad[..., None], 0.0, e)
+    out = np.einsum("...i,...i->...", e_ok, np.linalg.solve(P_ok, e_ok[..., None])[..., 0])
+    return np.where(bad, np.nan, out)
+
+
+def chi2_interval(dof: int, n_runs: int = 1, confidence: float = 0.95) -> tuple[float, float]:
+    """Two-sided ``confidence`` interval of the mean of ``n_runs`` independent
+    chi-square(dof) draws: where the run-averaged NEES (dof = 4) or NIS (dof = 2)
+    of a consistent filter lies at that rate.  (0.48, 11.14) for dof 4, one run."""
+    from scipy.stats import chi2  # here: scipy.stats takes a while to import, and every env imports this module
+    if dof < 1 or n_runs < 1 or not 0 < confidence < 1:
+        raise ValueError(f"need dof >= 1, n_runs >= 1 and 0 < confidence < 1; got {dof}, {n_runs}, {confidence}")
+    tail = 0.5 * (1.0 - confidence)
+    return float(chi2.ppf(tail, n_runs * dof) / n_runs), float(chi2.ppf(1.0 - tail, n_runs * dof) / n_runs)
+
+
 def target_features(estimate: np.ndarray, auv_state: np.ndarray, auv_vel_xy: np.ndarray) -> np.ndarray:
     """The target part of every AUV's observation (N, 4) from an estimate.
 
