@@ -553,6 +553,95 @@ def _why_not_flyable(V, w, tracker: WaypointTracker) -> str:
     return f"equilibrium thrust/moment above {f:g} of the low-level limits"
 
 
+@dataclass
+class PerturbedResponses:
+    """Linear vs nonlinear error responses of the tracker at steady circles.
+
+    Row m is one circle flown from a perturbed start (see :func:`perturbed_responses`).
+    speeds_mps (M,), turn_rates_radps (M,): the circles (water-relative speed,
+    turn rate); side (M,): +1 or -1, the side of the path the start was
+    perturbed to; t_s (H,) s; closed_loop (M, 8, 8): A - B K with K the gain
+    the tracker schedules there; nonlinear (H, M, 8): the error state
+    (ERROR_STATE_NAMES) of the Fossen model with the tracker in the loop;
+    linear (H, M, 8): the prediction (A - B K)^k delta_0 from the same start;
+    state_scales (8,): the Bryson scales that make the components comparable.
+    """
+
+    speeds_mps: np.ndarray
+    turn_rates_radps: np.ndarray
+    side: np.ndarray
+    t_s: np.ndarray
+    closed_loop: np.ndarray
+    nonlinear: np.ndarray
+    linear: np.ndarray
+    state_scales: np.ndarray
+
+    def rel_error(self) -> np.ndarray:
+        """(M,) max_k |S (delta_nl - delta_lin)| / max_k |S delta_lin|, S the inverse
+        Bryson scales; inf where the nonlinear response blew up."""
+        S = 1.0 / self.state_scales
+        with np.errstate(all="ignore"):
+            rel = (np.max(np.linalg.norm((self.nonlinear - self.linear) * S, axis=2), axis=0)
+                   / np.max(np.linalg.norm(self.linear * S, axis=2), axis=0))
+        return np.where(np.isfinite(rel), rel, np.inf)
+
+
+def perturbed_responses(tracker: WaypointTracker, speeds_mps, turn_rates_radps, cross_track_m: float = 0.1,
+                        heading_rad: float = 0.02, horizon_steps: int = 150,
+                        both_sides: bool = True) -> PerturbedResponses:
+    """Fly steady circles from a perturbed start, tracker in the loop, and predict the same with the linear design.
+
+    speeds_mps, turn_rates_radps (M,): the circles (m/s, rad/s), meant to be
+    flyable (:func:`flyable`): elsewhere the linear design does not hold.
+    Each starts ``cross_track_m`` (m) off the path and ``heading_rad`` (rad)
+    off the equilibrium heading, with the reference exactly on the circle
+    (course 0 at t = 0, from the origin), zero current; with ``both_sides``
+    each circle is flown a second time perturbed to the other side (rows M..2M-1
+    of the result: towards the outside of a turn the correction asks for a
+    tighter turn, which is where the headroom ends).  The nonlinear model is
+    :func:`step_auvs` (the simulator's integrator, digital low-level loop and
+    limits); all circles are simulated at once, one AUV each, for
+    ``horizon_steps`` periods of the tracker's dt.
+    """
+    cfg, params = tracker.config, tracker.params
+    Vc = np.atleast_1d(np.asarray(speeds_mps, float))
+    Wc = np.atleast_1d(np.asarray(turn_rates_radps, float))
+    if Vc.shape != Wc.shape or Vc.ndim != 1:
+        raise ValueError(f"speeds_mps and turn_rates_radps must be (M,) arrays of one length; got {Vc.shape}, "
+                         f"{Wc.shape}")
+    dmodel = discretize(closed_loop_model(params, tracker.lowlevel), tracker.dt_s, tracker.integrator)
+    K = tracker.schedule.gain(Vc, Wc)
+    Acl = np.array([(lambda A, B: A - B @ K[m])(*error_model(Vc[m], Wc[m], dmodel, params))
+                    for m in range(len(Vc))])
+    reps = 2 if both_sides else 1
+    M = len(Vc)
+    Vb, Wb = np.tile(Vc, reps), np.tile(Wc, reps)
+    sign = np.repeat([1.0, -1.0][:reps], M)
+    Ab = np.concatenate([Acl] * reps)
+    u, v, drift = equilibrium(Vb, Wb, params)
+    state = np.stack([np.zeros_like(Vb), sign * cross_track_m, -drift + sign * heading_rad, u, v, Wb], axis=1)
+    tracker.reset(reps * M, state[:, 2])
+    dt = tracker.dt_s
+    nl = np.zeros((horizon_steps, reps * M, NE))
+    with np.errstate(all="ignore"):  # a deliberately bad tracker may blow up; that is a result
+        for k in range(horizon_steps):
+            t = np.full_like(Vb, k * dt)
+            th = Wb * t
+            p_ref = _circle(Vb, Wb, t)
+            v_ref = Vb[:, None] * np.stack([np.cos(th), np.sin(th)], axis=1)
+            a_ref = (Vb * Wb)[:, None] * np.stack([-np.sin(th), np.cos(th)], axis=1)
+            c, s = np.cos(state[:, 2]), np.sin(state[:, 2])
+            vel_xy = np.stack([c * state[:, 3] - s * state[:, 4], s * state[:, 3] + c * state[:, 4]], axis=1)
+            act = tracker.act(state, vel_xy, p_ref, v_ref, a_ref)
+            nl[k] = tracker.last_error_state
+            state = step_auvs(state, act, (0.0, 0.0), dt, tracker.integrator, params, tracker.lowlevel)
+        lin = np.zeros_like(nl)
+        lin[0] = nl[0]
+        for k in range(1, horizon_steps):
+            lin[k] = np.einsum("mij,mj->mi", Ab, lin[k - 1])
+    return PerturbedResponses(Vb, Wb, sign, np.arange(horizon_steps) * dt, Ab, nl, lin, cfg.state_scales)
+
+
 def verify_tracker(tracker: WaypointTracker, speeds_mps=np.linspace(0.3, V_MAX_MPS, 8),
                    turn_rates_radps=np.linspace(-1.0, 1.0, 11), cross_track_m: float = 0.1,
                    heading_rad: float = 0.02, horizon_steps: int = 150, rel_tol: float = 0.3) -> VerificationReport:
@@ -578,10 +667,10 @@ def verify_tracker(tracker: WaypointTracker, speeds_mps=np.linspace(0.3, V_MAX_M
     straight-line points deviate by about 20 % at 0.1 m / 0.02 rad and by 2 %
     at a tenth of that (the deviation scales with the perturbation: it is
     nonlinearity, not a model error).  In turns they deviate by < 10 %.
-    All points are simulated at once, one AUV each.
+    All points are simulated at once, one AUV each (:func:`perturbed_responses`
+    gives those responses themselves).
     """
     cfg, params = tracker.config, tracker.params
-    dmodel = discretize(closed_loop_model(params, tracker.lowlevel), tracker.dt_s, tracker.integrator)
     VV, WW = np.meshgrid(np.asarray(speeds_mps, float), np.asarray(turn_rates_radps, float), indexing="ij")
     V, W = VV.ravel(), WW.ravel()
     fly = flyable(V, W, params, tracker.lowlevel, tracker.v_max_mps, tracker.w_max_radps, cfg.limit_fraction)
@@ -591,48 +680,13 @@ def verify_tracker(tracker: WaypointTracker, speeds_mps=np.linspace(0.3, V_MAX_M
     idx = np.flatnonzero(fly)
     if len(idx) == 0:
         return report()
-    Vc, Wc = V[idx], W[idx]
-    K = tracker.schedule.gain(Vc, Wc)
-
-    # (a) linear closed loop at each point.
-    Acl = np.array([(lambda A, B: A - B @ K[m])(*error_model(Vc[m], Wc[m], dmodel, params))
-                    for m in range(len(idx))])
-    radius = np.max(np.abs(np.linalg.eigvals(Acl)), axis=1)
-
-    # (b) nonlinear response from a perturbed equilibrium, tracker in the loop,
-    # reference exactly on the circle (course 0 at t = 0, from the origin).  Each
-    # point runs twice, perturbed to either side: towards the outside of a turn
-    # the correction asks for a tighter turn, which is where the headroom ends.
+    resp = perturbed_responses(tracker, V[idx], W[idx], cross_track_m, heading_rad, horizon_steps)
     M = len(idx)
-    Vb, Wb = np.tile(Vc, 2), np.tile(Wc, 2)
-    sign = np.repeat([1.0, -1.0], M)
-    Ab = np.concatenate([Acl, Acl])
-    u, v, drift = equilibrium(Vb, Wb, params)
-    state = np.stack([np.zeros_like(Vb), sign * cross_track_m, -drift + sign * heading_rad, u, v, Wb], axis=1)
-    tracker.reset(2 * M, state[:, 2])
-    dt = tracker.dt_s
-    nl = np.zeros((horizon_steps, 2 * M, NE))
-    with np.errstate(all="ignore"):  # a deliberately bad tracker may blow up; that is a result
-        for k in range(horizon_steps):
-            t = np.full_like(Vb, k * dt)
-            th = Wb * t
-            p_ref = _circle(Vb, Wb, t)
-            v_ref = Vb[:, None] * np.stack([np.cos(th), np.sin(th)], axis=1)
-            a_ref = (Vb * Wb)[:, None] * np.stack([-np.sin(th), np.cos(th)], axis=1)
-            c, s = np.cos(state[:, 2]), np.sin(state[:, 2])
-            vel_xy = np.stack([c * state[:, 3] - s * state[:, 4], s * state[:, 3] + c * state[:, 4]], axis=1)
-            act = tracker.act(state, vel_xy, p_ref, v_ref, a_ref)
-            nl[k] = tracker.last_error_state
-            state = step_auvs(state, act, (0.0, 0.0), dt, tracker.integrator, params, tracker.lowlevel)
-        lin = np.zeros_like(nl)
-        lin[0] = nl[0]
-        for k in range(1, horizon_steps):
-            lin[k] = np.einsum("mij,mj->mi", Ab, lin[k - 1])
-        S = 1.0 / cfg.state_scales
-        rel = (np.max(np.linalg.norm((nl - lin) * S, axis=2), axis=0)
-               / np.max(np.linalg.norm(lin * S, axis=2), axis=0))
-        rel = np.where(np.isfinite(rel), rel, np.inf)
-        rel = np.maximum(rel[:M], rel[M:])
+    # (a) the linear closed loop at each point (the responses hold it once per side).
+    radius = np.max(np.abs(np.linalg.eigvals(resp.closed_loop[:M])), axis=1)
+    # (b) each point runs twice, perturbed to either side; the worse side counts.
+    rel = resp.rel_error()
+    rel = np.maximum(rel[:M], rel[M:])
 
     for m, i in enumerate(idx):
         r_ = results[i]
@@ -643,6 +697,6 @@ def verify_tracker(tracker: WaypointTracker, speeds_mps=np.linspace(0.3, V_MAX_M
     return report()
 
 
-__all__ = ["ERROR_STATE_NAMES", "GainSchedule", "OperatingPointResult", "TrackerConfig", "VerificationReport",
-           "WaypointTracker", "design_schedule", "equilibrium", "equilibrium_thrust", "error_model", "flyable",
-           "max_turn_rate", "verify_tracker", "wrap_angle"]
+__all__ = ["ERROR_STATE_NAMES", "GainSchedule", "OperatingPointResult", "PerturbedResponses", "TrackerConfig",
+           "VerificationReport", "WaypointTracker", "design_schedule", "equilibrium", "equilibrium_thrust",
+           "error_model", "flyable", "max_turn_rate", "perturbed_responses", "verify_tracker", "wrap_angle"]
