@@ -185,11 +185,12 @@ def compute_gae(rewards, values, next_values, terminated, truncated_or_end, gamm
     v = torch.as_tensor(values, dtype=torch.float32)
     nv = torch.as_tensor(next_values, dtype=torch.float32)
     term = torch.as_tensor(terminated, dtype=torch.bool)
-    cut = torch.as_tensor(truncated_or_end, dtype=torch.bool) | term
-    if not (r.shape == v.shape == nv.shape) or term.shape != cut.shape or r.shape[:term.ndim] != term.shape:
+    trunc = torch.as_tensor(truncated_or_end, dtype=torch.bool)
+    if not (r.shape == v.shape == nv.shape) or term.shape != trunc.shape or r.shape[:term.ndim] != term.shape:
         raise ValueError(f"compute_gae: rewards {tuple(r.shape)}, values {tuple(v.shape)}, next_values "
-                         f"{tuple(nv.shape)} must match, and the flags {tuple(term.shape)} / {tuple(cut.shape)} "
+                         f"{tuple(nv.shape)} must match, and the flags {tuple(term.shape)} / {tuple(trunc.shape)} "
                          f"must be their leading axes")
+    cut = trunc | term
     trailing = (1,) * (r.ndim - term.ndim)
     alive = (~term).float().reshape(term.shape + trailing)  # broadcast the flags over e.g. the agent axis
     carry = (~cut).float().reshape(cut.shape + trailing)
