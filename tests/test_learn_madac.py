@@ -75,6 +75,12 @@ def test_madac_recovers_a_synthetic_experts_actions(constant_demos, tmp_path):
     assert np.all(err < 0.5 * untrained), (err, untrained)
 
 
+def _comparable(rows):
+    """Log rows without wall-clock times, NaN (a loss the algorithm has not) as None so that it compares equal."""
+    return [{k: (None if isinstance(v, float) and np.isnan(v) else v) for k, v in r.items() if k != "wall_s"}
+            for r in rows]
+
+
 def test_resume_equals_uninterrupted(constant_demos, tmp_path, monkeypatch):
     learner, cfg = _quick(hidden=16, batch=32)
     full = train(learner, cfg, constant_demos, tmp_path / "full", reference=REFERENCE, progress=False)
@@ -91,12 +97,11 @@ def test_resume_equals_uninterrupted(constant_demos, tmp_path, monkeypatch):
     with pytest.raises(KeyboardInterrupt):
         train(learner, cfg, constant_demos, tmp_path / "cut", reference=REFERENCE, progress=False)
     monkeypatch.setattr(train_module, "save_checkpoint", real_save)
-    _, meta = load_checkpoint(tmp_path / "cut" / "checkpoint.safetensors", "madac-training")
+    _, meta = load_checkpoint(tmp_path / "cut" / "checkpoint.safetensors", "training")
     assert meta["counters"]["episodes"] < cfg.episodes  # it really stopped part-way
     resumed = train(None, None, None, tmp_path / "cut", resume=True, progress=False)
 
-    drop = lambda rows: [{k: v for k, v in r.items() if k != "wall_s"} for r in rows]  # noqa: E731
-    assert drop(resumed) == drop(full)
+    assert _comparable(resumed) == _comparable(full)
     a, _ = load_checkpoint(tmp_path / "full" / "policy.safetensors", "policy")
     b, _ = load_checkpoint(tmp_path / "cut" / "policy.safetensors", "policy")
     assert a.keys() == b.keys()
@@ -166,5 +171,5 @@ def test_maidac_trains_decentralised_discriminators_and_loads_as_maidac(constant
     assert make_policy(f"maidac:{tmp_path / 'run'}").meta["algorithm"] == "maidac"
     with pytest.raises(ValueError, match="a maidac policy, not madac"):
         make_policy(f"madac:{tmp_path / 'run'}")
-    _, meta = load_checkpoint(tmp_path / "run" / "checkpoint.safetensors", "madac-training")
+    _, meta = load_checkpoint(tmp_path / "run" / "checkpoint.safetensors", "training")
     assert meta["algorithm"] == "maidac"

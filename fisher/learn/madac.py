@@ -56,6 +56,13 @@ class MADAC(nn.Module):
         """"madac" with the centralised discriminator, "maidac" with decentralised ones."""
         return "madac" if self.config.disc.centralised else "maidac"
 
+    @property
+    def actor(self):
+        return self.sac.actor
+
+    def optimizers(self) -> dict[str, torch.optim.Optimizer]:
+        return dict(self.sac.optimizers(), disc_opt=self.disc.opt)
+
     def _scaled(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         return dict(batch, obs=self.scaler(batch["obs"]), next_obs=self.scaler(batch["next_obs"]))
 
@@ -67,7 +74,8 @@ class MADAC(nn.Module):
         if self.updates % self.config.disc_every == 0:
             out = self.disc.update((batch["obs"], norm(batch["actions"])), (expert["obs"], norm(expert["actions"])))
         reward = self.disc.reward(batch["obs"], norm(batch["actions"]))
-        out.update(self.sac.update(batch, reward), disc_reward=reward.mean().item())
+        out.update(self.sac.update(batch, reward), disc_reward=reward.mean().item(),
+                   env_reward=batch["env_reward"].mean().item())
         self.updates += 1
         return out
 

@@ -4,7 +4,7 @@ The N actors and the 2N critics are agent-batched modules
 (:mod:`fisher.learn.networks`); one :meth:`SAC.update` is one gradient step of
 every agent.  Each agent's critic sees ``critic_input(obs, actions)``: its own
 observation and action here (MADAC's decentralised critics); SAC+CTDE
-overrides it with the team's.  Losses are averaged over the batch and summed
+(:mod:`fisher.learn.sac_ctde`) overrides it with the team's.  Losses are averaged over the batch and summed
 over agents, so each agent's gradient is the one it would get alone.
 
 Shapes: obs, next_obs (N, B, D) (D with the absorbing indicator), actions
@@ -71,6 +71,11 @@ class SAC(nn.Module):
     def critic_input(self, obs: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
         return torch.cat([obs, self.actor.normalise_action(actions)], dim=-1)
 
+    def actor_critic_input(self, obs: torch.Tensor, batch_actions: torch.Tensor,
+                           policy_actions: torch.Tensor) -> torch.Tensor:
+        """What agent i's critic reads in agent i's actor loss: here its own fresh action."""
+        return self.critic_input(obs, policy_actions)
+
     def update(self, batch: dict[str, torch.Tensor], reward: torch.Tensor) -> dict[str, float]:
         """One gradient step of every agent on ``batch`` (obs, actions, next_obs) with ``reward`` (N, B)."""
         cfg = self.config
@@ -91,7 +96,7 @@ class SAC(nn.Module):
 
         # Actor: maximise min(Q1, Q2) - alpha log pi.
         a, logp, _ = self.actor(obs)
-        q_pi = self.critic(self.critic_input(obs, a)).min(dim=0).values
+        q_pi = self.critic(self.actor_critic_input(obs, actions, a)).min(dim=0).values
         actor_loss = (alpha * logp - q_pi).mean(dim=-1).sum()
         self.actor_opt.zero_grad(set_to_none=True)
         actor_loss.backward()

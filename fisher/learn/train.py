@@ -1,14 +1,16 @@
-"""The online training loop of the imitation learners (MADAC; MAIDAC with a decentralised D).
+"""The online training loop of the stage-1 learners.
 
-Algorithm 1 on a :class:`~fisher.sim.batch.BatchEnv` of ``n_envs`` sim2
-episodes with same-step autoreset: every batch step, each AUV acts on its own
+Off-policy learners (MADAC, MAIDAC: Algorithm 1; SAC+CTDE on the env's
+reward) on a :class:`~fisher.sim.batch.BatchEnv` of ``n_envs`` sim2 episodes
+with same-step autoreset: every batch step, each AUV acts on its own
 observation (uniformly random actions for the first ``warmup_steps``
 transitions), the joint transitions go into the replay buffer (absorbing
-states at terminations), and the learner takes ``updates_per_step`` steps,
-each a discriminator step and a SAC step of every agent.  A "training
-episode" is one finished env episode; every ``eval_every`` of them the
-deterministic policy is evaluated on fixed seeds and its normalised reward
-logged.
+states at terminations), and the learner takes ``updates_per_step`` steps
+(MADAC: a discriminator step and a SAC step of every agent).  The learner is
+chosen by the type of its config: :class:`MADACConfig` (``disc.centralised``
+False: MAIDAC) or :class:`SACCTDEConfig`.  A "training episode" is one
+finished env episode; every ``eval_every`` of them the deterministic policy
+is evaluated on fixed seeds and its normalised reward logged.
 
 Outputs in the run folder: ``log.csv``, ``curve.png``, ``checkpoint.safetensors``
 (everything the next steps depend on: weights, optimisers, both buffers, the
@@ -26,6 +28,7 @@ import hashlib
 import io
 import json
 import time
+import typing
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -42,14 +45,18 @@ from fisher.learn.evaluate import NormalisedReward, batch_returns
 from fisher.learn.madac import MADAC, MADACConfig
 from fisher.learn.policy import POLICY_FILE, save_policy
 from fisher.learn.sac import SACConfig
+from fisher.learn.sac_ctde import SACCTDE, SACCTDEConfig
 from fisher.sim.batch import BatchEnv
 from fisher.sim.config import config_with_overrides
+from fisher.sim.names import REWARD_SETTINGS
 from fisher.sim.record import atomic_write
 from fisher.sim.scenarios import get_scenario
 
 CHECKPOINT_FILE = "checkpoint.safetensors"
+CHECKPOINT_KIND = "training"
+ALGORITHMS = ("madac", "maidac", "sac-ctde")
 LOG_FIELDS = ("episode", "env_steps", "updates", "wall_s", "normalised_reward", "eval_return", "disc_loss",
-              "grad_penalty", "disc_accuracy", "disc_reward", "critic_loss", "actor_loss", "alpha")
+              "grad_penalty", "disc_accuracy", "disc_reward", "critic_loss", "actor_loss", "alpha", "env_reward")
 
 
 @dataclass(frozen=True)
@@ -71,6 +78,7 @@ class TrainConfig:
     randomize: bool = True
     torch_threads: int = 1
     bc_steps: int = 0  # behaviour-cloning warm start of the actors (not in the paper; reported when used)
+    reward_setting: str = "cooperative"  # the env's reward (what SAC+CTDE learns from; evaluation is cooperative)
 
     def __post_init__(self):
         ints = [("n_agents", 2), ("episodes", 1), ("n_envs", 1), ("warmup_steps", 0), ("updates_per_step", 0),
@@ -80,6 +88,9 @@ class TrainConfig:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < low:
                 raise ValueError(f"TrainConfig.{name} must be an integer >= {low}, got {v!r}")
+        if self.reward_setting not in REWARD_SETTINGS:
+            raise ValueError(f"TrainConfig.reward_setting must be one of {REWARD_SETTINGS}, got "
+                             f"{self.reward_setting!r}")
         # Checkpoints sit on evaluation points, where the logged loss averages restart.
         if self.checkpoint_every % self.eval_every:
             raise ValueError(f"TrainConfig.checkpoint_every ({self.checkpoint_every}) must be a multiple of "
@@ -87,7 +98,7 @@ class TrainConfig:
 
     def env_config(self):
         """The sim2 configuration of training and evaluation episodes."""
-        return config_with_overrides("sim2", {"randomize": self.randomize})
+        return config_with_overrides("sim2", {"randomize": self.randomize, "reward_setting": self.reward_setting})
 
     def eval_seeds(self) -> range:
         return range(self.eval_seed, self.eval_seed + self.eval_episodes)
@@ -97,15 +108,57 @@ class TrainConfig:
         return 1_000_000 * (self.seed + 1) + row
 
 
-def config_to_json(learner: MADACConfig, train_cfg: TrainConfig) -> dict:
-    return {"learner": dataclasses.asdict(learner), "train": dataclasses.asdict(train_cfg)}
+LearnerConfig = MADACConfig | SACCTDEConfig
 
 
-def config_from_json(doc: dict) -> tuple[MADACConfig, TrainConfig]:
-    lr = doc["learner"]
-    learner = MADACConfig(sac=SACConfig(**lr["sac"]), disc=DiscriminatorConfig(**lr["disc"]),
-                          disc_every=lr["disc_every"])
-    return learner, TrainConfig(**doc["train"])
+def algorithm_of(learner: LearnerConfig) -> str:
+    """The algorithm a learner config trains: "madac", "maidac" or "sac-ctde"."""
+    if isinstance(learner, MADACConfig):
+        return "madac" if learner.disc.centralised else "maidac"
+    if isinstance(learner, SACCTDEConfig):
+        return "sac-ctde"
+    raise TypeError(f"not a learner config: {type(learner).__name__}")
+
+
+def needs_demos(algorithm: str) -> bool:
+    """Imitation learners need demonstrations; SAC+CTDE learns from the env's reward."""
+    return algorithm in ("madac", "maidac")
+
+
+def default_learner_config(algorithm: str, hidden: int = 128) -> LearnerConfig:
+    """The paper's defaults of ``algorithm`` with MLPs of ``hidden`` units."""
+    if algorithm not in ALGORITHMS:
+        raise ValueError(f"algorithm must be one of {ALGORITHMS}, got {algorithm!r}")
+    sac = SACConfig(hidden=hidden)
+    if algorithm == "sac-ctde":
+        return SACCTDEConfig(sac=sac)
+    return MADACConfig(sac=sac, disc=DiscriminatorConfig(hidden=hidden, centralised=algorithm == "madac"))
+
+
+_CONFIG_TYPES = {"madac": MADACConfig, "maidac": MADACConfig, "sac-ctde": SACCTDEConfig}
+
+
+def _from_dict(cls, doc: dict):
+    """A (nested) frozen config dataclass from its ``dataclasses.asdict`` form."""
+    hints = typing.get_type_hints(cls)
+    kwargs = {}
+    for f in dataclasses.fields(cls):
+        if f.name in doc:
+            t = hints[f.name]
+            kwargs[f.name] = _from_dict(t, doc[f.name]) if dataclasses.is_dataclass(t) else doc[f.name]
+    return cls(**kwargs)
+
+
+def config_to_json(learner: LearnerConfig, train_cfg: TrainConfig) -> dict:
+    return {"algorithm": algorithm_of(learner), "learner": dataclasses.asdict(learner),
+            "train": dataclasses.asdict(train_cfg)}
+
+
+def config_from_json(doc: dict) -> tuple[LearnerConfig, TrainConfig]:
+    algorithm = doc.get("algorithm")
+    if algorithm not in _CONFIG_TYPES:
+        raise ValueError(f"run config: unknown algorithm {algorithm!r} (known: {ALGORITHMS})")
+    return _from_dict(_CONFIG_TYPES[algorithm], doc["learner"]), TrainConfig(**doc["train"])
 
 
 def check_demos(demos: Dataset, cfg: TrainConfig) -> None:
@@ -120,30 +173,53 @@ def check_demos(demos: Dataset, cfg: TrainConfig) -> None:
                          f"{cfg.scenario!r}")
 
 
+def make_learner(learner_cfg: LearnerConfig, n_agents: int, obs_dim: int, low, high,
+                 scaler: ObservationScaler | None):
+    """The learner a config describes (``scaler`` may be None for SAC+CTDE: fitted on its first data)."""
+    if isinstance(learner_cfg, MADACConfig):
+        return MADAC(n_agents, obs_dim, low, high, scaler, learner_cfg)
+    return SACCTDE(n_agents, obs_dim, low, high, scaler, learner_cfg)
+
+
 class _Run:
     """Everything the loop changes, so that a checkpoint can hold it all."""
 
-    def __init__(self, learner_cfg: MADACConfig, cfg: TrainConfig, demos: Dataset, reference: NormalisedReward):
+    def __init__(self, learner_cfg: LearnerConfig, cfg: TrainConfig, demos: Dataset | None,
+                 reference: NormalisedReward):
         self.cfg, self.learner_cfg, self.reference = cfg, learner_cfg, reference
+        self.algorithm = algorithm_of(learner_cfg)
         self.env_cfg = cfg.env_config()
         lim = self.env_cfg.limits
         self.low, self.high = [0.0, -lim.w_max_radps], [lim.v_max_mps, lim.w_max_radps]
         self.env = BatchEnv(cfg.scenario, cfg.n_agents, cfg.n_envs, self.env_cfg, autoreset=True)
         obs_dim = self.env.obs_dim
-        check_demos(demos, cfg)
         torch.manual_seed(cfg.seed)
-        scaler = ObservationScaler.fit(np.concatenate([r.extras["observations"] for r in demos.episodes]))
-        self.learner = MADAC(cfg.n_agents, obs_dim, self.low, self.high, scaler, learner_cfg)
+        scaler = None
+        self.expert = None
+        if demos is not None:
+            check_demos(demos, cfg)
+            # The scaler is fitted on the expert's states (what the policy should visit).
+            scaler = ObservationScaler.fit(np.concatenate([r.extras["observations"] for r in demos.episodes]))
+            n_expert = sum(r.n_steps + 1 for r in demos.episodes)
+            self.expert = ReplayBuffer(n_expert, cfg.n_agents, obs_dim, self.low, self.high, seed=cfg.seed + 1)
+            self.expert.add_dataset(demos)
+        elif needs_demos(self.algorithm):
+            raise ValueError(f"{self.algorithm} learns from demonstrations: give a dataset")
+        self.learner = make_learner(learner_cfg, cfg.n_agents, obs_dim, self.low, self.high, scaler)
         self.replay = ReplayBuffer(cfg.buffer_capacity, cfg.n_agents, obs_dim, self.low, self.high, seed=cfg.seed)
-        n_expert = sum(r.n_steps + 1 for r in demos.episodes)
-        self.expert = ReplayBuffer(n_expert, cfg.n_agents, obs_dim, self.low, self.high, seed=cfg.seed + 1)
-        self.expert.add_dataset(demos)
         self.warmup_rng = np.random.default_rng(cfg.seed + 2)
         self.obs, _ = self.env.reset(seed=[cfg.train_seed(b) for b in range(cfg.n_envs)])
         self.env_steps = self.episodes = 0
         self.wall_s = 0.0
         self.rows: list[dict] = []
         self.losses: dict[str, list[float]] = {}
+        self.demos: dict | None = None
+
+    def _ensure_scaler(self) -> None:
+        """Without demonstrations, the scaler is fitted on the real states of the first data."""
+        if self.learner.scaler is None:
+            real = self.replay.obs[:self.replay.size][..., -1] < 0.5
+            self.learner.scaler = ObservationScaler.fit(self.replay.obs[:self.replay.size][real][:, :-1])
 
     # --- one batch step: act, store, learn ---
     def step(self) -> int:
@@ -158,9 +234,11 @@ class _Run:
         self.obs = next_obs
         self.env_steps += cfg.n_envs
         if self.env_steps >= cfg.warmup_steps:
+            self._ensure_scaler()
             bs = self.learner_cfg.sac.batch_size
             for _ in range(cfg.updates_per_step):
-                out = self.learner.update(self.replay.sample(bs), self.expert.sample(bs))
+                expert = self.expert.sample(bs) if self.expert is not None else None
+                out = self.learner.update(self.replay.sample(bs), expert)
                 for k, v in out.items():
                     self.losses.setdefault(k, []).append(v)
         ended = int((term | trunc).sum())
@@ -169,6 +247,7 @@ class _Run:
 
     def evaluate(self) -> dict:
         cfg = self.cfg
+        self._ensure_scaler()
         returns = batch_returns(lambda o: self.learner.act(o, deterministic=True), cfg.scenario, cfg.n_agents,
                                 self.env_cfg, cfg.eval_seeds())
         row = {"episode": self.episodes, "env_steps": self.env_steps, "updates": self.learner.updates,
@@ -184,8 +263,7 @@ class _Run:
     def state(self) -> tuple[dict[str, np.ndarray], dict]:
         arrays, opts = {}, {}
         arrays.update(module_arrays("learner", self.learner))
-        named_opts = dict(self.learner.sac.optimizers(), disc_opt=self.learner.disc.opt)
-        for name, opt in named_opts.items():
+        for name, opt in self.learner.optimizers().items():
             a, doc = optimizer_arrays(name, opt)
             arrays.update(a)
             opts[name] = doc
@@ -193,20 +271,23 @@ class _Run:
         arrays.update({f"env/{k}": v for k, v in self.env.state_arrays().items()})
         arrays["obs"] = self.obs
         arrays["torch_rng"] = torch.get_rng_state().numpy()
-        arrays["scaler/mean"], arrays["scaler/std"] = self.learner.scaler.mean.numpy(), self.learner.scaler.std.numpy()
-        meta = {"kind": "madac-training", "algorithm": self.learner.algorithm, "n_agents": self.cfg.n_agents,
+        if self.learner.scaler is not None:
+            arrays["scaler/mean"] = self.learner.scaler.mean.numpy()
+            arrays["scaler/std"] = self.learner.scaler.std.numpy()
+        meta = {"kind": CHECKPOINT_KIND, "algorithm": self.algorithm, "n_agents": self.cfg.n_agents,
                 "obs_dim": self.env.obs_dim, "config": config_to_json(self.learner_cfg, self.cfg),
                 "optimizers": opts, "counters": {"env_steps": self.env_steps, "episodes": self.episodes,
                                                  "updates": self.learner.updates, "wall_s": self.wall_s},
-                "rngs": {"replay": rng_state(self.replay.rng), "expert": rng_state(self.expert.rng),
-                         "warmup": rng_state(self.warmup_rng)},
+                "rngs": {"replay": rng_state(self.replay.rng), "warmup": rng_state(self.warmup_rng),
+                         "expert": rng_state(self.expert.rng) if self.expert is not None else None},
                 "reference": dataclasses.asdict(self.reference), "rows": self.rows, "demos": self.demos}
         return arrays, meta
 
     def restore(self, arrays: dict[str, np.ndarray], meta: dict, source: str) -> None:
+        if "scaler/mean" in arrays:
+            self.learner.scaler = ObservationScaler(arrays["scaler/mean"], arrays["scaler/std"])
         load_module("learner", self.learner, arrays, source)
-        named_opts = dict(self.learner.sac.optimizers(), disc_opt=self.learner.disc.opt)
-        for name, opt in named_opts.items():
+        for name, opt in self.learner.optimizers().items():
             load_optimizer(name, opt, arrays, meta["optimizers"][name], source)
         self.replay.load_state_arrays({k[7:]: v for k, v in arrays.items() if k.startswith("replay/")})
         self.env.load_state_arrays({k[4:]: v for k, v in arrays.items() if k.startswith("env/")})
@@ -216,19 +297,21 @@ class _Run:
         self.env_steps, self.episodes, self.learner.updates, self.wall_s = (
             c["env_steps"], c["episodes"], c["updates"], c["wall_s"])
         set_rng_state(self.replay.rng, meta["rngs"]["replay"])
-        set_rng_state(self.expert.rng, meta["rngs"]["expert"])
+        if self.expert is not None:
+            set_rng_state(self.expert.rng, meta["rngs"]["expert"])
         set_rng_state(self.warmup_rng, meta["rngs"]["warmup"])
         self.rows = list(meta["rows"])
 
     def write_outputs(self, out: Path, checkpoint: bool) -> None:
         _write_log(self.rows, out / "log.csv")
-        _plot_curve(self.rows, out / "curve.png", f"{self.learner.algorithm.upper()}, scenario {self.cfg.scenario}, "
+        setting = "" if self.algorithm != "sac-ctde" else f" ({self.cfg.reward_setting})"
+        _plot_curve(self.rows, out / "curve.png", f"{self.algorithm.upper()}{setting}, scenario {self.cfg.scenario}, "
                     f"N = {self.cfg.n_agents}, seed {self.cfg.seed}")
         sac_cfg = self.learner_cfg.sac
-        save_policy(out / POLICY_FILE, self.learner.sac.actor, self.learner.scaler,
-                    {"algorithm": self.learner.algorithm, "n_agents": self.cfg.n_agents, "obs_dim": self.env.obs_dim,
+        save_policy(out / POLICY_FILE, self.learner.actor, self.learner.scaler,
+                    {"algorithm": self.algorithm, "n_agents": self.cfg.n_agents, "obs_dim": self.env.obs_dim,
                      "hidden": sac_cfg.hidden, "layers": sac_cfg.layers, "scenario": self.cfg.scenario,
-                     "episodes": self.episodes, "seed": self.cfg.seed})
+                     "reward_setting": self.cfg.reward_setting, "episodes": self.episodes, "seed": self.cfg.seed})
         if checkpoint:
             save_checkpoint(out / CHECKPOINT_FILE, *self.state())
 
@@ -266,47 +349,61 @@ def _file_digest(path: Path) -> str:
 
 def resume_info(out) -> dict:
     """What a run folder's checkpoint says about the run: config, counters, demonstrations."""
-    _, meta = load_checkpoint(Path(out) / CHECKPOINT_FILE, "madac-training")
+    _, meta = load_checkpoint(Path(out) / CHECKPOINT_FILE, CHECKPOINT_KIND)
     return meta
 
 
-def train(learner_cfg: MADACConfig | None, cfg: TrainConfig | None, demos_path, out,
+def train(learner_cfg: LearnerConfig | None, cfg: TrainConfig | None, demos_path, out,
           reference: NormalisedReward | None = None, resume: bool = False, progress: bool = True) -> list[dict]:
     """Train (or, with ``resume``, continue) a run in folder ``out``; returns the log rows.
 
-    ``demos_path``: a dataset written by ``fisher demos``; ``reference`` (needed
-    for a new run) the random and expert returns of the normalised reward.  A
-    resumed run reads its configuration, reference and the path of its
-    demonstrations from the checkpoint (``demos_path`` None, or the same file
-    moved: its content is checked against the checkpoint's digest).
+    ``learner_cfg`` picks the algorithm (:func:`algorithm_of`); ``demos_path``:
+    a dataset written by ``fisher demos`` (MADAC and MAIDAC; None for
+    SAC+CTDE); ``reference`` (needed for a new run) the random and expert
+    returns of the normalised reward.  A resumed run reads its configuration,
+    reference and the path of its demonstrations from the checkpoint
+    (``demos_path`` None, or the same file moved: its content is checked
+    against the checkpoint's digest).
     """
     out = Path(out)
     if resume:
-        arrays, meta = load_checkpoint(out / CHECKPOINT_FILE, "madac-training")
+        arrays, meta = load_checkpoint(out / CHECKPOINT_FILE, CHECKPOINT_KIND)
         learner_cfg, cfg = config_from_json(meta["config"])
-        demos_path = Path(demos_path if demos_path is not None else meta["demos"]["path"])
-        if _file_digest(demos_path) != meta["demos"]["sha256"]:
-            raise ValueError(f"{demos_path}: not the demonstrations this run was trained on (content differs)")
+        demos = None
+        if meta["demos"] is not None:
+            demos_path = Path(demos_path if demos_path is not None else meta["demos"]["path"])
+            if _file_digest(demos_path) != meta["demos"]["sha256"]:
+                raise ValueError(f"{demos_path}: not the demonstrations this run was trained on (content differs)")
+            demos = load_dataset(demos_path)
         torch.set_num_threads(cfg.torch_threads)
-        run = _Run(learner_cfg, cfg, load_dataset(demos_path), NormalisedReward(**meta["reference"]))
+        run = _Run(learner_cfg, cfg, demos, NormalisedReward(**meta["reference"]))
         run.restore(arrays, meta, str(out / CHECKPOINT_FILE))
     else:
         if reference is None:
             raise ValueError("a new run needs the reference returns (random, expert) of its normalised reward")
         if out.exists() and (not out.is_dir() or any(out.iterdir())):
             raise ValueError(f"run folder {str(out)!r} exists and is not empty; resume it or choose another")
-        demos_path = Path(demos_path)
+        algorithm = algorithm_of(learner_cfg)
+        if needs_demos(algorithm) != (demos_path is not None):
+            raise ValueError(f"{algorithm} learns from demonstrations: give demos_path" if needs_demos(algorithm)
+                             else f"{algorithm} learns from the environment's reward: it takes no demonstrations")
+        if cfg.bc_steps and not needs_demos(algorithm):
+            raise ValueError(f"a behaviour-cloning warm start (bc_steps > 0) is for the imitation learners, "
+                             f"not {algorithm}")
+        demos = load_dataset(demos_path) if demos_path is not None else None
         torch.set_num_threads(cfg.torch_threads)
-        run = _Run(learner_cfg, cfg, load_dataset(demos_path), reference)
+        run = _Run(learner_cfg, cfg, demos, reference)
         if cfg.bc_steps:
             loss = run.learner.behaviour_cloning(run.expert, cfg.bc_steps)
             if progress:
                 print(f"behaviour-cloning warm start: {cfg.bc_steps} steps, final loss {loss:.4f}")
         out.mkdir(exist_ok=True)
         (out / "config.json").write_text(json.dumps(config_to_json(learner_cfg, cfg), indent=2) + "\n")
-    run.demos = {"path": str(demos_path.resolve()), "sha256": _file_digest(demos_path)}
+    if demos is not None:
+        demos_path = Path(demos_path)
+        run.demos = {"path": str(demos_path.resolve()), "sha256": _file_digest(demos_path)}
     bar = tqdm(total=cfg.episodes, initial=min(run.episodes, cfg.episodes), disable=not progress,
-               desc=f"{run.learner.algorithm} N={cfg.n_agents} seed {cfg.seed}", unit="episode")
+               desc=f"{run.algorithm} N={cfg.n_agents} seed {cfg.seed}", unit="episode")
     next_eval = (run.episodes // cfg.eval_every + 1) * cfg.eval_every
     next_ckpt = (run.episodes // cfg.checkpoint_every + 1) * cfg.checkpoint_every
     t0 = time.perf_counter()
