@@ -1,6 +1,8 @@
 """Exact linearisation from CasADi's algorithmic Jacobians."""
 from __future__ import annotations
 
+from collections import OrderedDict
+
 import casadi as ca
 import numpy as np
 
@@ -14,7 +16,12 @@ def _jacobians(fun: ca.Function, nx: int, nu: int):
     return ca.Function("AB", [x, u, c], [ca.jacobian(y, x), ca.jacobian(y, u)])
 
 
-_CACHE: dict[int, ca.Function] = {}
+# Jacobian Functions of the last few model Functions, keyed by id() and holding the model
+# Function itself: while an entry lives its id cannot pass to a new object, and the
+# identity check below catches an id reused after eviction.  Bounded, so models built in
+# a loop do not pile up.
+_CACHE: OrderedDict[int, tuple[ca.Function, ca.Function]] = OrderedDict()
+_CACHE_SIZE = 16
 
 
 def linearize(model: Model | DiscreteModel, x, u, current_xy=(0.0, 0.0)):
@@ -30,7 +37,11 @@ def linearize(model: Model | DiscreteModel, x, u, current_xy=(0.0, 0.0)):
     if x.size != model.nx or u.size != model.nu:
         raise ValueError(f"x must have {model.nx} entries and u {model.nu}; got {x.size}, {u.size}")
     key = id(fun)
-    if key not in _CACHE:
-        _CACHE[key] = _jacobians(fun, model.nx, model.nu)
-    A, B = _CACHE[key](x, u, np.asarray(current_xy, float))
+    entry = _CACHE.get(key)
+    if entry is None or entry[0] is not fun:
+        entry = _CACHE[key] = (fun, _jacobians(fun, model.nx, model.nu))
+        if len(_CACHE) > _CACHE_SIZE:
+            _CACHE.popitem(last=False)
+    _CACHE.move_to_end(key)
+    A, B = entry[1](x, u, np.asarray(current_xy, float))
     return np.array(A), np.array(B)
