@@ -3,8 +3,10 @@
     fisher simulate --scenario 4 --agents 3 --sim sim2 --policy pursuit --seed 0 --out DIR
     fisher scenarios [--plot FILE.png]
     fisher demos --scenario 1 --agents 2 --episodes 10 --out DIR [--expert apf|mpc]
+    fisher collect --policy RUN --scenario 1 --agents 2 --episodes 10 --out FILE.npz
     fisher compare --scenario 4 --agents 2 --controllers apf,mpc,pursuit --episodes 5 --seed 0 --out DIR
     fisher train madac --scenario 1 --agents 2 --demos DATASET --episodes 120 --seed 0 --out RUN
+    fisher train sac-ctde --scenario 4 --agents 2 --reward-setting mixed --episodes 120 --seed 0 --out RUN
     fisher train madac --resume RUN
 
 Every command checks all of its inputs (arguments, scenario file, policy
@@ -20,6 +22,7 @@ import re
 import sys
 from pathlib import Path
 
+from fisher.learn.names import ALGORITHMS as TRAIN_ALGORITHMS
 from fisher.sim.batch import MAX_SEED
 from fisher.sim.names import REWARD_SETTINGS, SIMS
 
@@ -200,6 +203,49 @@ def cmd_demos(args) -> int:
     return EXIT_OK
 
 
+def cmd_collect(args) -> int:
+    from fisher.data.dataset import load_dataset, record_dataset
+
+    out = Path(args.out)
+    if out.suffix != ".npz":
+        raise UsageError(f"--out {args.out!r}: a dataset file ending in .npz")
+    if not out.parent.is_dir():
+        raise UsageError(f"--out {args.out!r}: the folder {str(out.parent)!r} does not exist")
+    if out.exists():
+        raise UsageError(f"--out {args.out!r} exists; choose a new file (datasets are not overwritten)")
+    scenario = _check_scenario(args.scenario)
+    spec = args.policy.strip()
+    if ":" not in spec and Path(spec).exists():  # a bare run folder or policy file: its own algorithm
+        from fisher.learn.policy import load_policy
+        try:
+            spec = f"{load_policy(spec).meta['algorithm']}:{spec}"
+        except (ValueError, OSError) as e:
+            raise UsageError(f"--policy {args.policy!r}: {e}") from None
+    policy = _check_policy("--policy", spec, "sim2")
+    env = _check_env(scenario, args.agents, "sim2", randomize=not args.nominal)
+    meta = getattr(policy, "meta", None)
+    if meta is not None and (meta["n_agents"] != args.agents or meta["obs_dim"] != env.config.obs_dim(args.agents)):
+        raise UsageError(f"--policy {args.policy!r}: trained for N = {meta['n_agents']} AUVs (observation size "
+                         f"{meta['obs_dim']}), the env has N = {args.agents} (size {env.config.obs_dim(args.agents)})")
+    seeds = range(args.seed, args.seed + args.episodes)
+    try:
+        # Rewritten after every episode, as fisher demos: an interrupt keeps the episodes done.
+        ds = record_dataset(env, policy, seeds, scenario=scenario.name, expert=spec, randomize=not args.nominal,
+                            path=out, progress=not args.quiet)
+    except KeyboardInterrupt:
+        if out.exists():
+            print(f"interrupted: {out} holds the {load_dataset(out).metadata['n_episodes']} episode(s) finished",
+                  file=sys.stderr)
+        raise
+    for r in ds.episodes:
+        _ended_badly(r)
+    ends = [r.termination_reason for r in ds.episodes]
+    print(f"wrote {out}: {len(ds.episodes)} episodes of {spec} (deterministic actions), "
+          f"{sum(r.n_steps for r in ds.episodes)} steps; endings: "
+          + ", ".join(f"{ends.count(e)} {e}" for e in sorted(set(ends))))
+    return EXIT_OK
+
+
 def cmd_compare(args) -> int:
     from fisher.data.rollout import rollout
     from fisher.eval.metrics import METRIC_KEYS, aggregate, metrics, metrics_table
@@ -241,11 +287,9 @@ def cmd_compare(args) -> int:
 
 
 def cmd_train(args) -> int:
-    from fisher.learn.discriminator import DiscriminatorConfig
-    from fisher.learn.evaluate import NormalisedReward, policy_returns, random_returns
-    from fisher.learn.madac import MADACConfig
-    from fisher.learn.sac import SACConfig
-    from fisher.learn.train import CHECKPOINT_FILE, TrainConfig, check_demos, resume_info, train
+    from fisher.learn.evaluate import measure_reference
+    from fisher.learn.train import (CHECKPOINT_FILE, TrainConfig, check_demos, default_learner_config, needs_demos,
+                                    resume_info, train)
 
     if args.resume:
         if args.out:
@@ -257,12 +301,20 @@ def cmd_train(args) -> int:
             meta = resume_info(run)
         except ValueError as e:
             raise UsageError(f"--resume: {e}") from None
+        if meta["algorithm"] != args.algorithm:
+            raise UsageError(f"--resume {args.resume!r} is a {meta['algorithm']} run, not {args.algorithm}")
         done, total = meta["counters"]["episodes"], meta["config"]["train"]["episodes"]
         print(f"resuming {run}: {done} of {total} episodes done")
         rows = train(None, None, args.demos, run, resume=True, progress=not args.quiet)
         return _report_training(rows, run)
-    if not args.out or not args.demos:
-        raise UsageError("a new run needs --demos DATASET and --out RUN (or --resume RUN)")
+    imitation = needs_demos(args.algorithm)
+    if not args.out or (imitation and not args.demos):
+        raise UsageError(f"a new {args.algorithm} run needs " + ("--demos DATASET and " if imitation else "")
+                         + "--out RUN (or --resume RUN)")
+    if args.demos and not imitation:
+        raise UsageError(f"--demos: {args.algorithm} learns from the environment's reward, not from demonstrations")
+    if args.bc_steps and not imitation:
+        raise UsageError(f"--bc-steps: the behaviour-cloning warm start is for madac and maidac, not {args.algorithm}")
     out = _check_out(args.out)
     if out.exists() and any(out.iterdir()):
         raise UsageError(f"--out {args.out!r} exists and is not empty; continue it with --resume {args.out}, "
@@ -270,30 +322,28 @@ def cmd_train(args) -> int:
     scenario = _check_scenario(args.scenario)
     from fisher.data.dataset import load_dataset
     try:
-        demos = load_dataset(args.demos)
+        demos = load_dataset(args.demos) if imitation else None
         cfg = TrainConfig(scenario=scenario.name, n_agents=args.agents, episodes=args.episodes, seed=args.seed,
                           n_envs=args.n_envs, warmup_steps=args.warmup_steps, updates_per_step=args.updates_per_step,
                           eval_every=args.eval_every, eval_episodes=args.eval_episodes,
                           checkpoint_every=args.checkpoint_every, torch_threads=args.threads,
-                          randomize=not args.nominal, bc_steps=args.bc_steps)
-        learner = MADACConfig(sac=SACConfig(hidden=args.hidden), disc=DiscriminatorConfig(
-            hidden=args.hidden, centralised=args.algorithm == "madac"))
+                          randomize=not args.nominal, bc_steps=args.bc_steps, reward_setting=args.reward_setting)
+        learner = default_learner_config(args.algorithm, hidden=args.hidden)
     except (ValueError, OSError) as e:
         raise UsageError(f"{e}") from None
-    try:
-        check_demos(demos, cfg)
-    except ValueError as e:
-        raise UsageError(f"--demos {args.demos!r}: {e}") from None
-    m = demos.metadata
-    expert_policy = _check_policy("--demos (its expert)", m["expert"], "sim2")
-    env_cfg = cfg.env_config()
-    print(f"reference returns on evaluation seeds {cfg.eval_seeds().start}..{cfg.eval_seeds().stop - 1}: "
-          f"random actions and the demonstrations' expert ({m['expert']}) ...", flush=True)
-    rand = random_returns(scenario, args.agents, env_cfg, cfg.eval_seeds())  # the same for every training seed
-    exp = policy_returns(expert_policy, scenario, args.agents, env_cfg, cfg.eval_seeds())
-    reference = NormalisedReward(float(rand.mean()), float(exp.mean()))
+    if demos is not None:
+        try:
+            check_demos(demos, cfg)
+        except ValueError as e:
+            raise UsageError(f"--demos {args.demos!r}: {e}") from None
+    expert_spec = demos.metadata["expert"] if demos is not None else "apf"
+    expert_policy = _check_policy("the reference expert", expert_spec, "sim2")
+    seeds = cfg.eval_seeds()
+    print(f"reference returns on evaluation seeds {seeds.start}..{seeds.stop - 1}: random actions and the "
+          f"{'demonstrations expert' if demos is not None else 'expert'} ({expert_spec}) ...", flush=True)
+    reference = measure_reference(expert_policy, scenario, args.agents, cfg.env_config(), seeds)
     print(f"  random {reference.random:.1f}, expert {reference.expert:.1f}")
-    rows = train(learner, cfg, args.demos, out, reference=reference, progress=not args.quiet)
+    rows = train(learner, cfg, args.demos if imitation else None, out, reference=reference, progress=not args.quiet)
     return _report_training(rows, out)
 
 
@@ -331,6 +381,16 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--out", required=True)
     d.add_argument("--quiet", action="store_true")
     d.set_defaults(func=cmd_demos)
+    o = sub.add_parser("collect", help="record a trained policy's episodes as an offline dataset (stage 2)")
+    o.add_argument("--policy", required=True, help="a training run folder, a policy file, or a spec (madac:RUN)")
+    o.add_argument("--scenario", default="1", help=scen_help)
+    o.add_argument("--agents", type=_agents, default=2)
+    o.add_argument("--episodes", type=_episodes, default=10)
+    o.add_argument("--seed", type=_seed, default=0, help="first episode seed; episode k uses seed + k")
+    o.add_argument("--nominal", action="store_true", help="no randomisation (default: randomised for diversity)")
+    o.add_argument("--out", required=True, help="the dataset file to write (.npz; refused if it exists)")
+    o.add_argument("--quiet", action="store_true")
+    o.set_defaults(func=cmd_collect)
     m = sub.add_parser("compare", help="run several controllers in sim2 on the same seeds; Table II-style metrics")
     m.add_argument("--scenario", default="4", help=scen_help)
     m.add_argument("--agents", type=_agents, default=2)
@@ -341,8 +401,9 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("--out", required=True)
     m.add_argument("--quiet", action="store_true")
     m.set_defaults(func=cmd_compare)
-    t = sub.add_parser("train", help="train MADAC (or MAIDAC) from demonstrations in sim2")
-    t.add_argument("algorithm", choices=("madac", "maidac"))
+    t = sub.add_parser("train", help="train a stage-1 learner in sim2 (MADAC, MAIDAC, SAC+CTDE)")
+    t.add_argument("algorithm", choices=TRAIN_ALGORITHMS,
+                   help="madac, maidac: imitation from --demos; sac-ctde: the env's --reward-setting")
     t.add_argument("--scenario", default="1", help=scen_help)
     t.add_argument("--agents", type=_agents, default=2)
     t.add_argument("--demos", help="dataset written by `fisher demos` (same scenario and N)")
@@ -361,6 +422,8 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--threads", type=_int_in("--threads", 1, 65), default=1, help="torch threads")
     t.add_argument("--hidden", type=_int_in("--hidden", 8, 4097), default=128, help="hidden units of every MLP")
     t.add_argument("--nominal", action="store_true", help="train on the nominal layout (default: randomised)")
+    t.add_argument("--reward-setting", choices=REWARD_SETTINGS, default="cooperative",
+                   help="the environment's reward (what sac-ctde learns from; evaluation always uses cooperative)")
     t.add_argument("--bc-steps", type=_int_in("--bc-steps", 0, 10 ** 7), default=0,
                    help="behaviour-cloning warm start of the actors, in gradient steps (not in the paper; default 0)")
     t.add_argument("--quiet", action="store_true")

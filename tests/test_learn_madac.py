@@ -130,6 +130,8 @@ def test_cli_train_refuses_bad_input_before_any_work(constant_demos, tmp_path, c
         (["train", "madac", "--demos", str(tmp_path / "none.npz"), "--out", str(tmp_path / "b")], "none.npz"),
         (["train", "madac", "--resume", str(tmp_path / "full")], "checkpoint"),
         (["train", "madac", "--out", str(tmp_path / "c")], "--demos"),
+        (["train", "sac-ctde", "--demos", str(constant_demos), "--out", str(tmp_path / "e")], "--demos"),
+        (["train", "sac-ctde", "--bc-steps", "10", "--out", str(tmp_path / "f")], "--bc-steps"),
         (["simulate", "--policy", f"madac:{tmp_path / 'nothing'}", "--out", str(tmp_path / "d")], "madac"),
     ]
     for argv, message in cases:

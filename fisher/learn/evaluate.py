@@ -99,6 +99,14 @@ def policy_returns(policy, scenario, n_agents: int, config, seeds) -> np.ndarray
     return np.array(out)
 
 
+def measure_reference(expert_policy, scenario, n_agents: int, config, seeds) -> "NormalisedReward":
+    """R_random (:func:`random_returns`) and R_expert (:func:`policy_returns` of ``expert_policy``)
+    on the evaluation seeds ``seeds`` of ``config`` (sim2)."""
+    rand = random_returns(scenario, n_agents, config, seeds)
+    exp = policy_returns(expert_policy, scenario, n_agents, config, seeds)
+    return NormalisedReward(float(rand.mean()), float(exp.mean()))
+
+
 @dataclass(frozen=True)
 class NormalisedReward:
     """(R - random) / (expert - random); ``random`` and ``expert`` are mean returns."""

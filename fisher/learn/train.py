@@ -36,13 +36,14 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from fisher.data.dataset import Dataset, load_dataset
+from fisher.data.dataset import Dataset, check_fits, load_dataset
 from fisher.learn.buffers import ObservationScaler, ReplayBuffer
 from fisher.learn.checkpoint import (load_checkpoint, load_module, load_optimizer, module_arrays, optimizer_arrays,
                                      rng_state, save_checkpoint, set_rng_state)
 from fisher.learn.discriminator import DiscriminatorConfig
 from fisher.learn.evaluate import NormalisedReward, batch_returns
 from fisher.learn.madac import MADAC, MADACConfig
+from fisher.learn.names import ALGORITHMS
 from fisher.learn.policy import POLICY_FILE, save_policy
 from fisher.learn.sac import SACConfig
 from fisher.learn.sac_ctde import SACCTDE, SACCTDEConfig
@@ -54,7 +55,6 @@ from fisher.sim.scenarios import get_scenario
 
 CHECKPOINT_FILE = "checkpoint.safetensors"
 CHECKPOINT_KIND = "training"
-ALGORITHMS = ("madac", "maidac", "sac-ctde")
 LOG_FIELDS = ("episode", "env_steps", "updates", "wall_s", "normalised_reward", "eval_return", "disc_loss",
               "grad_penalty", "disc_accuracy", "disc_reward", "critic_loss", "actor_loss", "alpha", "env_reward")
 
@@ -163,11 +163,8 @@ def config_from_json(doc: dict) -> tuple[LearnerConfig, TrainConfig]:
 
 def check_demos(demos: Dataset, cfg: TrainConfig) -> None:
     """ValueError unless the demonstrations fit the run: sim2, the same scenario, N and observation size."""
-    obs_dim = cfg.env_config().obs_dim(cfg.n_agents)
+    check_fits(demos, cfg.n_agents, cfg.env_config().obs_dim(cfg.n_agents), "sim2")
     m = demos.metadata
-    if m["n_agents"] != cfg.n_agents or m["obs_dim"] != obs_dim or m["sim"] != "sim2":
-        raise ValueError(f"demonstrations: {m['n_agents']} AUVs, observation size {m['obs_dim']}, {m['sim']}; "
-                         f"training needs {cfg.n_agents} AUVs, size {obs_dim}, sim2")
     if get_scenario(m["scenario"]).name != get_scenario(cfg.scenario).name:
         raise ValueError(f"demonstrations are of scenario {m['scenario']!r}, training is on scenario "
                          f"{cfg.scenario!r}")

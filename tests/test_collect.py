@@ -1,0 +1,56 @@
+"""fisher collect: a trained policy's episodes as a dataset in the demonstrations' format."""
+import numpy as np
+import pytest
+
+from fisher.cli import main
+from fisher.data.dataset import check_fits, load_dataset
+from fisher.learn.evaluate import NormalisedReward
+from fisher.learn.sac import SACConfig
+from fisher.learn.sac_ctde import SACCTDEConfig
+from fisher.learn.train import TrainConfig, train
+
+
+@pytest.fixture(scope="module")
+def run_folder(tmp_path_factory):
+    out = tmp_path_factory.mktemp("runs") / "ctde"
+    cfg = TrainConfig(episodes=2, n_envs=2, warmup_steps=100, updates_per_step=1, eval_every=2, checkpoint_every=2,
+                      eval_episodes=1, randomize=False)
+    train(SACCTDEConfig(SACConfig(hidden=16, batch_size=32)), cfg, None, out,
+          reference=NormalisedReward(random=-3000.0, expert=-50.0), progress=False)
+    return out
+
+
+def test_collect_writes_a_dataset_the_checked_loader_reads(run_folder, tmp_path, capsys):
+    path = tmp_path / "offline.npz"
+    assert main(["collect", "--policy", str(run_folder), "--scenario", "1", "--agents", "2", "--episodes", "2",
+                 "--seed", "7", "--out", str(path), "--quiet"]) == 0
+    ds = load_dataset(path)
+    m = ds.metadata
+    assert m["expert"] == f"sac-ctde:{run_folder}" and m["seeds"] == [7, 8] and m["n_agents"] == 2
+    assert m["randomize"] is True
+    for rec in ds.episodes:
+        obs = rec.extras["observations"]
+        assert obs.shape == (rec.n_steps + 1, 2, m["obs_dim"])
+        assert np.isfinite(rec.actions).all()
+    check_fits(ds, 2, m["obs_dim"])
+    with pytest.raises(ValueError, match="3 AUVs"):
+        check_fits(ds, 3, m["obs_dim"])
+    with pytest.raises(ValueError, match="size 99"):
+        check_fits(ds, 2, 99)
+
+
+def test_collect_refuses_bad_input_before_writing(run_folder, tmp_path, capsys):
+    taken = tmp_path / "taken.npz"
+    taken.write_bytes(b"x")
+    cases = [
+        (["--agents", "3", "--out", str(tmp_path / "a.npz")], "N = 2"),
+        (["--out", str(tmp_path / "b.txt")], ".npz"),
+        (["--out", str(tmp_path / "missing" / "c.npz")], "does not exist"),
+        (["--out", str(taken)], "exists"),
+    ]
+    for extra, message in cases:
+        assert main(["collect", "--policy", str(run_folder), "--episodes", "1", *extra]) == 2, extra
+        assert message in capsys.readouterr().err
+    assert main(["collect", "--policy", f"madac:{run_folder}", "--out", str(tmp_path / "d.npz")]) == 2
+    assert "not madac" in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["taken.npz"]
