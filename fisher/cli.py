@@ -313,7 +313,7 @@ def cmd_train(args) -> int:
                          + "--out RUN (or --resume RUN)")
     if args.demos and not imitation:
         raise UsageError(f"--demos: {args.algorithm} learns from the environment's reward, not from demonstrations")
-    if args.bc_steps and not imitation:
+    if args.bc_steps and args.algorithm not in ("madac", "maidac"):
         raise UsageError(f"--bc-steps: the behaviour-cloning warm start is for madac and maidac, not {args.algorithm}")
     out = _check_out(args.out)
     if out.exists() and any(out.iterdir()):
@@ -401,9 +401,9 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("--out", required=True)
     m.add_argument("--quiet", action="store_true")
     m.set_defaults(func=cmd_compare)
-    t = sub.add_parser("train", help="train a stage-1 learner in sim2 (MADAC, MAIDAC, SAC+CTDE)")
+    t = sub.add_parser("train", help="train a stage-1 learner in sim2 (MADAC, MAIDAC, SAC+CTDE, GAIL+PPO)")
     t.add_argument("algorithm", choices=TRAIN_ALGORITHMS,
-                   help="madac, maidac: imitation from --demos; sac-ctde: the env's --reward-setting")
+                   help="madac, maidac, gail-ppo: imitation from --demos; sac-ctde: the env's --reward-setting")
     t.add_argument("--scenario", default="1", help=scen_help)
     t.add_argument("--agents", type=_agents, default=2)
     t.add_argument("--demos", help="dataset written by `fisher demos` (same scenario and N)")

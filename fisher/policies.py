@@ -121,5 +121,7 @@ register_policy(PolicyEntry("madac", _learned("madac"), ("sim2",), "run",
                             "MADAC actors from a training run folder (or policy file), or 'pretrained'"))
 register_policy(PolicyEntry("maidac", _learned("maidac"), ("sim2",), "run",
                             "MAIDAC (decentralised discriminators) actors from a training run folder"))
+register_policy(PolicyEntry("gail-ppo", _learned("gail-ppo"), ("sim2",), "run",
+                            "GAIL+PPO actors from a training run folder"))
 register_policy(PolicyEntry("sac-ctde", _learned("sac-ctde"), ("sim2",), "run",
                             "SAC+CTDE actors (trained on the env's reward) from a training run folder"))

@@ -73,6 +73,10 @@ class GAILPPO(nn.Module):
         self.disc = Discriminator(n_agents, obs_dim + 1, len(action_low), config.disc)
 
     @property
+    def actor(self):
+        return self.ppo.actor
+
+    @property
     def updates(self) -> int:
         """PPO iterations taken (restored from a checkpoint by assignment)."""
         return self.ppo.updates

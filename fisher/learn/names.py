@@ -1,4 +1,4 @@
 """Names of the learners, importable without torch (the command line builds its parser from them)."""
 
 # Stage 1, online in sim2: imitation (madac, maidac, gail-ppo) or the env's reward (sac-ctde).
-ALGORITHMS = ("madac", "maidac", "sac-ctde")
+ALGORITHMS = ("madac", "maidac", "sac-ctde", "gail-ppo")

@@ -8,7 +8,11 @@ transitions), the joint transitions go into the replay buffer (absorbing
 states at terminations), and the learner takes ``updates_per_step`` steps
 (MADAC: a discriminator step and a SAC step of every agent).  The learner is
 chosen by the type of its config: :class:`MADACConfig` (``disc.centralised``
-False: MAIDAC) or :class:`SACCTDEConfig`.  A "training episode" is one
+False: MAIDAC), :class:`SACCTDEConfig` or :class:`GAILPPOConfig`.  GAIL+PPO
+is on-policy: one loop step is a whole PPO iteration (``ppo.rollout_steps``
+batch steps of the current policy, then discriminator and PPO updates;
+``warmup_steps`` and ``updates_per_step`` do not apply), and evaluations and
+checkpoints fall on iteration boundaries, where the rollout is empty.  A "training episode" is one
 finished env episode; every ``eval_every`` of them the deterministic policy
 is evaluated on fixed seeds and its normalised reward logged.
 
@@ -37,13 +41,15 @@ import torch
 from tqdm.auto import tqdm
 
 from fisher.data.dataset import Dataset, check_fits, load_dataset
-from fisher.learn.buffers import ObservationScaler, ReplayBuffer
+from fisher.learn.buffers import ObservationScaler, ReplayBuffer, RolloutBuffer
 from fisher.learn.checkpoint import (load_checkpoint, load_module, load_optimizer, module_arrays, optimizer_arrays,
                                      rng_state, save_checkpoint, set_rng_state)
 from fisher.learn.discriminator import DiscriminatorConfig
 from fisher.learn.evaluate import NormalisedReward, batch_returns
+from fisher.learn.gail_ppo import GAILPPO, GAILPPOConfig
 from fisher.learn.madac import MADAC, MADACConfig
 from fisher.learn.names import ALGORITHMS
+from fisher.learn.ppo import PPOConfig
 from fisher.learn.policy import POLICY_FILE, save_policy
 from fisher.learn.sac import SACConfig
 from fisher.learn.sac_ctde import SACCTDE, SACCTDEConfig
@@ -108,34 +114,39 @@ class TrainConfig:
         return 1_000_000 * (self.seed + 1) + row
 
 
-LearnerConfig = MADACConfig | SACCTDEConfig
+LearnerConfig = MADACConfig | SACCTDEConfig | GAILPPOConfig
 
 
 def algorithm_of(learner: LearnerConfig) -> str:
-    """The algorithm a learner config trains: "madac", "maidac" or "sac-ctde"."""
+    """The algorithm a learner config trains: "madac", "maidac", "sac-ctde" or "gail-ppo"."""
     if isinstance(learner, MADACConfig):
         return "madac" if learner.disc.centralised else "maidac"
     if isinstance(learner, SACCTDEConfig):
         return "sac-ctde"
+    if isinstance(learner, GAILPPOConfig):
+        return "gail-ppo"
     raise TypeError(f"not a learner config: {type(learner).__name__}")
 
 
 def needs_demos(algorithm: str) -> bool:
     """Imitation learners need demonstrations; SAC+CTDE learns from the env's reward."""
-    return algorithm in ("madac", "maidac")
+    return algorithm in ("madac", "maidac", "gail-ppo")
 
 
 def default_learner_config(algorithm: str, hidden: int = 128) -> LearnerConfig:
     """The paper's defaults of ``algorithm`` with MLPs of ``hidden`` units."""
     if algorithm not in ALGORITHMS:
         raise ValueError(f"algorithm must be one of {ALGORITHMS}, got {algorithm!r}")
+    if algorithm == "gail-ppo":
+        return GAILPPOConfig(ppo=PPOConfig(hidden=hidden), disc=DiscriminatorConfig(hidden=hidden))
     sac = SACConfig(hidden=hidden)
     if algorithm == "sac-ctde":
         return SACCTDEConfig(sac=sac)
     return MADACConfig(sac=sac, disc=DiscriminatorConfig(hidden=hidden, centralised=algorithm == "madac"))
 
 
-_CONFIG_TYPES = {"madac": MADACConfig, "maidac": MADACConfig, "sac-ctde": SACCTDEConfig}
+_CONFIG_TYPES = {"madac": MADACConfig, "maidac": MADACConfig, "sac-ctde": SACCTDEConfig,
+                 "gail-ppo": GAILPPOConfig}
 
 
 def _from_dict(cls, doc: dict):
@@ -175,6 +186,8 @@ def make_learner(learner_cfg: LearnerConfig, n_agents: int, obs_dim: int, low, h
     """The learner a config describes (``scaler`` may be None for SAC+CTDE: fitted on its first data)."""
     if isinstance(learner_cfg, MADACConfig):
         return MADAC(n_agents, obs_dim, low, high, scaler, learner_cfg)
+    if isinstance(learner_cfg, GAILPPOConfig):
+        return GAILPPO(n_agents, obs_dim, low, high, scaler, learner_cfg)
     return SACCTDE(n_agents, obs_dim, low, high, scaler, learner_cfg)
 
 
@@ -203,7 +216,7 @@ class _Run:
         elif needs_demos(self.algorithm):
             raise ValueError(f"{self.algorithm} learns from demonstrations: give a dataset")
         self.learner = make_learner(learner_cfg, cfg.n_agents, obs_dim, self.low, self.high, scaler)
-        self.replay = ReplayBuffer(cfg.buffer_capacity, cfg.n_agents, obs_dim, self.low, self.high, seed=cfg.seed)
+        self.replay = self._make_experience_buffer(obs_dim)
         self.warmup_rng = np.random.default_rng(cfg.seed + 2)
         self.obs, _ = self.env.reset(seed=[cfg.train_seed(b) for b in range(cfg.n_envs)])
         self.env_steps = self.episodes = 0
@@ -211,6 +224,10 @@ class _Run:
         self.rows: list[dict] = []
         self.losses: dict[str, list[float]] = {}
         self.demos: dict | None = None
+
+    def _make_experience_buffer(self, obs_dim: int):
+        return ReplayBuffer(self.cfg.buffer_capacity, self.cfg.n_agents, obs_dim, self.low, self.high,
+                            seed=self.cfg.seed)
 
     def _ensure_scaler(self) -> None:
         """Without demonstrations, the scaler is fitted on the real states of the first data."""
@@ -264,7 +281,8 @@ class _Run:
             a, doc = optimizer_arrays(name, opt)
             arrays.update(a)
             opts[name] = doc
-        arrays.update({f"replay/{k}": v for k, v in self.replay.state_arrays().items()})
+        if isinstance(self.replay, ReplayBuffer):  # an on-policy rollout is empty at checkpoints
+            arrays.update({f"replay/{k}": v for k, v in self.replay.state_arrays().items()})
         arrays.update({f"env/{k}": v for k, v in self.env.state_arrays().items()})
         arrays["obs"] = self.obs
         arrays["torch_rng"] = torch.get_rng_state().numpy()
@@ -275,7 +293,8 @@ class _Run:
                 "obs_dim": self.env.obs_dim, "config": config_to_json(self.learner_cfg, self.cfg),
                 "optimizers": opts, "counters": {"env_steps": self.env_steps, "episodes": self.episodes,
                                                  "updates": self.learner.updates, "wall_s": self.wall_s},
-                "rngs": {"replay": rng_state(self.replay.rng), "warmup": rng_state(self.warmup_rng),
+                "rngs": {"replay": rng_state(self.replay.rng) if isinstance(self.replay, ReplayBuffer) else None,
+                         "warmup": rng_state(self.warmup_rng),
                          "expert": rng_state(self.expert.rng) if self.expert is not None else None},
                 "reference": dataclasses.asdict(self.reference), "rows": self.rows, "demos": self.demos}
         return arrays, meta
@@ -286,14 +305,15 @@ class _Run:
         load_module("learner", self.learner, arrays, source)
         for name, opt in self.learner.optimizers().items():
             load_optimizer(name, opt, arrays, meta["optimizers"][name], source)
-        self.replay.load_state_arrays({k[7:]: v for k, v in arrays.items() if k.startswith("replay/")})
+        if isinstance(self.replay, ReplayBuffer):
+            self.replay.load_state_arrays({k[7:]: v for k, v in arrays.items() if k.startswith("replay/")})
+            set_rng_state(self.replay.rng, meta["rngs"]["replay"])
         self.env.load_state_arrays({k[4:]: v for k, v in arrays.items() if k.startswith("env/")})
         self.obs = np.array(arrays["obs"])
         torch.set_rng_state(torch.from_numpy(np.array(arrays["torch_rng"])))
         c = meta["counters"]
         self.env_steps, self.episodes, self.learner.updates, self.wall_s = (
             c["env_steps"], c["episodes"], c["updates"], c["wall_s"])
-        set_rng_state(self.replay.rng, meta["rngs"]["replay"])
         if self.expert is not None:
             set_rng_state(self.expert.rng, meta["rngs"]["expert"])
         set_rng_state(self.warmup_rng, meta["rngs"]["warmup"])
@@ -304,13 +324,38 @@ class _Run:
         setting = "" if self.algorithm != "sac-ctde" else f" ({self.cfg.reward_setting})"
         _plot_curve(self.rows, out / "curve.png", f"{self.algorithm.upper()}{setting}, scenario {self.cfg.scenario}, "
                     f"N = {self.cfg.n_agents}, seed {self.cfg.seed}")
-        sac_cfg = self.learner_cfg.sac
+        nets = self.learner_cfg.ppo if isinstance(self.learner_cfg, GAILPPOConfig) else self.learner_cfg.sac
         save_policy(out / POLICY_FILE, self.learner.actor, self.learner.scaler,
                     {"algorithm": self.algorithm, "n_agents": self.cfg.n_agents, "obs_dim": self.env.obs_dim,
-                     "hidden": sac_cfg.hidden, "layers": sac_cfg.layers, "scenario": self.cfg.scenario,
+                     "hidden": nets.hidden, "layers": nets.layers, "scenario": self.cfg.scenario,
                      "reward_setting": self.cfg.reward_setting, "episodes": self.episodes, "seed": self.cfg.seed})
         if checkpoint:
             save_checkpoint(out / CHECKPOINT_FILE, *self.state())
+
+
+class _OnPolicyRun(_Run):
+    """GAIL+PPO: one :meth:`step` is one PPO iteration (a full rollout of the current policy, then the update)."""
+
+    def _make_experience_buffer(self, obs_dim: int):
+        return RolloutBuffer(self.learner_cfg.ppo.rollout_steps, self.cfg.n_envs, self.cfg.n_agents, obs_dim)
+
+    def step(self) -> int:
+        cfg, roll = self.cfg, self.replay
+        ended = 0
+        while not roll.full:
+            actions, extras = self.learner.explore(self.obs)
+            next_obs, rew, term, trunc, info = self.env.step(actions)
+            roll.add(obs=self.obs, actions=info["applied_action"], reward=rew, terminated=term, truncated=trunc,
+                     next_obs=info["final_obs"], **extras)
+            self.obs = next_obs
+            self.env_steps += cfg.n_envs
+            ended += int((term | trunc).sum())
+        out = self.learner.update(roll, self.expert)
+        roll.reset()
+        for k, v in out.items():
+            self.losses.setdefault(k, []).append(v)
+        self.episodes += ended
+        return ended
 
 
 def _write_log(rows: list[dict], path: Path) -> None:
@@ -344,6 +389,10 @@ def _file_digest(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
+def _run_class(learner_cfg: LearnerConfig):
+    return _OnPolicyRun if isinstance(learner_cfg, GAILPPOConfig) else _Run
+
+
 def resume_info(out) -> dict:
     """What a run folder's checkpoint says about the run: config, counters, demonstrations."""
     _, meta = load_checkpoint(Path(out) / CHECKPOINT_FILE, CHECKPOINT_KIND)
@@ -373,7 +422,7 @@ def train(learner_cfg: LearnerConfig | None, cfg: TrainConfig | None, demos_path
                 raise ValueError(f"{demos_path}: not the demonstrations this run was trained on (content differs)")
             demos = load_dataset(demos_path)
         torch.set_num_threads(cfg.torch_threads)
-        run = _Run(learner_cfg, cfg, demos, NormalisedReward(**meta["reference"]))
+        run = _run_class(learner_cfg)(learner_cfg, cfg, demos, NormalisedReward(**meta["reference"]))
         run.restore(arrays, meta, str(out / CHECKPOINT_FILE))
     else:
         if reference is None:
@@ -384,12 +433,12 @@ def train(learner_cfg: LearnerConfig | None, cfg: TrainConfig | None, demos_path
         if needs_demos(algorithm) != (demos_path is not None):
             raise ValueError(f"{algorithm} learns from demonstrations: give demos_path" if needs_demos(algorithm)
                              else f"{algorithm} learns from the environment's reward: it takes no demonstrations")
-        if cfg.bc_steps and not needs_demos(algorithm):
-            raise ValueError(f"a behaviour-cloning warm start (bc_steps > 0) is for the imitation learners, "
+        if cfg.bc_steps and algorithm not in ("madac", "maidac"):
+            raise ValueError(f"a behaviour-cloning warm start (bc_steps > 0) is for madac and maidac, "
                              f"not {algorithm}")
         demos = load_dataset(demos_path) if demos_path is not None else None
         torch.set_num_threads(cfg.torch_threads)
-        run = _Run(learner_cfg, cfg, demos, reference)
+        run = _run_class(learner_cfg)(learner_cfg, cfg, demos, reference)
         if cfg.bc_steps:
             loss = run.learner.behaviour_cloning(run.expert, cfg.bc_steps)
             if progress:
