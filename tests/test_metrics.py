@@ -221,3 +221,12 @@ def test_plots_write_png(tmp_path):
     plot_time_series(alternating_record(), path=tmp_path / "ts_free.png")  # no obstacles
     assert sorted(os.listdir(tmp_path)) == ["one.png", "ts.png", "ts_free.png", "two.png"]
     assert all(_is_png(tmp_path / n) for n in os.listdir(tmp_path))
+
+
+def test_trajectory_legend_names_the_obstacles():
+    rec = obstacle_record()
+    labels = [t.get_text() for t in plot_trajectories(rec).get_legend().get_texts()]
+    assert labels[:3] == ["target", "AUV1", "AUV2"]
+    assert "obstacle" in labels and any(label.startswith("avoidance ring") for label in labels)
+    free = [t.get_text() for t in plot_trajectories(alternating_record()).get_legend().get_texts()]
+    assert "obstacle" not in free  # nothing to name without obstacles

@@ -15,12 +15,14 @@ from typing import Sequence
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
 
 from fisher.eval.metrics import consistency_series, min_distance_series, obstacle_distance_series
 from fisher.sim.record import EpisodeRecord, atomic_write
 from fisher.table1 import D_MIN_M, D_SAFE_M
 from fisher.table1 import LAMBDA0_PER_AGENT as LAMBDA_0_PER_AUV
-from fisher.sim.render import COLOURS, LINESTYLES, TARGET_COLOUR, draw_obstacles, new_figure
+from fisher.sim.render import AVOIDANCE_RING_M, COLOURS, LINESTYLES, TARGET_COLOUR, draw_obstacles, new_figure
 
 FIGURE_FORMATS = ("png", "pdf", "svg")
 
@@ -98,7 +100,13 @@ def plot_trajectories(records_or_record: EpisodeRecord | Sequence[EpisodeRecord]
     ax.set_xlabel("x /m")
     ax.set_ylabel("y /m")
     ax.grid(True, linestyle=":", linewidth=0.6)
-    ax.legend(loc="best", fontsize="small")
+    handles, _ = ax.get_legend_handles_labels()
+    if len(all_obstacles):
+        # The obstacle patches carry no label (render frames share them): name them in the legend here.
+        handles += [Patch(facecolor="0.6", edgecolor="0.35", label="obstacle"),
+                    Line2D([], [], color="0.35", linestyle="--", linewidth=0.9,
+                           label=f"avoidance ring (+{AVOIDANCE_RING_M:g} m)")]
+    ax.legend(handles=handles, loc="best", fontsize="small")
     if path is not None:
         save_figure(ax.figure, path)
     return ax
