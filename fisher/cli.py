@@ -4,6 +4,7 @@
     fisher scenarios [--plot FILE.png]
     fisher demos --scenario 1 --agents 2 --episodes 10 --out DIR [--expert apf|mpc]
     fisher collect --policy RUN --scenario 1 --agents 2 --episodes 10 --out FILE.npz
+    fisher reproduce fig6 --out DIR [--quick] [--backend local --workers 2 | --backend ray [--address ADDR]]
     fisher compare --scenario 4 --agents 2 --controllers apf,mpc,pursuit --episodes 5 --seed 0 --out DIR
     fisher train madac --scenario 1 --agents 2 --demos DATASET --episodes 120 --seed 0 --out RUN
     fisher train sac-ctde --scenario 4 --agents 2 --reward-setting mixed --episodes 120 --seed 0 --out RUN
@@ -18,11 +19,13 @@ folder is created only once the inputs are valid.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import re
 import sys
 from pathlib import Path
 
 from fisher.learn.names import ALGORITHMS as TRAIN_ALGORITHMS
+from fisher.experiments.names import FIGURES as REPRODUCIBLE
 from fisher.sim.batch import MAX_SEED
 from fisher.sim.names import REWARD_SETTINGS, SIMS
 
@@ -66,6 +69,32 @@ def _controllers(value: str) -> list[str]:
     if repeated:
         raise argparse.ArgumentTypeError(f"--controllers lists {repeated} more than once, got {value!r}")
     return names
+
+
+def _float_in(option: str, low: float, high: float):
+    """An argparse type: a number in [low, high), with an error naming ``option``."""
+    def parse(value: str) -> float:
+        try:
+            x = float(value)
+        except ValueError:
+            x = float("nan")
+        if not low <= x < high:
+            raise argparse.ArgumentTypeError(f"{option} must be a number in [{low}, {high}), got {value!r}")
+        return x
+    return parse
+
+
+def _int_list(option: str):
+    """An argparse type: a comma list of integers, e.g. ``2,4``."""
+    def parse(value: str) -> list[int]:
+        try:
+            items = [int(v) for v in value.split(",") if v.strip()]
+        except ValueError:
+            items = []
+        if not items:
+            raise argparse.ArgumentTypeError(f"{option} must be a comma list of integers, e.g. 0,1,2; got {value!r}")
+        return items
+    return parse
 
 
 # ------------------------------------------------------------ input checks
@@ -329,6 +358,16 @@ def cmd_train(args) -> int:
                           checkpoint_every=args.checkpoint_every, torch_threads=args.threads,
                           randomize=not args.nominal, bc_steps=args.bc_steps, reward_setting=args.reward_setting)
         learner = default_learner_config(args.algorithm, hidden=args.hidden)
+        if args.grad_penalty is not None or args.disc_every is not None:
+            if not hasattr(learner, "disc"):
+                raise ValueError(f"--grad-penalty and --disc-every set the discriminator; {args.algorithm} has none")
+            disc = learner.disc if args.grad_penalty is None else dataclasses.replace(
+                learner.disc, gradient_penalty=args.grad_penalty)
+            learner = dataclasses.replace(learner, disc=disc)
+            if args.disc_every is not None:
+                if not hasattr(learner, "disc_every"):
+                    raise ValueError(f"--disc-every: {args.algorithm} updates its discriminator per PPO iteration")
+                learner = dataclasses.replace(learner, disc_every=args.disc_every)
     except (ValueError, OSError) as e:
         raise UsageError(f"{e}") from None
     if demos is not None:
@@ -345,6 +384,32 @@ def cmd_train(args) -> int:
     print(f"  random {reference.random:.1f}, expert {reference.expert:.1f}")
     rows = train(learner, cfg, args.demos if imitation else None, out, reference=reference, progress=not args.quiet)
     return _report_training(rows, out)
+
+
+def cmd_reproduce(args) -> int:
+    from fisher.experiments.backends import check_backend
+    from fisher.experiments.reproduce import plan, reproduce
+
+    out = _check_out(args.out)
+    try:
+        specs = plan(args.figure, args.quick, args.agents, args.seeds, args.episodes, args.bc_steps)
+        check_backend(args.backend, args.workers, args.address)
+    except ValueError as e:
+        raise UsageError(f"{e}") from None
+    print(f"{args.figure}: {len(specs)} runs on the {args.backend} backend"
+          + (f" ({args.workers} workers)" if args.backend == "local" else "")
+          + f"; run folders under {out / 'runs'} (an interrupted reproduction continues where it stopped)")
+    _make_out(out)
+    rows = reproduce(args.figure, out, args.quick, args.backend, args.workers, args.address, args.agents,
+                     args.seeds, args.episodes, args.bc_steps, progress=not args.quiet)
+    finals: dict[tuple, list[float]] = {}
+    for r in rows:
+        finals.setdefault((r["algorithm"], r["n_agents"], r["n_demos"], r["seed"]), []).append(r["normalised_reward"])
+    print("final normalised reward per run (algorithm, N, demonstrations, seed):")
+    for (a, n, k, seed), values in sorted(finals.items()):
+        print(f"  {a:9s} N={n} demos={k:2d} seed {seed}: {values[-1]:6.2f}")
+    print(f"wrote {out / (args.figure + '.csv')}, {out / (args.figure + '.png')}")
+    return EXIT_OK
 
 
 def _report_training(rows, out: Path) -> int:
@@ -422,12 +487,34 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--threads", type=_int_in("--threads", 1, 65), default=1, help="torch threads")
     t.add_argument("--hidden", type=_int_in("--hidden", 8, 4097), default=128, help="hidden units of every MLP")
     t.add_argument("--nominal", action="store_true", help="train on the nominal layout (default: randomised)")
+    t.add_argument("--grad-penalty", type=_float_in("--grad-penalty", 0.0, 1e6),
+                   help="discriminator gradient-penalty factor (default: the paper's 1.0)")
+    t.add_argument("--disc-every", type=_int_in("--disc-every", 1, 1001),
+                   help="madac/maidac: one discriminator step per this many SAC steps (default 1)")
     t.add_argument("--reward-setting", choices=REWARD_SETTINGS, default="cooperative",
                    help="the environment's reward (what sac-ctde learns from; evaluation always uses cooperative)")
     t.add_argument("--bc-steps", type=_int_in("--bc-steps", 0, 10 ** 7), default=0,
                    help="behaviour-cloning warm start of the actors, in gradient steps (not in the paper; default 0)")
     t.add_argument("--quiet", action="store_true")
     t.set_defaults(func=cmd_train)
+    r = sub.add_parser("reproduce", help="run one of the paper's experiments (fig6, fig7): runs, CSV and figure")
+    r.add_argument("figure", choices=REPRODUCIBLE)
+    r.add_argument("--out", required=True, help="experiment folder (runs/, demos/, NAME.csv, NAME.png); "
+                                                "an existing one is continued")
+    r.add_argument("--quick", action="store_true", help="tiny networks, a couple of episodes (a smoke test)")
+    r.add_argument("--backend", choices=("local", "ray"), default="local",
+                   help="local processes (default) or Ray tasks (pip install -e '.[ray]')")
+    r.add_argument("--workers", type=_int_in("--workers", 1, 257), default=1,
+                   help="local worker processes (1: in this process)")
+    r.add_argument("--address", help="Ray cluster address (ray backend; default: start a local Ray)")
+    r.add_argument("--agents", type=_int_list("--agents"), help="only these N of the figure's grid, e.g. 2,4")
+    r.add_argument("--seeds", type=_int_list("--seeds"), help="only these training seeds of the grid, e.g. 0,1")
+    r.add_argument("--episodes", type=_int_in("--episodes", 1, 100001), help="training episodes per run "
+                                                                              "(default: 120; quick: 2)")
+    r.add_argument("--bc-steps", type=_int_in("--bc-steps", 0, 10 ** 7), default=0,
+                   help="behaviour-cloning warm start for madac/maidac (not in the paper; default 0)")
+    r.add_argument("--quiet", action="store_true")
+    r.set_defaults(func=cmd_reproduce)
     c = sub.add_parser("scenarios", help="list the built-in scenarios")
     c.add_argument("--plot", help="also draw every scenario into this figure (.png, .pdf or .svg)")
     c.set_defaults(func=cmd_scenarios)

@@ -1,4 +1,4 @@
-"""No import runs upward: dynamics <- sim <- data <- experts / learn <- eval <- policies <- cli."""
+"""No import runs upward: dynamics <- sim <- data <- experts / learn <- eval <- policies <- experiments <- cli."""
 import ast
 from pathlib import Path
 
@@ -7,7 +7,8 @@ import fisher
 ROOT = Path(fisher.__file__).parent
 # Rank of each layer; a module may import its own layer and lower ranks.  experts and
 # learn share a rank but must not import each other.
-RANK = {"dynamics": 0, "sim": 1, "data": 2, "experts": 3, "learn": 3, "eval": 4, "policies": 5, "cli": 6}
+RANK = {"dynamics": 0, "sim": 1, "data": 2, "experts": 3, "learn": 3, "eval": 4, "policies": 5, "experiments": 6,
+        "cli": 7}
 # The package root (version), the policy protocol and Table I's values: modules of constants
 # and types that import nothing of fisher, so any layer may use them.
 ALWAYS_ALLOWED = {"fisher", "fisher.protocol", "fisher.table1"}

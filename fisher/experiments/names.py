@@ -1,0 +1,3 @@
+"""Names of the experiments of ``fisher reproduce``, importable without torch."""
+
+FIGURES = ("fig6", "fig7")

@@ -1,0 +1,256 @@
+"""The paper's stage-1 figures as commands: ``fisher reproduce fig6`` and ``fig7``.
+
+fig6: MADAC vs MAIDAC vs GAIL+PPO in scenario 1 for N = 2, 3, 4 on 3 seeds
+(normalised-reward curves, mean +- std over seeds).  fig7: MADAC at N = 4
+with 10, 4, 2 and 1 demonstrations.  Every run is an ordinary ``fisher
+train`` run folder under ``OUT/runs/`` (log, curve, checkpoints), so an
+interrupted reproduction continues where it stopped: a finished run is read
+back, an unfinished one resumed from its checkpoint.  The runs are
+independent and execute on a backend of :mod:`fisher.experiments.backends`.
+
+Shared inputs are made once, before the runs start, by this process: the
+demonstrations (APF through sim2sim on randomised layouts, seeds 0..9; fig7's
+smaller sets are the first k episodes of the same file) and the reference
+returns of the normalised reward per (scenario, N), kept in
+``OUT/references.json``.
+
+Outputs: ``OUT/NAME.csv`` (one row per evaluation of every run: figure,
+algorithm, scenario, n_agents, seed, n_demos, episode, env_steps, wall_s,
+normalised_reward, eval_return) and ``OUT/NAME.png``.  Curves are averaged on
+the nominal evaluation grid (every ``eval_every`` episodes): each run's
+curve is interpolated there, since a run evaluates at the first episode
+count at or past each grid point.
+"""
+from __future__ import annotations
+
+import csv
+import dataclasses
+import io
+import json
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from fisher.experiments.backends import check_backend, map_runs
+from fisher.experiments.names import FIGURES
+
+CSV_FIELDS = ("figure", "algorithm", "scenario", "n_agents", "seed", "n_demos", "episode", "env_steps", "wall_s",
+              "normalised_reward", "eval_return")
+FULL_DEMOS = 10  # demonstrations per scenario (Table I)
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One training run of a reproduction."""
+
+    figure: str
+    algorithm: str
+    scenario: str
+    n_agents: int
+    seed: int
+    n_demos: int
+    quick: bool
+    episodes: int
+    bc_steps: int = 0
+
+    @property
+    def name(self) -> str:
+        base = f"{self.algorithm}_s{self.scenario}_n{self.n_agents}_seed{self.seed}"
+        return base + (f"_demos{self.n_demos}" if self.figure == "fig7" else "")
+
+
+def plan(figure: str, quick: bool = False, agents=None, seeds=None, episodes: int | None = None,
+         bc_steps: int = 0) -> list[RunSpec]:
+    """The runs of ``figure``; ``agents``/``seeds`` restrict the grid, ``episodes`` overrides the budget."""
+    if figure not in FIGURES:
+        raise ValueError(f"figure must be one of {FIGURES}, got {figure!r}")
+    if episodes is not None and (isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1):
+        raise ValueError(f"episodes must be an integer >= 1, got {episodes!r}")
+    budget = episodes or (2 if quick else 120)
+    if figure == "fig6":
+        grid_n, grid_s = ((2,), (0, 1)) if quick else ((2, 3, 4), (0, 1, 2))
+        cells = [(a, n, s, (2 if quick else FULL_DEMOS)) for n in grid_n for a in ("madac", "maidac", "gail-ppo")
+                 for s in grid_s]
+    else:
+        grid_n, grid_s = ((2,), (0,)) if quick else ((4,), (0,))
+        cells = [("madac", n, s, k) for n in grid_n for s in grid_s for k in ((2, 1) if quick else (10, 4, 2, 1))]
+    for name, chosen, grid in (("agents", agents, grid_n), ("seeds", seeds, grid_s)):
+        if chosen is not None and not set(chosen) <= set(grid):
+            raise ValueError(f"{name} must be a subset of {list(grid)} for {figure}"
+                             f"{' --quick' if quick else ''}, got {sorted(chosen)}")
+    return [RunSpec(figure, a, "1", n, s, k, quick, budget, bc_steps if a in ("madac", "maidac") else 0)
+            for a, n, s, k in cells if (agents is None or n in agents) and (seeds is None or s in seeds)]
+
+
+def _configs(spec: RunSpec):
+    from fisher.learn.gail_ppo import GAILPPOConfig
+    from fisher.learn.train import TrainConfig, default_learner_config
+    if not spec.quick:
+        return (default_learner_config(spec.algorithm),
+                TrainConfig(scenario=spec.scenario, n_agents=spec.n_agents, episodes=spec.episodes, seed=spec.seed,
+                            bc_steps=spec.bc_steps))
+    # Quick: tiny networks and a couple of episodes, to exercise every path in seconds.
+    learner = default_learner_config(spec.algorithm, hidden=16)
+    if isinstance(learner, GAILPPOConfig):
+        learner = dataclasses.replace(learner, ppo=dataclasses.replace(learner.ppo, rollout_steps=64, epochs=2),
+                                      disc_steps_per_iteration=2, disc_batch_size=64)
+    else:
+        learner = dataclasses.replace(learner, sac=dataclasses.replace(learner.sac, batch_size=32))
+    cfg = TrainConfig(scenario=spec.scenario, n_agents=spec.n_agents, episodes=spec.episodes, seed=spec.seed,
+                      n_envs=2, warmup_steps=100, updates_per_step=1, eval_every=1, eval_episodes=1,
+                      checkpoint_every=1, bc_steps=min(spec.bc_steps, 50))
+    return learner, cfg
+
+
+def run_one(spec_doc: dict, run_dir: str, demos_path: str | None, reference: dict) -> list[dict]:
+    """Train (or resume, or read back) one run; returns its evaluation rows with the spec's fields."""
+    from fisher.learn.checkpoint import load_checkpoint
+    from fisher.learn.evaluate import NormalisedReward
+    from fisher.learn.train import CHECKPOINT_FILE, CHECKPOINT_KIND, train
+    spec = RunSpec(**spec_doc)
+    out = Path(run_dir)
+    ckpt = out / CHECKPOINT_FILE
+    if ckpt.is_file():
+        _, meta = load_checkpoint(ckpt, CHECKPOINT_KIND)
+        done = meta["counters"]["episodes"] >= meta["config"]["train"]["episodes"]
+        rows = meta["rows"] if done else train(None, None, demos_path, out, resume=True, progress=False)
+    else:
+        if out.exists():  # started but stopped before its first checkpoint: nothing to keep
+            shutil.rmtree(out)
+        learner, cfg = _configs(spec)
+        rows = train(learner, cfg, demos_path, out, reference=NormalisedReward(**reference), progress=False)
+    keep = {k: getattr(spec, k) for k in ("figure", "algorithm", "scenario", "n_agents", "seed", "n_demos")}
+    return [dict(keep, **{k: r[k] for k in CSV_FIELDS if k in r}) for r in rows]
+
+
+def _demos(out: Path, scenario: str, n_agents: int, n_demos: int, total: int) -> Path:
+    """The demonstrations file with the first ``n_demos`` of ``total`` APF episodes (made if missing)."""
+    from fisher.data.dataset import load_dataset, make_dataset, record_dataset, save_dataset
+    from fisher.policies import make_policy
+    from fisher.sim.env import make_env
+    folder = out / "demos"
+    folder.mkdir(parents=True, exist_ok=True)
+    full = folder / f"demos_{scenario}_n{n_agents}_apf_{total}.npz"
+    if not full.is_file():
+        env = make_env(scenario, n_agents, sim="sim2", randomize=True)
+        record_dataset(env, make_policy("apf"), range(total), scenario=scenario, expert="apf", randomize=True,
+                       path=full, progress=False)
+    if n_demos == total:
+        return full
+    part = folder / f"demos_{scenario}_n{n_agents}_apf_{total}_first{n_demos}.npz"
+    if not part.is_file():
+        ds = load_dataset(full)
+        save_dataset(make_dataset(ds.episodes[:n_demos], scenario=scenario, expert="apf", randomize=True), part)
+    return part
+
+
+def _reference(out: Path, spec: RunSpec) -> dict:
+    """Random and expert returns for the spec's (scenario, N, evaluation seeds), measured once and cached."""
+    from fisher.learn.evaluate import measure_reference
+    from fisher.policies import make_policy
+    from fisher.sim.record import atomic_write
+    _, cfg = _configs(spec)
+    key = f"scenario {spec.scenario}, N = {spec.n_agents}, seeds {cfg.eval_seed}+{cfg.eval_episodes}"
+    path = out / "references.json"
+    refs = json.loads(path.read_text()) if path.is_file() else {}
+    if key not in refs:
+        ref = measure_reference(make_policy("apf"), spec.scenario, spec.n_agents, cfg.env_config(), cfg.eval_seeds())
+        refs[key] = dataclasses.asdict(ref)
+        with atomic_write(path) as f:
+            f.write((json.dumps(refs, indent=2) + "\n").encode())
+    return refs[key]
+
+
+def reproduce(figure: str, out, quick: bool = False, backend: str = "local", workers: int = 1,
+              address: str | None = None, agents=None, seeds=None, episodes: int | None = None, bc_steps: int = 0,
+              progress: bool = True) -> list[dict]:
+    """Run (or continue) a reproduction in folder ``out``; writes ``NAME.csv`` and ``NAME.png``, returns the rows."""
+    specs = plan(figure, quick, agents, seeds, episodes, bc_steps)
+    check_backend(backend, workers, address)
+    out = Path(out)
+    out.mkdir(exist_ok=True)
+    (out / "runs").mkdir(exist_ok=True)
+    tasks = []
+    for spec in tqdm(specs, desc="demonstrations and references", disable=not progress, leave=False):
+        demos = None
+        if spec.algorithm != "sac-ctde":
+            total = max(s.n_demos for s in specs if (s.scenario, s.n_agents) == (spec.scenario, spec.n_agents))
+            demos = str(_demos(out, spec.scenario, spec.n_agents, spec.n_demos, total))
+        tasks.append((dataclasses.asdict(spec), str(out / "runs" / spec.name), demos, _reference(out, spec)))
+    results: list[list[dict] | None] = [None] * len(tasks)
+    bar = tqdm(total=len(tasks), desc=f"{figure} runs ({backend})", unit="run", disable=not progress)
+    for k, rows in map_runs(run_one, tasks, backend, workers, address):
+        results[k] = rows
+        bar.update(1)
+    bar.close()
+    rows = [r for res in results for r in res]
+    write_csv(rows, out / f"{figure}.csv")
+    plot(figure, rows, out / f"{figure}.png", quick)
+    return rows
+
+
+def write_csv(rows: list[dict], path: Path) -> None:
+    from fisher.sim.record import atomic_write
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=CSV_FIELDS)
+    w.writeheader()
+    w.writerows(rows)
+    with atomic_write(path) as f:
+        f.write(buf.getvalue().encode())
+
+
+def curves(rows: list[dict], key: tuple[str, ...], grid: np.ndarray) -> dict[tuple, np.ndarray]:
+    """Per group of ``key`` fields: the runs' normalised reward interpolated on ``grid``, (seeds, len(grid))."""
+    runs: dict[tuple, dict[int, list]] = {}
+    for r in rows:
+        runs.setdefault(tuple(r[k] for k in key), {}).setdefault(r["seed"], []).append(r)
+    out = {}
+    for group, by_seed in runs.items():
+        out[group] = np.stack([np.interp(grid, [r["episode"] for r in rs], [r["normalised_reward"] for r in rs])
+                               for rs in by_seed.values()])
+    return out
+
+
+ALGORITHM_LABELS = {"madac": "MADAC", "maidac": "MAIDAC", "gail-ppo": "GAIL+PPO", "sac-ctde": "SAC+CTDE"}
+
+
+def plot(figure: str, rows: list[dict], path: Path, quick: bool = False) -> None:
+    """The paper's layout: fig6 one panel per N with a curve per algorithm; fig7 one panel, a curve per
+    number of demonstrations; mean +- std over seeds."""
+    from fisher.sim.record import atomic_write
+    from fisher.sim.render import new_figure
+    last = max(r["episode"] for r in rows)
+    step = 1 if quick else 10
+    grid = np.arange(step, last + 1, step, dtype=float)
+    if figure == "fig6":
+        panels = sorted({r["n_agents"] for r in rows})
+        groups = curves(rows, ("n_agents", "algorithm"), grid)
+        series = {n: [(ALGORITHM_LABELS[a], groups[(n, a)]) for a in ALGORITHM_LABELS if (n, a) in groups]
+                  for n in panels}
+        titles = {n: f"N = {n}" for n in panels}
+    else:
+        panels = sorted({r["n_agents"] for r in rows})
+        groups = curves(rows, ("n_agents", "n_demos"), grid)
+        series = {n: [(f"{k} demonstration{'s' if k > 1 else ''}", groups[(n, k)])
+                      for k in sorted({g[1] for g in groups if g[0] == n}, reverse=True)] for n in panels}
+        titles = {n: f"MADAC, N = {n}" for n in panels}
+    fig = new_figure(figsize=(4.2 * len(panels), 3.6))
+    axes = fig.subplots(1, len(panels), squeeze=False)[0]
+    for ax, n in zip(axes, panels):
+        for label, y in series[n]:
+            mean, std = y.mean(axis=0), y.std(axis=0)
+            line, = ax.plot(grid, mean, label=f"{label} ({len(y)} seed{'s' if len(y) > 1 else ''})")
+            ax.fill_between(grid, mean - std, mean + std, color=line.get_color(), alpha=0.2, lw=0)
+        ax.axhline(1.0, color="0.4", ls="--", lw=1)
+        ax.axhline(0.0, color="0.7", ls=":", lw=1)
+        ax.set_title(titles[n])
+        ax.set_xlabel("training episodes")
+        ax.set_ylabel("normalised reward (expert 1, random 0)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8, loc="lower right")
+    fig.suptitle(f"{figure}: scenario 1{' (quick profile)' if quick else ''}; mean +- std over seeds")
+    with atomic_write(path) as f:
+        fig.savefig(f, format="png", dpi=120, bbox_inches="tight")

@@ -1,0 +1,81 @@
+"""fisher reproduce: the run grid, the CSV with every run, resumption, and the Ray backend."""
+import csv
+import importlib.util
+
+import pytest
+
+from fisher.cli import main
+from fisher.experiments.backends import check_backend
+from fisher.experiments.reproduce import plan, reproduce
+
+
+def test_the_full_grids_are_the_papers():
+    fig6 = plan("fig6")
+    assert {(s.algorithm, s.n_agents, s.seed) for s in fig6} == {
+        (a, n, seed) for a in ("madac", "maidac", "gail-ppo") for n in (2, 3, 4) for seed in (0, 1, 2)}
+    assert len(fig6) == 27 and all(s.episodes == 120 and s.n_demos == 10 and s.scenario == "1" for s in fig6)
+    fig7 = plan("fig7")
+    assert [(s.algorithm, s.n_agents, s.n_demos) for s in fig7] == [("madac", 4, k) for k in (10, 4, 2, 1)]
+    assert len({s.name for s in fig6 + fig7}) == 31  # every run has its own folder
+    assert {s.n_agents for s in plan("fig6", agents=[2, 4], seeds=[0])} == {2, 4}
+    with pytest.raises(ValueError, match="agents must be a subset"):
+        plan("fig6", agents=[5])
+    with pytest.raises(ValueError, match="figure must be one of"):
+        plan("fig9")
+    with pytest.raises(ValueError, match="workers"):
+        check_backend("local", 0, None)
+    with pytest.raises(ValueError, match="address is for the ray backend"):
+        check_backend("local", 2, "ray://x:10001")
+
+
+def _read(path):
+    with open(path) as f:
+        return [{k: v for k, v in row.items() if k != "wall_s"} for row in csv.DictReader(f)]
+
+
+@pytest.fixture(scope="module")
+def quick_fig7(tmp_path_factory):
+    out = tmp_path_factory.mktemp("fig7")
+    rows = reproduce("fig7", out, quick=True, progress=False)
+    return out, rows
+
+
+def test_quick_reproduction_writes_every_run_and_continues_without_retraining(quick_fig7):
+    out, rows = quick_fig7
+    table = _read(out / "fig7.csv")
+    assert {(r["algorithm"], r["n_agents"], r["seed"], r["n_demos"]) for r in table} == {
+        ("madac", "2", "0", "2"), ("madac", "2", "0", "1")}
+    assert len(table) == len(rows) and all(float(r["episode"]) >= 1 for r in table)
+    assert (out / "fig7.png").stat().st_size > 10_000
+    ckpts = sorted((out / "runs").glob("*/checkpoint.safetensors"))
+    assert len(ckpts) == 2
+    stamps = [p.stat().st_mtime_ns for p in ckpts]
+    again = reproduce("fig7", out, quick=True, progress=False)  # finished runs are read back, not redone
+    assert [p.stat().st_mtime_ns for p in ckpts] == stamps
+    assert _read(out / "fig7.csv") == table and len(again) == len(rows)
+
+
+def test_cli_refuses_bad_input_before_any_work(tmp_path, capsys):
+    cases = [(["--agents", "3", "--quick"], "agents must be a subset"),
+             (["--address", "ray://h:1"], "address is for the ray backend"),
+             (["--out", str(tmp_path / "missing" / "x")], "does not exist")]
+    for extra, message in cases:
+        argv = ["reproduce", "fig6", "--out", str(tmp_path / "r")] + extra
+        if "--out" in extra:
+            argv = ["reproduce", "fig6"] + extra
+        assert main(argv) == 2, argv
+        assert message in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.skipif(importlib.util.find_spec("ray") is None, reason="Ray is an optional extra (pip install -e .[ray])")
+def test_the_ray_backend_gives_the_local_backends_csv(quick_fig7, tmp_path):
+    out, _ = quick_fig7
+    ray_out = tmp_path / "ray"
+    ray_out.mkdir()
+    # The same shared inputs (demonstrations, references), new run folders: the runs themselves go to Ray.
+    for name in ("demos", "references.json"):
+        src = out / name
+        (ray_out / name).symlink_to(src, target_is_directory=src.is_dir())
+    reproduce("fig7", ray_out, quick=True, backend="ray", progress=False)
+    assert _read(ray_out / "fig7.csv") == _read(out / "fig7.csv")
