@@ -392,7 +392,7 @@ def cmd_reproduce(args) -> int:
 
     out = _check_out(args.out)
     try:
-        specs = plan(args.figure, args.quick, args.agents, args.seeds, args.episodes, args.bc_steps)
+        specs = plan(args.figure, args.quick, args.agents, args.seeds, args.episodes, args.bc_steps, args.algorithms)
         check_backend(args.backend, args.workers, args.address)
     except ValueError as e:
         raise UsageError(f"{e}") from None
@@ -401,7 +401,7 @@ def cmd_reproduce(args) -> int:
           + f"; run folders under {out / 'runs'} (an interrupted reproduction continues where it stopped)")
     _make_out(out)
     rows = reproduce(args.figure, out, args.quick, args.backend, args.workers, args.address, args.agents,
-                     args.seeds, args.episodes, args.bc_steps, progress=not args.quiet)
+                     args.seeds, args.episodes, args.bc_steps, progress=not args.quiet, algorithms=args.algorithms)
     finals: dict[tuple, list[float]] = {}
     for r in rows:
         finals.setdefault((r["algorithm"], r["n_agents"], r["n_demos"], r["seed"]), []).append(r["normalised_reward"])
@@ -508,6 +508,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="local worker processes (1: in this process)")
     r.add_argument("--address", help="Ray cluster address (ray backend; default: start a local Ray)")
     r.add_argument("--agents", type=_int_list("--agents"), help="only these N of the figure's grid, e.g. 2,4")
+    r.add_argument("--algorithms", type=lambda v: [a.strip() for a in v.split(",") if a.strip()],
+                   help="only these algorithms of the grid, e.g. maidac,gail-ppo")
     r.add_argument("--seeds", type=_int_list("--seeds"), help="only these training seeds of the grid, e.g. 0,1")
     r.add_argument("--episodes", type=_int_in("--episodes", 1, 100001), help="training episodes per run "
                                                                               "(default: 120; quick: 2)")

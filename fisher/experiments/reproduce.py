@@ -63,8 +63,9 @@ class RunSpec:
 
 
 def plan(figure: str, quick: bool = False, agents=None, seeds=None, episodes: int | None = None,
-         bc_steps: int = 0) -> list[RunSpec]:
-    """The runs of ``figure``; ``agents``/``seeds`` restrict the grid, ``episodes`` overrides the budget."""
+         bc_steps: int = 0, algorithms=None) -> list[RunSpec]:
+    """The runs of ``figure``; ``agents``/``seeds``/``algorithms`` restrict the grid, ``episodes``
+    overrides the budget."""
     if figure not in FIGURES:
         raise ValueError(f"figure must be one of {FIGURES}, got {figure!r}")
     if episodes is not None and (isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1):
@@ -77,12 +78,15 @@ def plan(figure: str, quick: bool = False, agents=None, seeds=None, episodes: in
     else:
         grid_n, grid_s = ((2,), (0,)) if quick else ((4,), (0,))
         cells = [("madac", n, s, k) for n in grid_n for s in grid_s for k in ((2, 1) if quick else (10, 4, 2, 1))]
-    for name, chosen, grid in (("agents", agents, grid_n), ("seeds", seeds, grid_s)):
+    grid_a = sorted({c[0] for c in cells})
+    for name, chosen, grid in (("agents", agents, grid_n), ("seeds", seeds, grid_s),
+                               ("algorithms", algorithms, grid_a)):
         if chosen is not None and not set(chosen) <= set(grid):
             raise ValueError(f"{name} must be a subset of {list(grid)} for {figure}"
                              f"{' --quick' if quick else ''}, got {sorted(chosen)}")
     return [RunSpec(figure, a, "1", n, s, k, quick, budget, bc_steps if a in ("madac", "maidac") else 0)
-            for a, n, s, k in cells if (agents is None or n in agents) and (seeds is None or s in seeds)]
+            for a, n, s, k in cells if (agents is None or n in agents) and (seeds is None or s in seeds)
+            and (algorithms is None or a in algorithms)]
 
 
 def _configs(spec: RunSpec):
@@ -166,9 +170,9 @@ def _reference(out: Path, spec: RunSpec) -> dict:
 
 def reproduce(figure: str, out, quick: bool = False, backend: str = "local", workers: int = 1,
               address: str | None = None, agents=None, seeds=None, episodes: int | None = None, bc_steps: int = 0,
-              progress: bool = True) -> list[dict]:
+              progress: bool = True, algorithms=None) -> list[dict]:
     """Run (or continue) a reproduction in folder ``out``; writes ``NAME.csv`` and ``NAME.png``, returns the rows."""
-    specs = plan(figure, quick, agents, seeds, episodes, bc_steps)
+    specs = plan(figure, quick, agents, seeds, episodes, bc_steps, algorithms)
     check_backend(backend, workers, address)
     out = Path(out)
     out.mkdir(exist_ok=True)
