@@ -208,6 +208,11 @@ def cmd_demos(args) -> int:
     out = _check_out(args.out)
     scenario = _check_scenario(args.scenario)
     spec = args.expert.strip()
+    if args.tracker == "rl":
+        if spec != "apf":
+            raise UsageError(f"--tracker rl: the sim2sim tracker flies the apf expert's plan; --expert {spec!r} "
+                             "has no tracker")
+        spec = "apf-rl"
     policy = _check_policy("--expert", spec, "sim2")
     # Diversity (Section V-B): path jitter, deviations, obstacle jitter and radius, target speed.
     env = _check_env(scenario, args.agents, "sim2", randomize=not args.nominal)
@@ -442,6 +447,8 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--episodes", type=_episodes, default=10)
     d.add_argument("--expert", default="apf", help="policy spec of the expert: apf (sim2sim) or mpc")
     d.add_argument("--seed", type=_seed, default=0, help="first episode seed; episode k uses seed + k")
+    d.add_argument("--tracker", choices=("lqr", "rl"), default="lqr",
+                   help="sim2sim waypoint tracker of the apf expert: gain-scheduled LQR (default) or the RL (SAC) one")
     d.add_argument("--nominal", action="store_true", help="no randomisation (default: randomised for diversity)")
     d.add_argument("--out", required=True)
     d.add_argument("--quiet", action="store_true")

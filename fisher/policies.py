@@ -93,6 +93,14 @@ def _apf(arg, sim):
     return Sim2SimPolicy(APFPolicy())
 
 
+def _apf_rl(arg, sim):
+    # The paper's RL sim2sim tracker (the shipped one) in place of the LQR tracker.
+    from fisher.experts.apf import APFPolicy
+    from fisher.experts.sim2sim import Sim2SimPolicy
+    from fisher.learn.rl_tracker import pretrained_tracker
+    return Sim2SimPolicy(APFPolicy(), tracker=pretrained_tracker(), name="apf-rl")
+
+
 def _mpc(arg, sim):
     from fisher.experts.mpc import MPCPolicy
     return MPCPolicy()
@@ -115,6 +123,8 @@ register_policy(PolicyEntry("pursuit", _pursuit, ("sim1", "sim2"), None,
                             "pure pursuit of a slot beside the target; knows nothing of obstacles"))
 register_policy(PolicyEntry("apf", _apf, ("sim1", "sim2"), None,
                             "artificial potential field expert (sim2: flown through the sim2sim tracker)"))
+register_policy(PolicyEntry("apf-rl", _apf_rl, ("sim2",), None,
+                            "APF expert flown through the RL sim2sim tracker (SAC) instead of the LQR one"))
 register_policy(PolicyEntry("mpc", _mpc, ("sim2",), None,
                             "CasADi model predictive control on the Fossen model"))
 register_policy(PolicyEntry("madac", _learned("madac"), ("sim2",), "run",

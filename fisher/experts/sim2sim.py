@@ -78,6 +78,8 @@ class Sim2SimPolicy:
         self.reference_policy.reset(self.sim1)
         if self._own_tracker:
             self.tracker = WaypointTracker.for_env(env)
+        if hasattr(self.tracker, "check_env"):  # a tracker trained for one vehicle and dt (the RL one) says so
+            self.tracker.check_env(env)
         self.tracker.reset(n, world2.auv_state[:, 2])
         self._dt = cfg.dt_s
         # The turn-rate feed-forward looks one yaw-loop time constant ahead.
