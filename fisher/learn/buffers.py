@@ -296,3 +296,124 @@ class RolloutBuffer:
         for start in range(0, m, batch_size):
             idx = perm[start:start + batch_size]
             yield {k: v[:, idx] for k, v in data.items()}
+
+
+# --------------------------------------------------------------------------------------------------
+# Context windows of offline trajectories (stage 2: MAIGDT and the Decision Transformer).
+
+
+def hindsight_window(observations: np.ndarray, t: int, context: int) -> tuple[np.ndarray, np.ndarray]:
+    """The next ``context`` (K) states s_t .. s_{t+K-1} of one agent, forward in time, zero-padded.
+
+    observations (T+1, D): one agent's states s_0 .. s_T of an episode (or a
+    demonstration); 0 <= t <= T.  Returns states (K, D) float32 with row k =
+    s_{t+k} for t + k <= T and zeros after, and mask (K,) bool, True on the
+    rows that exist.  Training windows and the one-shot demonstration at
+    execution both go through this function, so their alignment is one.
+    """
+    observations = np.asarray(observations, np.float32)
+    T = len(observations) - 1
+    if not 0 <= t <= T:
+        raise ValueError(f"hindsight_window: t = {t} outside the episode's states 0 .. {T}")
+    n = min(context, T - t + 1)
+    states = np.zeros((context, observations.shape[-1]), np.float32)
+    states[:n] = observations[t:t + n]
+    mask = np.zeros(context, bool)
+    mask[:n] = True
+    return states, mask
+
+
+class TrajectoryWindows:
+    """Windows of K steps of one AUV's trajectory, sampled from a :class:`~fisher.data.dataset.Dataset`.
+
+    A window is indexed by (episode e, agent i, step t), t in 0 .. T_e - 1 the
+    window's *current* step: the one whose action a_t is predicted.  Its
+    context is the last L = min(t + 1, K) steps, t0 = t - L + 1 .. t, stored
+    left-aligned and right-padded to K (position j holds step t0 + j).  Right
+    padding is what a causal transformer can ignore: a valid token never
+    attends to a later one, so only the loss needs the mask.  At execution the
+    context of step t is the same L steps, so the window that ends at t is
+    exactly what a policy sees at t (DT additionally trains every earlier
+    position of the window, on its shorter history).
+
+    Arrays of one window (:meth:`window`; :meth:`sample` stacks B of them as
+    torch tensors with a leading batch axis):
+
+    ``states`` (K, D) float32     raw observations s_{t0+j} (not scaled), 0 on padding
+    ``actions`` (K, 2) float32    a_{t0+j} in the env's units [v_mps, w_radps], 0 on padding
+    ``returns_to_go`` (K,)        sum_{t' >= t0+j} r_{t'} of this agent (undiscounted, the
+                                  ``setting``'s reward), 0 on padding
+    ``timesteps`` (K,) int64      t0 + j, 0 on padding
+    ``mask`` (K,) bool            True on the L valid positions
+    ``length`` () int64           L; position L - 1 holds the current step t
+    ``hindsight`` (K, D) float32  the next K states s_t .. s_{t+K-1} (row k = s_{t+k}, forward in
+                                  time; s_T, the episode's last state, may be included), 0 past s_T
+    ``hindsight_mask`` (K,) bool  True on the rows that exist (min(K, T - t + 1) of them, >= 2)
+    ``agent`` () int64            the AUV index i
+    ``episode``, ``t`` () int64   where the window came from
+
+    Sampling is uniform over every (episode, agent, step) of the dataset, from
+    a numpy Generator seeded by ``seed``.
+    """
+
+    def __init__(self, dataset: Dataset, context: int, setting: str = "cooperative", seed: int = 0):
+        from fisher.sim.names import REWARD_SETTINGS
+        if context < 1:
+            raise ValueError(f"context must be >= 1, got {context}")
+        if setting not in REWARD_SETTINGS:
+            raise ValueError(f"setting must be one of {REWARD_SETTINGS}, got {setting!r}")
+        if not dataset.episodes:
+            raise ValueError("TrajectoryWindows needs a dataset with at least one episode")
+        k = REWARD_SETTINGS.index(setting)
+        self.context, self.setting = int(context), setting
+        self.n_agents, self.obs_dim = int(dataset.metadata["n_agents"]), int(dataset.metadata["obs_dim"])
+        self.observations, self.actions, self.returns_to_go = [], [], []
+        for rec in dataset.episodes:
+            obs = np.asarray(rec.extras["observations"], np.float32)  # (T + 1, N, D)
+            if obs.shape[1:] != (self.n_agents, self.obs_dim):
+                raise ValueError(f"episode observations of shape {obs.shape[1:]}, the dataset's metadata says "
+                                 f"({self.n_agents}, {self.obs_dim})")
+            r = np.asarray(rec.extras["rewards_all_settings"][:, k], np.float64)  # (T, N)
+            self.observations.append(obs)
+            self.actions.append(np.asarray(rec.actions, np.float32))
+            self.returns_to_go.append(np.cumsum(r[::-1], axis=0)[::-1].astype(np.float32))
+        self.steps = np.array([len(a) for a in self.actions], np.int64)
+        # Every (episode, step) once; the agent is drawn separately.
+        self._index = np.concatenate([np.stack([np.full(T, e), np.arange(T)], 1) for e, T in enumerate(self.steps)])
+        self.rng = np.random.default_rng(seed)
+
+    def __len__(self) -> int:
+        """Number of distinct windows: steps x agents."""
+        return int(len(self._index) * self.n_agents)
+
+    def window(self, episode: int, agent: int, t: int) -> dict[str, np.ndarray]:
+        """The window of AUV ``agent`` whose current step is ``t`` in ``episode`` (arrays as in the class doc)."""
+        K = self.context
+        T = int(self.steps[episode])
+        if not 0 <= t < T or not 0 <= agent < self.n_agents:
+            raise ValueError(f"window: step {t} / agent {agent} outside 0 .. {T - 1} / 0 .. {self.n_agents - 1}")
+        L = min(t + 1, K)
+        t0 = t - L + 1
+        obs = self.observations[episode][:, agent]
+        out = {"states": np.zeros((K, self.obs_dim), np.float32), "actions": np.zeros((K, 2), np.float32),
+               "returns_to_go": np.zeros(K, np.float32), "timesteps": np.zeros(K, np.int64),
+               "mask": np.zeros(K, bool)}
+        out["states"][:L] = obs[t0:t + 1]
+        out["actions"][:L] = self.actions[episode][t0:t + 1, agent]
+        out["returns_to_go"][:L] = self.returns_to_go[episode][t0:t + 1, agent]
+        out["timesteps"][:L] = np.arange(t0, t + 1)
+        out["mask"][:L] = True
+        out["hindsight"], out["hindsight_mask"] = hindsight_window(obs, t, K)
+        out["length"], out["agent"] = np.int64(L), np.int64(agent)
+        out["episode"], out["t"] = np.int64(episode), np.int64(t)
+        return out
+
+    def sample(self, batch_size: int, device: str = "cpu") -> dict[str, torch.Tensor]:
+        """B windows drawn uniformly (with replacement) over (episode, agent, step): the arrays of
+        :meth:`window` stacked, e.g. states (B, K, D), mask (B, K), length (B,), as tensors on ``device``."""
+        if batch_size < 1:
+            raise ValueError(f"batch_size must be >= 1, got {batch_size}")
+        rows = self._index[self.rng.integers(0, len(self._index), batch_size)]
+        agents = self.rng.integers(0, self.n_agents, batch_size)
+        wins = [self.window(int(e), int(i), int(t)) for (e, t), i in zip(rows, agents)]
+        return {k: torch.from_numpy(np.stack([w[k] for w in wins])).to(device) for k in wins[0]}

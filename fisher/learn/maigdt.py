@@ -1,0 +1,340 @@
+"""MAIGDT: multi-agent independent generalised decision transformer (Section IV-D, Algorithm 2).
+
+Two causal transformers (:class:`~fisher.learn.gpt.GPT`), trained end to end
+on the action MSE:
+
+* the hindsight encoder Phi.  It reads the next K states s_t .. s_{t+K-1} of a
+  trajectory in reverse order (s_{t+K-1} first), runs causal attention on that
+  sequence and flips its outputs back to forward time, so the output at
+  forward offset k depends on s_{t+k} .. s_{t+K-1} only (anti-causal).  The
+  output at offset 0, projected to ``z_dim``, is z_t: it summarises exactly
+  s_t .. s_{t+K-1}.  Near an episode's end the window holds H < K states;
+  only those H are reversed (the padding stays after them, where causal
+  attention never looks), and each state's positional embedding is its
+  forward offset k, so s_{t+k} is embedded alike whatever H is.
+* the policy.  Tokens [z_t, s_{t-L+1}, a_{t-L+1}, ..., s_{t-1}, a_{t-1}, s_t],
+  L = min(t + 1, K) the live history, and a_t is read off the output at s_t.
+
+Alignment (SPEC.md, "MAIGDT windows").  In training, a window whose current
+step is t (:class:`~fisher.learn.buffers.TrajectoryWindows`) gives the
+policy the L steps ending at t and Phi the hindsight window s_t .. s_{t+K-1}
+of the same episode; the loss is the action at t.  At execution step t
+(:class:`MAIGDTPolicy`) the policy gets the live episode's last L steps and
+Phi the demonstration's s_t .. s_{t+K-1}, cut by the same function
+(:func:`~fisher.learn.buffers.hindsight_window`).  Only the current step is
+trained, because z_t is aligned with t alone: an earlier position of the
+window would be conditioned on a z from its future's future, which
+execution never shows it.
+
+One shared model for all AUVs, with the AUV index as an input (a learned
+embedding added to every token of both transformers).  Why: each AUV's
+model would see 1/N of the data; execution stays decentralised all the
+same (AUV i reads only its own observations, its own actions and its own
+states in the demonstration); the index lets the model specialise per role
+(the observation is ordered by AUV); and the N AUVs are served by one
+batched forward pass per control step.
+
+Observations are standardised with an
+:class:`~fisher.learn.buffers.ObservationScaler` fitted on the dataset;
+actions are normalised to [-1, 1] on the env's action box for the tokens and
+the loss, and the policy's tanh output is mapped back onto the box.
+"""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+from torch.nn import functional as F
+
+from fisher.learn.buffers import ObservationScaler, hindsight_window
+from fisher.learn.checkpoint import load_checkpoint, load_module, module_arrays, save_checkpoint
+from fisher.learn.gpt import GPT
+from fisher.table1 import CONTEXT_K, LR_MAIGDT
+
+KIND = "maigdt"
+
+
+@dataclass(frozen=True)
+class MAIGDTConfig:
+    """The GDT reference's defaults (SPEC.md): K = 20, 3 layers, 1 head, 128-dim embeddings,
+    z of 16 dims, dropout 0.1, AdamW lr 1e-4 and weight decay 1e-4, batch 64, gradient clip
+    0.25 (on the global norm).  Policy and encoder have the same sizes."""
+
+    context: int = CONTEXT_K
+    layers: int = 3
+    heads: int = 1
+    embed: int = 128
+    z_dim: int = 16
+    dropout: float = 0.1
+    lr: float = LR_MAIGDT
+    weight_decay: float = 1e-4
+    batch_size: int = 64
+    grad_clip: float = 0.25
+
+    def __post_init__(self):
+        checks = [("context", self.context >= 1, ">= 1"), ("layers", self.layers >= 1, ">= 1"),
+                  ("heads", self.heads >= 1, ">= 1"),
+                  ("embed", self.embed >= 1 and self.embed % self.heads == 0, ">= 1 and a multiple of heads"),
+                  ("z_dim", self.z_dim >= 1, ">= 1"), ("dropout", 0.0 <= self.dropout < 1.0, "in [0, 1)"),
+                  ("lr", self.lr > 0, "> 0"), ("weight_decay", self.weight_decay >= 0, ">= 0"),
+                  ("batch_size", self.batch_size >= 1, ">= 1"), ("grad_clip", self.grad_clip > 0, "> 0")]
+        for name, ok, allowed in checks:
+            if not ok:
+                raise ValueError(f"MAIGDTConfig.{name} must be {allowed}, got {getattr(self, name)!r}")
+
+
+class _ScaledInputs(nn.Module):
+    """Observation scaling and action normalisation as buffers (they travel with the weights)."""
+
+    def __init__(self, n_agents: int, obs_dim: int, action_low, action_high, scaler: ObservationScaler):
+        super().__init__()
+        if tuple(scaler.mean.shape) != (obs_dim,):
+            raise ValueError(f"scaler is for observations of size {tuple(scaler.mean.shape)}, the model's are "
+                             f"({obs_dim},)")
+        low = torch.as_tensor(np.asarray(action_low, np.float32))
+        high = torch.as_tensor(np.asarray(action_high, np.float32))
+        if low.shape != (2,) or high.shape != (2,) or not bool((high > low).all()):
+            raise ValueError(f"action box must be two (2,) bounds with high > low; got {action_low}, {action_high}")
+        self.n_agents, self.obs_dim = int(n_agents), int(obs_dim)
+        self.register_buffer("obs_mean", scaler.mean.clone())
+        self.register_buffer("obs_std", scaler.std.clone())
+        self.register_buffer("act_centre", (high + low) / 2.0)
+        self.register_buffer("act_scale", (high - low) / 2.0)
+
+    def scale_obs(self, s: torch.Tensor) -> torch.Tensor:
+        return (s - self.obs_mean) / self.obs_std
+
+    def normalise_action(self, a: torch.Tensor) -> torch.Tensor:
+        return (a - self.act_centre) / self.act_scale
+
+    def action_from_unit(self, u: torch.Tensor) -> torch.Tensor:
+        return self.act_centre + self.act_scale * u
+
+    @property
+    def scaler(self) -> ObservationScaler:
+        return ObservationScaler(self.obs_mean.cpu().numpy(), self.obs_std.cpu().numpy())
+
+
+class MAIGDT(_ScaledInputs):
+    """Hindsight encoder Phi and policy transformer of one model shared by the N AUVs.
+
+    Shapes (B windows, K context, D observation size): hindsight (B, K, D) forward in time
+    with hindsight_mask (B, K); states (B, L, D), actions (B, L, 2) in the env's units; agent (B,).
+    """
+
+    def __init__(self, n_agents: int, obs_dim: int, action_low, action_high, scaler: ObservationScaler,
+                 config: MAIGDTConfig = MAIGDTConfig()):
+        super().__init__(n_agents, obs_dim, action_low, action_high, scaler)
+        self.config = config
+        E, K = config.embed, config.context
+        # Phi: state embedding, forward-offset position, AUV index, causal trunk, z head.
+        self.enc_state = nn.Linear(obs_dim, E)
+        self.enc_pos = nn.Embedding(K, E)
+        self.enc_agent = nn.Embedding(n_agents, E)
+        self.enc_gpt = GPT(E, config.layers, config.heads, config.dropout)
+        self.enc_head = nn.Linear(E, config.z_dim)
+        # Policy: one linear embedding per token type; steps share a position, z has its own.
+        self.emb_z = nn.Linear(config.z_dim, E)
+        self.emb_state = nn.Linear(obs_dim, E)
+        self.emb_action = nn.Linear(2, E)
+        self.pos = nn.Embedding(K, E)
+        self.z_pos = nn.Parameter(torch.zeros(E))
+        self.agent_emb = nn.Embedding(n_agents, E)
+        self.emb_ln = nn.LayerNorm(E)
+        self.gpt = GPT(E, config.layers, config.heads, config.dropout)
+        self.action_head = nn.Linear(E, 2)
+        self.opt = torch.optim.AdamW(self.parameters(), lr=config.lr, weight_decay=config.weight_decay)
+        self.updates = 0
+
+    # ----------------------------------------------------------------------------- encoder Phi
+    def encode_all(self, hindsight: torch.Tensor, hindsight_mask: torch.Tensor, agent: torch.Tensor) -> torch.Tensor:
+        """Phi's outputs in forward time, (B, K, z_dim): row k depends on s_{t+k} .. s_{t+H-1} only
+        (H = valid rows of the window); rows k >= H are padding (zeros)."""
+        B, K, _ = hindsight.shape
+        H = hindsight_mask.sum(dim=1).long()  # (B,) >= 1
+        if bool((H < 1).any()) or K > self.config.context:
+            raise ValueError(f"hindsight windows need 1 .. {self.config.context} valid states each")
+        j = torch.arange(K, device=hindsight.device).expand(B, K)
+        valid = j < H[:, None]
+        # Reverse the H valid rows only: reversed[j] = s_{t+H-1-j}; padding keeps its place at the end.
+        src = torch.where(valid, H[:, None] - 1 - j, j)
+        rev = torch.gather(hindsight, 1, src[..., None].expand_as(hindsight))
+        offset = torch.where(valid, src, torch.zeros_like(src))  # forward offset k of each reversed token
+        x = self.enc_state(self.scale_obs(rev)) + self.enc_pos(offset) + self.enc_agent(agent)[:, None]
+        y = self.enc_head(self.enc_gpt(x))  # (B, K, z): causal in reversed time = anti-causal in forward time
+        # Flip back: forward row k is reversed row H-1-k (the same gather: the map is its own inverse).
+        out = torch.gather(y, 1, src[..., None].expand_as(y))
+        return out * valid[..., None]
+
+    def encode(self, hindsight: torch.Tensor, hindsight_mask: torch.Tensor, agent: torch.Tensor) -> torch.Tensor:
+        """z_t (B, z_dim) of the windows s_t .. s_{t+K-1}: Phi's output at forward offset 0."""
+        return self.encode_all(hindsight, hindsight_mask, agent)[:, 0]
+
+    # ----------------------------------------------------------------------------- policy
+    def policy(self, z: torch.Tensor, states: torch.Tensor, actions: torch.Tensor, agent: torch.Tensor) -> torch.Tensor:
+        """Predicted actions (B, L, 2) in the env's units, row j from z and steps 0 .. j (states 0 .. j,
+        actions 0 .. j-1): tokens [z, s_0, a_0, ..., s_{L-1}] (a_{L-1} is never read)."""
+        B, L, _ = states.shape
+        if L > self.config.context or L < 1:
+            raise ValueError(f"policy context of {L} steps; the model takes 1 .. {self.config.context}")
+        pos = self.pos(torch.arange(L, device=states.device))  # (L, E)
+        ag = self.agent_emb(agent)[:, None]  # (B, 1, E)
+        s = self.emb_state(self.scale_obs(states)) + pos + ag
+        a = self.emb_action(self.normalise_action(actions)) + pos + ag
+        steps = torch.stack([s, a], dim=2).reshape(B, 2 * L, -1)[:, :-1]  # s_0, a_0, ..., s_{L-1}
+        zt = (self.emb_z(z) + self.z_pos)[:, None] + ag
+        h = self.gpt(self.emb_ln(torch.cat([zt, steps], dim=1)))
+        return self.action_from_unit(torch.tanh(self.action_head(h[:, 1::2])))  # outputs at the s tokens
+
+    def predict(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
+        """The action (B, 2) at each window's current step (position length - 1)."""
+        z = self.encode(batch["hindsight"], batch["hindsight_mask"], batch["agent"])
+        pred = self.policy(z, batch["states"], batch["actions"], batch["agent"])
+        return pred[torch.arange(len(pred)), batch["length"] - 1]
+
+    def loss(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
+        """Action MSE at the current step, in normalised units (the box mapped to [-1, 1]^2)."""
+        target = batch["actions"][torch.arange(len(batch["length"])), batch["length"] - 1]
+        return F.mse_loss(self.normalise_action(self.predict(batch)), self.normalise_action(target))
+
+    def update(self, batch: dict[str, torch.Tensor]) -> dict[str, float]:
+        """One AdamW step of Phi and the policy together on a batch of
+        :meth:`~fisher.learn.buffers.TrajectoryWindows.sample`; returns action_mse and grad_norm."""
+        self.train()
+        loss = self.loss(batch)
+        self.opt.zero_grad(set_to_none=True)
+        loss.backward()
+        norm = nn.utils.clip_grad_norm_(self.parameters(), self.config.grad_clip)
+        self.opt.step()
+        self.updates += 1
+        return {"action_mse": loss.item(), "grad_norm": float(norm)}
+
+    @torch.no_grad()
+    def evaluate_loss(self, batch: dict[str, torch.Tensor]) -> float:
+        """The action MSE of a batch without dropout and without a step."""
+        was = self.training
+        self.eval()
+        out = self.loss(batch).item()
+        self.train(was)
+        return out
+
+    def optimizers(self) -> dict[str, torch.optim.Optimizer]:
+        return {"opt": self.opt}
+
+
+# --------------------------------------------------------------------------------------------------
+# Execution with a one-shot demonstration.
+
+
+def demonstration_observations(demonstration) -> np.ndarray:
+    """(T+1, N, D) float32 from an EpisodeRecord (its extras["observations"]) or an array."""
+    obs = demonstration.extras.get("observations") if hasattr(demonstration, "extras") else demonstration
+    if obs is None:
+        raise ValueError("demonstration: the record has no extras['observations'] (record with observations)")
+    obs = np.asarray(obs, np.float32)
+    if obs.ndim != 3 or len(obs) < 2 or not np.all(np.isfinite(obs)):
+        raise ValueError(f"demonstration observations must be finite (T+1, N, D) with T >= 1, got {obs.shape}")
+    return obs
+
+
+class MAIGDTPolicy:
+    """The MAIGDT policy of N AUVs conditioned on one demonstration (the policy protocol).
+
+    At control step t (0 after ``reset``) AUV i's z_t is Phi of the demonstration's
+    s^i_t .. s^i_{t+K-1} (padded near the demonstration's end; past its last
+    step, t is held at T_demo - 1, the last window training ever shows), and
+    its action is the policy's output for z_t and the live episode's last
+    L = min(t + 1, K) observations and the actions taken before them.
+    All N AUVs go through one batched forward pass (no key-value cache: z_t
+    and the sliding window change every earlier token each step).
+    """
+
+    def __init__(self, model: MAIGDT, demonstration, name: str = "maigdt"):
+        self.model, self.name = model.eval(), name
+        self.demo = demonstration_observations(demonstration)
+        if self.demo.shape[1:] != (model.n_agents, model.obs_dim):
+            raise ValueError(f"demonstration has {self.demo.shape[1]} AUVs with observations of size "
+                             f"{self.demo.shape[2]}; the model is for {model.n_agents} AUVs, size {model.obs_dim}")
+        self._agents = torch.arange(model.n_agents)
+        self.reset(None)
+
+    def reset(self, env) -> None:
+        if env is not None and (env.n_agents != self.model.n_agents
+                                or env.config.obs_dim(env.n_agents) != self.model.obs_dim):
+            raise ValueError(f"policy {self.name!r} is for N = {self.model.n_agents} AUVs with observations of "
+                             f"size {self.model.obs_dim}; the env has N = {env.n_agents}, size "
+                             f"{env.config.obs_dim(env.n_agents)}")
+        self.t = 0
+        self._states: list[np.ndarray] = []  # the last K observations (N, D)
+        self._actions: list[np.ndarray] = []  # the actions taken at those steps (N, 2)
+
+    def hindsight(self, t: int) -> tuple[torch.Tensor, torch.Tensor]:
+        """The demonstration's windows at step t: states (N, K, D), mask (N, K)."""
+        td = min(t, len(self.demo) - 2)
+        wins = [hindsight_window(self.demo[:, i], td, self.model.config.context) for i in range(self.model.n_agents)]
+        return (torch.from_numpy(np.stack([w[0] for w in wins])), torch.from_numpy(np.stack([w[1] for w in wins])))
+
+    @torch.no_grad()
+    def act(self, obs: np.ndarray, world=None) -> np.ndarray:
+        """Actions (N, 2) [v_mps, w_radps] for observations (N, D); ``world`` is not read."""
+        K = self.model.config.context
+        self._states = (self._states + [np.asarray(obs, np.float32)])[-K:]
+        L = len(self._states)
+        z = self.model.encode(*self.hindsight(self.t), self._agents)
+        states = torch.from_numpy(np.stack(self._states, axis=1))  # (N, L, D)
+        past = self._actions[-(L - 1):] if L > 1 else []
+        actions = torch.from_numpy(np.stack(past + [np.zeros((self.model.n_agents, 2), np.float32)], axis=1))
+        a = self.model.policy(z, states, actions, self._agents)[:, -1].numpy()
+        self._actions = (self._actions + [a.astype(np.float32)])[-K:]
+        self.t += 1
+        return a.astype(np.float64)
+
+
+# --------------------------------------------------------------------------------------------------
+# Files: safetensors arrays + JSON config (never pickle).
+
+
+def save_maigdt(path, model: MAIGDT, demonstration=None, meta: dict | None = None) -> Path:
+    """Write the model's weights, scaler and action box (and optionally the demonstration it is meant
+    to be conditioned on, as (T+1, N, D)) to ``path`` atomically; ``meta`` adds JSON fields."""
+    arrays = module_arrays("model", model)
+    if demonstration is not None:
+        arrays["demonstration"] = demonstration_observations(demonstration)
+    doc = dict(meta or {}, kind=KIND, n_agents=model.n_agents, obs_dim=model.obs_dim,
+               config=dataclasses.asdict(model.config), updates=model.updates)
+    return save_checkpoint(path, arrays, doc)
+
+
+def load_maigdt(path) -> tuple[MAIGDT, np.ndarray | None]:
+    """The model of a :func:`save_maigdt` file (in eval mode) and its demonstration (or None).
+
+    ValueError, naming the file, for another kind of file, a config this version does not
+    know, or arrays whose names or shapes do not fit the stored config."""
+    arrays, meta = load_checkpoint(path, KIND)
+    for key in ("n_agents", "obs_dim", "config"):
+        if key not in meta:
+            raise ValueError(f"{path}: MAIGDT metadata lacks {key!r}")
+    known = {f.name for f in dataclasses.fields(MAIGDTConfig)}
+    if not isinstance(meta["config"], dict) or set(meta["config"]) != known:
+        raise ValueError(f"{path}: MAIGDT config fields {sorted(meta['config'])} do not match this version's "
+                         f"{sorted(known)}")
+    config = MAIGDTConfig(**meta["config"])
+    n, d = int(meta["n_agents"]), int(meta["obs_dim"])
+    for key in ("model/obs_mean", "model/obs_std", "model/act_centre", "model/act_scale"):
+        if key not in arrays:
+            raise ValueError(f"{path}: array {key!r} missing")
+    if arrays["model/obs_mean"].shape != (d,):
+        raise ValueError(f"{path}: scaler of shape {arrays['model/obs_mean'].shape}, obs_dim says ({d},)")
+    centre, scale = arrays["model/act_centre"], arrays["model/act_scale"]
+    model = MAIGDT(n, d, centre - scale, centre + scale,
+                   ObservationScaler(arrays["model/obs_mean"], np.maximum(arrays["model/obs_std"], 1e-6)), config)
+    load_module("model", model, arrays, source=str(path))
+    model.updates = int(meta.get("updates", 0))
+    demo = arrays.get("demonstration")
+    if demo is not None and demo.shape[1:] != (n, d):
+        raise ValueError(f"{path}: demonstration of shape {demo.shape}, expected (T+1, {n}, {d})")
+    return model.eval(), demo
