@@ -9,6 +9,7 @@
     fisher train madac --scenario 1 --agents 2 --demos DATASET --episodes 120 --seed 0 --out RUN
     fisher train sac-ctde --scenario 4 --agents 2 --reward-setting mixed --episodes 120 --seed 0 --out RUN
     fisher train madac --resume RUN
+    fisher train cql --dataset FILE [--dataset FILE2 ...] --scenario 1 --agents 2 --steps 20000 --seed 0 --out RUN
 
 Every command checks all of its inputs (arguments, scenario file, policy
 specs, output paths) before it does any work or writes anything.  Exit codes:
@@ -25,6 +26,7 @@ import sys
 from pathlib import Path
 
 from fisher.learn.names import ALGORITHMS as TRAIN_ALGORITHMS
+from fisher.learn.names import OFFLINE as OFFLINE_ALGORITHMS
 from fisher.experiments.names import FIGURES as REPRODUCIBLE
 from fisher.sim.batch import MAX_SEED
 from fisher.sim.names import REWARD_SETTINGS, SIMS
@@ -321,6 +323,13 @@ def cmd_compare(args) -> int:
 
 
 def cmd_train(args) -> int:
+    if args.algorithm in OFFLINE_ALGORITHMS:
+        return cmd_train_offline(args)
+    if args.dataset or args.steps is not None:
+        raise UsageError(f"--dataset and --steps are for the offline learners {OFFLINE_ALGORITHMS}; "
+                         f"{args.algorithm} trains online (--demos, --episodes)")
+    args.eval_every = 10 if args.eval_every is None else args.eval_every  # episodes
+    args.checkpoint_every = 10 if args.checkpoint_every is None else args.checkpoint_every
     from fisher.learn.evaluate import measure_reference
     from fisher.learn.train import (CHECKPOINT_FILE, TrainConfig, check_demos, default_learner_config, needs_demos,
                                     resume_info, train)
@@ -383,12 +392,84 @@ def cmd_train(args) -> int:
     expert_spec = demos.metadata["expert"] if demos is not None else "apf"
     expert_policy = _check_policy("the reference expert", expert_spec, "sim2")
     seeds = cfg.eval_seeds()
+    whose = "demonstrations' expert" if demos is not None else "expert"
     print(f"reference returns on evaluation seeds {seeds.start}..{seeds.stop - 1}: random actions and the "
-          f"{'demonstrations expert' if demos is not None else 'expert'} ({expert_spec}) ...", flush=True)
+          f"{whose} ({expert_spec}) ...", flush=True)
     reference = measure_reference(expert_policy, scenario, args.agents, cfg.env_config(), seeds)
     print(f"  random {reference.random:.1f}, expert {reference.expert:.1f}")
     rows = train(learner, cfg, args.demos if imitation else None, out, reference=reference, progress=not args.quiet)
     return _report_training(rows, out)
+
+
+def _check_resume(args, checkpoint_file: str, resume_info) -> tuple[Path, dict]:
+    """The --resume folder and its checkpoint's metadata, or a UsageError."""
+    if args.out:
+        raise UsageError("--resume RUN continues RUN; do not give --out with it")
+    run = Path(args.resume)
+    if not (run / checkpoint_file).is_file():
+        raise UsageError(f"--resume {args.resume!r}: no {checkpoint_file} in that folder")
+    try:
+        meta = resume_info(run)
+    except ValueError as e:
+        raise UsageError(f"--resume: {e}") from None
+    if meta["algorithm"] != args.algorithm:
+        raise UsageError(f"--resume {args.resume!r} is a {meta['algorithm']} run, not {args.algorithm}")
+    return run, meta
+
+
+def cmd_train_offline(args) -> int:
+    """``fisher train cql --dataset FILE ...``: an offline learner on fixed datasets (fisher.learn.offline)."""
+    from fisher.learn import offline
+
+    if args.demos or args.bc_steps:
+        raise UsageError(f"--demos / --bc-steps: {args.algorithm} learns offline from --dataset FILE")
+    if args.resume:
+        run, meta = _check_resume(args, offline.CHECKPOINT_FILE, offline.resume_info)
+        done, total = meta["counters"]["steps"], meta["config"]["offline"]["steps"]
+        print(f"resuming {run}: {done} of {total} gradient steps done")
+        rows = offline.train_offline(None, None, args.dataset, run, resume=True, progress=not args.quiet)
+        return _report_offline(rows, run)
+    if not args.out or not args.dataset:
+        raise UsageError(f"a new {args.algorithm} run needs --dataset FILE (one or more) and --out RUN "
+                         "(or --resume RUN)")
+    out = _check_out(args.out)
+    if out.exists() and any(out.iterdir()):
+        raise UsageError(f"--out {args.out!r} exists and is not empty; continue it with --resume {args.out}, "
+                         "or choose a new folder")
+    scenario = _check_scenario(args.scenario)
+    from fisher.data.dataset import load_dataset
+    try:
+        cfg = offline.OfflineConfig(
+            scenario=scenario.name, n_agents=args.agents, seed=args.seed, eval_episodes=args.eval_episodes,
+            torch_threads=args.threads, randomize=not args.nominal,
+            **{k: v for k, v in (("steps", args.steps), ("eval_every", args.eval_every),
+                                 ("checkpoint_every", args.checkpoint_every)) if v is not None})
+        from fisher.learn.sac import SACConfig
+        learner = offline.default_offline_config(args.algorithm, sac=SACConfig(hidden=args.hidden))
+    except ValueError as e:
+        raise UsageError(f"{e}") from None
+    for path in args.dataset:
+        try:
+            offline.check_datasets([load_dataset(path)], cfg)
+        except (ValueError, OSError) as e:
+            raise UsageError(f"--dataset {path!r}: {e}") from None
+    expert_policy = _check_policy("the reference expert", "apf", "sim2")
+    seeds = cfg.eval_seeds()
+    print(f"reference returns on evaluation seeds {seeds.start}..{seeds.stop - 1}: random actions and the "
+          "apf expert ...", flush=True)
+    from fisher.learn.evaluate import measure_reference
+    reference = measure_reference(expert_policy, scenario, args.agents, cfg.env_config(), seeds)
+    print(f"  random {reference.random:.1f}, expert {reference.expert:.1f}")
+    rows = offline.train_offline(learner, cfg, args.dataset, out, reference=reference, progress=not args.quiet)
+    return _report_offline(rows, out)
+
+
+def _report_offline(rows, out: Path) -> int:
+    last = rows[-1]
+    print(f"step {last['step']}: normalised reward {last['normalised_reward']:.3f} "
+          f"(eval return {last['eval_return']:.1f}), {last['wall_s']:.0f} s of training")
+    print(f"wrote {out / 'log.csv'}, curve.png, policy.safetensors, checkpoint.safetensors")
+    return EXIT_OK
 
 
 def cmd_reproduce(args) -> int:
@@ -473,9 +554,15 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("--out", required=True)
     m.add_argument("--quiet", action="store_true")
     m.set_defaults(func=cmd_compare)
-    t = sub.add_parser("train", help="train a stage-1 learner in sim2 (MADAC, MAIDAC, SAC+CTDE, GAIL+PPO)")
-    t.add_argument("algorithm", choices=TRAIN_ALGORITHMS,
-                   help="madac, maidac, gail-ppo: imitation from --demos; sac-ctde: the env's --reward-setting")
+    t = sub.add_parser("train", help="train a learner in sim2: online (MADAC, MAIDAC, SAC+CTDE, GAIL+PPO) "
+                                     "or offline on datasets (CQL)")
+    t.add_argument("algorithm", choices=TRAIN_ALGORITHMS + OFFLINE_ALGORITHMS,
+                   help="madac, maidac, gail-ppo: imitation from --demos; sac-ctde: the env's --reward-setting; "
+                        "cql: offline from --dataset")
+    t.add_argument("--dataset", action="append", metavar="FILE",
+                   help="offline learners: a dataset (fisher collect / fisher demos) with the run's N; repeatable")
+    t.add_argument("--steps", type=_int_in("--steps", 1, 10 ** 9),
+                   help="offline learners: gradient steps (default 20000)")
     t.add_argument("--scenario", default="1", help=scen_help)
     t.add_argument("--agents", type=_agents, default=2)
     t.add_argument("--demos", help="dataset written by `fisher demos` (same scenario and N)")
@@ -487,10 +574,12 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--updates-per-step", type=_int_in("--updates-per-step", 0, 65), default=2,
                    help="learner updates per batch step (update-to-data ratio = this / n-envs)")
     t.add_argument("--warmup-steps", type=_int_in("--warmup-steps", 0, 10 ** 7), default=2000)
-    t.add_argument("--eval-every", type=_int_in("--eval-every", 1, 10 ** 6), default=10)
+    t.add_argument("--eval-every", type=_int_in("--eval-every", 1, 10 ** 6),
+                   help="episodes between evaluations (default 10; offline: gradient steps, default 1000)")
     t.add_argument("--eval-episodes", type=_int_in("--eval-episodes", 1, 1001), default=5)
-    t.add_argument("--checkpoint-every", type=_int_in("--checkpoint-every", 1, 10 ** 6), default=10,
-                   help="episodes between checkpoints (a multiple of --eval-every)")
+    t.add_argument("--checkpoint-every", type=_int_in("--checkpoint-every", 1, 10 ** 6),
+                   help="episodes between checkpoints, a multiple of --eval-every (default 10; offline: "
+                        "gradient steps, default 5000)")
     t.add_argument("--threads", type=_int_in("--threads", 1, 65), default=1, help="torch threads")
     t.add_argument("--hidden", type=_int_in("--hidden", 8, 4097), default=128, help="hidden units of every MLP")
     t.add_argument("--nominal", action="store_true", help="train on the nominal layout (default: randomised)")
