@@ -135,3 +135,5 @@ register_policy(PolicyEntry("gail-ppo", _learned("gail-ppo"), ("sim2",), "run",
                             "GAIL+PPO actors from a training run folder"))
 register_policy(PolicyEntry("sac-ctde", _learned("sac-ctde"), ("sim2",), "run",
                             "SAC+CTDE actors (trained on the env's reward) from a training run folder"))
+register_policy(PolicyEntry("cql", _learned("cql"), ("sim2",), "run",
+                            "CQL actors (offline, on a dataset's env reward) from a training run folder"))

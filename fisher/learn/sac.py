@@ -79,17 +79,10 @@ class SAC(nn.Module):
     def update(self, batch: dict[str, torch.Tensor], reward: torch.Tensor) -> dict[str, float]:
         """One gradient step of every agent on ``batch`` (obs, actions, next_obs) with ``reward`` (N, B)."""
         cfg = self.config
-        obs, actions, next_obs = batch["obs"], batch["actions"], batch["next_obs"]
+        obs, actions = batch["obs"], batch["actions"]
         alpha = self.log_alpha.exp().detach()[:, None]  # (N, 1)
 
-        # Critic: soft Bellman target from the target critics (no done mask: terminal
-        # transitions lead to the absorbing state, whose value is learned too).
-        with torch.no_grad():
-            next_a, next_logp, _ = self.actor(next_obs)
-            q_next = self.critic_target(self.critic_input(next_obs, next_a)).min(dim=0).values
-            target = reward + cfg.gamma * (q_next - alpha * next_logp)
-        q = self.critic(self.critic_input(obs, actions))  # (2, N, B)
-        critic_loss = (q - target).pow(2).mean(dim=-1).sum()
+        critic_loss, q, extra = self.critic_loss(batch, reward, alpha)
         self.critic_opt.zero_grad(set_to_none=True)
         critic_loss.backward()
         self.critic_opt.step()
@@ -112,7 +105,23 @@ class SAC(nn.Module):
         with torch.no_grad():
             torch._foreach_lerp_(list(self.critic_target.parameters()), list(self.critic.parameters()), cfg.tau)
         return {"critic_loss": critic_loss.item() / self.n_agents, "actor_loss": actor_loss.item() / self.n_agents,
-                "alpha": float(alpha.mean()), "q_mean": q.mean().item()}
+                "alpha": float(alpha.mean()), "q_mean": q.mean().item(), **extra}
+
+    def critic_loss(self, batch: dict[str, torch.Tensor], reward: torch.Tensor,
+                    alpha: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, dict[str, float]]:
+        """The critics' loss (summed over agents), Q(obs, actions) (2, N, B) and extra log values.
+
+        Soft Bellman target from the target critics (no done mask: terminal transitions lead
+        to the absorbing state, whose value is learned too).  ``alpha`` (N, 1), detached.
+        CQL (:mod:`fisher.learn.cql`) adds its conservative penalty here.
+        """
+        obs, actions, next_obs = batch["obs"], batch["actions"], batch["next_obs"]
+        with torch.no_grad():
+            next_a, next_logp, _ = self.actor(next_obs)
+            q_next = self.critic_target(self.critic_input(next_obs, next_a)).min(dim=0).values
+            target = reward + self.config.gamma * (q_next - alpha * next_logp)
+        q = self.critic(self.critic_input(obs, actions))  # (2, N, B)
+        return (q - target).pow(2).mean(dim=-1).sum(), q, {}
 
     @torch.no_grad()
     def act(self, obs: torch.Tensor, deterministic: bool = False) -> torch.Tensor:

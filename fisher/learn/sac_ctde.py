@@ -36,6 +36,13 @@ from fisher.learn.sac import SAC, SACConfig
 from fisher.sim.names import REWARD_SETTINGS
 
 
+def env_reward_with_absorbing(batch: dict[str, torch.Tensor], absorbing_reward: float) -> torch.Tensor:
+    """The env's reward (N, B) of a replay batch, with every absorbing self-loop (obs indicator 1)
+    paid ``absorbing_reward`` (see the module's note on termination)."""
+    absorbing = batch["obs"][..., -1] > 0.5
+    return torch.where(absorbing, torch.full_like(batch["env_reward"], absorbing_reward), batch["env_reward"])
+
+
 class CentralisedCriticSAC(SAC):
     """Agent-batched SAC whose critics read all agents' (obs, action)."""
 
@@ -99,9 +106,7 @@ class SACCTDE(nn.Module):
 
     def update(self, batch: dict[str, torch.Tensor], expert=None) -> dict[str, float]:
         """One SAC step of every agent on a replay batch (``expert`` is not used)."""
-        absorbing = batch["obs"][..., -1] > 0.5
-        reward = torch.where(absorbing, torch.full_like(batch["env_reward"], self.absorbing_reward),
-                             batch["env_reward"])
+        reward = env_reward_with_absorbing(batch, self.absorbing_reward)
         batch = dict(batch, obs=self.scaler(batch["obs"]), next_obs=self.scaler(batch["next_obs"]))
         out = self.sac.update(batch, reward)
         out["env_reward"] = reward.mean().item()

@@ -26,13 +26,9 @@ log as an uninterrupted run (up to wall-clock times).
 """
 from __future__ import annotations
 
-import csv
 import dataclasses
-import hashlib
-import io
 import json
 import time
-import typing
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -51,12 +47,14 @@ from fisher.learn.madac import MADAC, MADACConfig
 from fisher.learn.names import ALGORITHMS
 from fisher.learn.ppo import PPOConfig
 from fisher.learn.policy import POLICY_FILE, save_policy
+from fisher.learn.runfiles import file_digest as _file_digest
+from fisher.learn.runfiles import from_dict as _from_dict
+from fisher.learn.runfiles import plot_curve, write_log
 from fisher.learn.sac import SACConfig
 from fisher.learn.sac_ctde import SACCTDE, SACCTDEConfig
 from fisher.sim.batch import BatchEnv
 from fisher.sim.config import config_with_overrides
 from fisher.sim.names import REWARD_SETTINGS
-from fisher.sim.record import atomic_write
 from fisher.sim.scenarios import get_scenario
 
 CHECKPOINT_FILE = "checkpoint.safetensors"
@@ -147,17 +145,6 @@ def default_learner_config(algorithm: str, hidden: int = 128) -> LearnerConfig:
 
 _CONFIG_TYPES = {"madac": MADACConfig, "maidac": MADACConfig, "sac-ctde": SACCTDEConfig,
                  "gail-ppo": GAILPPOConfig}
-
-
-def _from_dict(cls, doc: dict):
-    """A (nested) frozen config dataclass from its ``dataclasses.asdict`` form."""
-    hints = typing.get_type_hints(cls)
-    kwargs = {}
-    for f in dataclasses.fields(cls):
-        if f.name in doc:
-            t = hints[f.name]
-            kwargs[f.name] = _from_dict(t, doc[f.name]) if dataclasses.is_dataclass(t) else doc[f.name]
-    return cls(**kwargs)
 
 
 def config_to_json(learner: LearnerConfig, train_cfg: TrainConfig) -> dict:
@@ -320,10 +307,10 @@ class _Run:
         self.rows = list(meta["rows"])
 
     def write_outputs(self, out: Path, checkpoint: bool) -> None:
-        _write_log(self.rows, out / "log.csv")
+        write_log(self.rows, out / "log.csv", LOG_FIELDS)
         setting = "" if self.algorithm != "sac-ctde" else f" ({self.cfg.reward_setting})"
-        _plot_curve(self.rows, out / "curve.png", f"{self.algorithm.upper()}{setting}, scenario {self.cfg.scenario}, "
-                    f"N = {self.cfg.n_agents}, seed {self.cfg.seed}")
+        plot_curve(self.rows, out / "curve.png", f"{self.algorithm.upper()}{setting}, scenario {self.cfg.scenario}, "
+                   f"N = {self.cfg.n_agents}, seed {self.cfg.seed}")
         nets = self.learner_cfg.ppo if isinstance(self.learner_cfg, GAILPPOConfig) else self.learner_cfg.sac
         save_policy(out / POLICY_FILE, self.learner.actor, self.learner.scaler,
                     {"algorithm": self.algorithm, "n_agents": self.cfg.n_agents, "obs_dim": self.env.obs_dim,
@@ -356,37 +343,6 @@ class _OnPolicyRun(_Run):
             self.losses.setdefault(k, []).append(v)
         self.episodes += ended
         return ended
-
-
-def _write_log(rows: list[dict], path: Path) -> None:
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=LOG_FIELDS)
-    w.writeheader()
-    w.writerows(rows)
-    with atomic_write(path) as f:
-        f.write(buf.getvalue().encode())
-
-
-def _plot_curve(rows: list[dict], path: Path, title: str) -> None:
-    from fisher.sim.render import new_figure
-    fig = new_figure(figsize=(6.0, 4.0))
-    ax = fig.add_subplot()
-    ax.axhline(1.0, color="0.4", ls="--", lw=1, label="expert (demonstrations)")
-    ax.axhline(0.0, color="0.7", ls=":", lw=1, label="random actions")
-    if rows:
-        ax.plot([r["episode"] for r in rows], [r["normalised_reward"] for r in rows], "o-", color="tab:blue",
-                label="learned policy (deterministic)")
-    ax.set_xlabel("training episodes")
-    ax.set_ylabel("normalised reward")
-    ax.set_title(title)
-    ax.legend(loc="lower right", fontsize=8)
-    ax.grid(alpha=0.3)
-    with atomic_write(path) as f:
-        fig.savefig(f, format="png", dpi=120, bbox_inches="tight")
-
-
-def _file_digest(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
 def _run_class(learner_cfg: LearnerConfig):

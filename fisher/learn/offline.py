@@ -1,0 +1,297 @@
+"""The offline training loop of the stage-2 learners (``fisher train cql|dt|maigdt --dataset FILE``).
+
+A learner trains on fixed datasets (one or more files of ``fisher collect``
+or ``fisher demos``, all with the run's N and observation size; their
+scenarios may differ from the evaluation scenario, e.g. scenarios 1-5 for
+G1/G2): every loop step is one gradient step on a batch from the learner's
+sampler.  Every ``eval_every`` gradient steps the deterministic policy is
+evaluated on fixed seeds of ``scenario`` (sim2) and its normalised reward
+logged, exactly as the online loop (:mod:`fisher.learn.train`) does.
+
+Outputs in the run folder, as stage 1's: ``config.json``, ``log.csv``,
+``curve.png`` (normalised reward against gradient steps),
+``checkpoint.safetensors`` (weights, optimisers, the sampler's and torch's
+RNG states, the log, the datasets' digests; written atomically every
+``checkpoint_every`` gradient steps and at the end) and the learner's policy
+file (``policy.safetensors``: what ``cql:RUN`` loads).  :func:`train_offline`
+with ``resume=True`` continues from the checkpoint and reaches the same
+weights and log as an uninterrupted run (up to wall-clock times): the
+datasets are re-read (their content checked against the digests) and the
+sampler and learner rebuilt from them, then the checkpoint's state loaded.
+
+Offline learner interface (CQL now; DT and MAIGDT plug in by adding their
+config and learner classes to :data:`LEARNERS`).  The loop calls, and nothing else:
+
+* ``Learner.from_datasets(config, datasets, n_agents, obs_dim, action_low, action_high)``
+  -> a fresh learner (an ``nn.Module``; whatever it derives from the data, e.g. an
+  observation scaler, must be a deterministic function of the datasets);
+* ``learner.make_sampler(datasets, seed)`` -> a sampler with ``sample(batch_size)``
+  -> batch and ``rng`` (the numpy Generator behind every draw: its state is checkpointed);
+* ``learner.batch_size``; ``learner.update(batch) -> dict[str, float]`` (one gradient
+  step; the keys it logs are ``Learner.LOG_FIELDS``); ``learner.updates`` (its step count);
+* ``learner.evaluation_actor()`` -> ``act(obs (E, N, D)) -> actions (E, N, 2)``, the
+  deterministic team policy of one batch of evaluation episodes (a fresh one per
+  evaluation, so that a sequence model can keep its context);
+* ``learner.optimizers()`` -> ``{name: torch optimiser}``;
+* ``learner.save_policy(path, meta)``: the policy file;
+* ``Learner.algorithm``: its name (:data:`fisher.learn.names.OFFLINE`).
+
+The torch RNG is global (as in the online loop), checkpointed after each evaluation.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm.auto import tqdm
+
+from fisher.data.dataset import Dataset, check_fits, load_dataset
+from fisher.learn.checkpoint import (load_checkpoint, load_module, load_optimizer, module_arrays, optimizer_arrays,
+                                     rng_state, save_checkpoint, set_rng_state)
+from fisher.learn.cql import CQLConfig, CQLLearner
+from fisher.learn.evaluate import NormalisedReward, batch_returns
+from fisher.learn.names import OFFLINE
+from fisher.learn.policy import POLICY_FILE
+from fisher.learn.runfiles import file_digest, from_dict, plot_curve, write_log
+from fisher.sim.config import config_with_overrides
+from fisher.sim.scenarios import get_scenario
+
+CHECKPOINT_FILE = "checkpoint.safetensors"
+CHECKPOINT_KIND = "offline-training"
+BASE_FIELDS = ("step", "wall_s", "normalised_reward", "eval_return")
+
+# algorithm -> (config class, learner class).  DT and MAIGDT add theirs here.
+LEARNERS: dict[str, tuple[type, type]] = {"cql": (CQLConfig, CQLLearner)}
+
+
+@dataclass(frozen=True)
+class OfflineConfig:
+    """How the offline loop runs.  ``steps``, ``eval_every``, ``checkpoint_every``: gradient steps;
+    evaluation on ``scenario`` (sim2, randomised layouts unless ``randomize`` is False), seeds
+    ``eval_seed .. eval_seed + eval_episodes - 1``."""
+
+    scenario: str = "1"
+    n_agents: int = 2
+    steps: int = 20_000
+    seed: int = 0
+    eval_every: int = 1000
+    eval_episodes: int = 5
+    eval_seed: int = 100_000
+    checkpoint_every: int = 5000
+    randomize: bool = True
+    torch_threads: int = 1
+
+    def __post_init__(self):
+        ints = [("n_agents", 2), ("steps", 1), ("seed", 0), ("eval_every", 1), ("eval_episodes", 1),
+                ("eval_seed", 0), ("checkpoint_every", 1), ("torch_threads", 1)]
+        for name, low in ints:
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < low:
+                raise ValueError(f"OfflineConfig.{name} must be an integer >= {low}, got {v!r}")
+        # Checkpoints sit on evaluation points, where the logged loss averages restart.
+        if self.checkpoint_every % self.eval_every:
+            raise ValueError(f"OfflineConfig.checkpoint_every ({self.checkpoint_every}) must be a multiple of "
+                             f"eval_every ({self.eval_every})")
+        get_scenario(self.scenario)  # a ValueError now, not at the first evaluation
+
+    def env_config(self):
+        """The sim2 configuration of the evaluation episodes."""
+        return config_with_overrides("sim2", {"randomize": self.randomize})
+
+    def eval_seeds(self) -> range:
+        return range(self.eval_seed, self.eval_seed + self.eval_episodes)
+
+
+def algorithm_of(learner_cfg) -> str:
+    for name, (cfg_cls, _) in LEARNERS.items():
+        if type(learner_cfg) is cfg_cls:
+            return name
+    raise TypeError(f"not an offline learner config: {type(learner_cfg).__name__} (known: {list(LEARNERS)})")
+
+
+def default_offline_config(algorithm: str, **learner_kw):
+    """The paper's defaults of an offline ``algorithm`` (keyword arguments go to its config class)."""
+    if algorithm not in LEARNERS:
+        raise ValueError(f"offline algorithm must be one of {tuple(LEARNERS)} (of {OFFLINE}), got {algorithm!r}")
+    return LEARNERS[algorithm][0](**learner_kw)
+
+
+def config_to_json(learner_cfg, cfg: OfflineConfig) -> dict:
+    return {"algorithm": algorithm_of(learner_cfg), "learner": dataclasses.asdict(learner_cfg),
+            "offline": dataclasses.asdict(cfg)}
+
+
+def config_from_json(doc: dict):
+    algorithm = doc.get("algorithm")
+    if algorithm not in LEARNERS:
+        raise ValueError(f"run config: unknown offline algorithm {algorithm!r} (known: {tuple(LEARNERS)})")
+    return from_dict(LEARNERS[algorithm][0], doc["learner"]), OfflineConfig(**doc["offline"])
+
+
+def check_datasets(datasets: list[Dataset], cfg: OfflineConfig, names=None) -> None:
+    """ValueError unless every dataset fits the run: sim2, N AUVs and the observation size of the
+    evaluation env (scenarios may differ: the evaluation scenario need not be in the data)."""
+    if not datasets:
+        raise ValueError("an offline run needs at least one dataset")
+    obs_dim = cfg.env_config().obs_dim(cfg.n_agents)
+    for k, ds in enumerate(datasets):
+        try:
+            check_fits(ds, cfg.n_agents, obs_dim, "sim2")
+        except ValueError as e:
+            raise ValueError(f"{names[k] if names else f'dataset {k}'}: {e}") from None
+
+
+class _OfflineRun:
+    """Everything the loop changes, so that a checkpoint can hold it all."""
+
+    def __init__(self, learner_cfg, cfg: OfflineConfig, datasets: list[Dataset], reference: NormalisedReward):
+        self.cfg, self.learner_cfg, self.reference = cfg, learner_cfg, reference
+        self.algorithm = algorithm_of(learner_cfg)
+        check_datasets(datasets, cfg)
+        self.env_cfg = cfg.env_config()
+        lim = self.env_cfg.limits
+        low, high = [0.0, -lim.w_max_radps], [lim.v_max_mps, lim.w_max_radps]
+        self.obs_dim = self.env_cfg.obs_dim(cfg.n_agents)
+        torch.manual_seed(cfg.seed)
+        self.learner = LEARNERS[self.algorithm][1].from_datasets(learner_cfg, datasets, cfg.n_agents, self.obs_dim,
+                                                                 low, high)
+        self.sampler = self.learner.make_sampler(datasets, cfg.seed)
+        self.fields = BASE_FIELDS + tuple(self.learner.LOG_FIELDS)
+        self.wall_s = 0.0
+        self.rows: list[dict] = []
+        self.losses: dict[str, list[float]] = {}
+        self.datasets: list[dict] = []  # path and digest of every file, for resume
+
+    @property
+    def steps(self) -> int:
+        return self.learner.updates
+
+    def step(self) -> None:
+        out = self.learner.update(self.sampler.sample(self.learner.batch_size))
+        for k, v in out.items():
+            self.losses.setdefault(k, []).append(v)
+
+    def evaluate(self) -> dict:
+        cfg = self.cfg
+        returns = batch_returns(self.learner.evaluation_actor(), cfg.scenario, cfg.n_agents, self.env_cfg,
+                                cfg.eval_seeds())
+        row = {"step": self.steps, "wall_s": round(self.wall_s, 2), "normalised_reward": self.reference(returns),
+               "eval_return": float(np.mean(returns))}
+        for k in self.fields[len(BASE_FIELDS):]:
+            row[k] = float(np.mean(self.losses[k])) if self.losses.get(k) else float("nan")
+        self.losses = {}
+        self.rows.append(row)
+        return row
+
+    # --- checkpoints ---
+    def state(self) -> tuple[dict[str, np.ndarray], dict]:
+        arrays, opts = module_arrays("learner", self.learner), {}
+        for name, opt in self.learner.optimizers().items():
+            a, doc = optimizer_arrays(name, opt)
+            arrays.update(a)
+            opts[name] = doc
+        arrays["torch_rng"] = torch.get_rng_state().numpy()
+        meta = {"kind": CHECKPOINT_KIND, "algorithm": self.algorithm, "n_agents": self.cfg.n_agents,
+                "obs_dim": self.obs_dim, "config": config_to_json(self.learner_cfg, self.cfg), "optimizers": opts,
+                "counters": {"steps": self.steps, "wall_s": self.wall_s},
+                "rngs": {"sampler": rng_state(self.sampler.rng)}, "reference": dataclasses.asdict(self.reference),
+                "rows": self.rows, "datasets": self.datasets}
+        return arrays, meta
+
+    def restore(self, arrays: dict[str, np.ndarray], meta: dict, source: str) -> None:
+        load_module("learner", self.learner, arrays, source)
+        for name, opt in self.learner.optimizers().items():
+            load_optimizer(name, opt, arrays, meta["optimizers"][name], source)
+        torch.set_rng_state(torch.from_numpy(np.array(arrays["torch_rng"])))
+        set_rng_state(self.sampler.rng, meta["rngs"]["sampler"])
+        self.learner.updates, self.wall_s = meta["counters"]["steps"], meta["counters"]["wall_s"]
+        self.rows = list(meta["rows"])
+
+    def write_outputs(self, out: Path) -> None:
+        write_log(self.rows, out / "log.csv", self.fields)
+        plot_curve(self.rows, out / "curve.png", f"{self.algorithm.upper()} (offline), scenario "
+                   f"{self.cfg.scenario}, N = {self.cfg.n_agents}, seed {self.cfg.seed}",
+                   x="step", xlabel="gradient steps")
+        self.learner.save_policy(out / POLICY_FILE, {"scenario": self.cfg.scenario, "steps": self.steps,
+                                                     "seed": self.cfg.seed, "offline": True})
+        save_checkpoint(out / CHECKPOINT_FILE, *self.state())
+
+
+def resume_info(out) -> dict:
+    """What an offline run folder's checkpoint says about the run: config, counters, datasets."""
+    _, meta = load_checkpoint(Path(out) / CHECKPOINT_FILE, CHECKPOINT_KIND)
+    return meta
+
+
+def _as_paths(dataset_paths) -> list[Path]:
+    if dataset_paths is None:
+        return []
+    if isinstance(dataset_paths, (str, Path)):
+        return [Path(dataset_paths)]
+    return [Path(p) for p in dataset_paths]
+
+
+def train_offline(learner_cfg, cfg: OfflineConfig | None, dataset_paths, out,
+                  reference: NormalisedReward | None = None, resume: bool = False,
+                  progress: bool = True) -> list[dict]:
+    """Train (or, with ``resume``, continue) an offline run in folder ``out``; returns the log rows.
+
+    ``learner_cfg`` picks the algorithm (:func:`algorithm_of`, e.g. a :class:`CQLConfig`);
+    ``dataset_paths``: one dataset file or a list of them; ``reference`` (needed for a new
+    run): the random and expert returns of the normalised reward.  An existing, non-empty
+    ``out`` is refused.  A resumed run reads its configuration, reference and dataset paths
+    from the checkpoint (``dataset_paths`` None, or the same files moved, in the same order:
+    their content is checked against the checkpoint's digests).
+    """
+    out = Path(out)
+    paths = _as_paths(dataset_paths)
+    if resume:
+        arrays, meta = load_checkpoint(out / CHECKPOINT_FILE, CHECKPOINT_KIND)
+        learner_cfg, cfg = config_from_json(meta["config"])
+        stored = meta["datasets"]
+        paths = paths or [Path(d["path"]) for d in stored]
+        if len(paths) != len(stored):
+            raise ValueError(f"{out}: the run was trained on {len(stored)} dataset(s), {len(paths)} given")
+        for p, d in zip(paths, stored):
+            if file_digest(p) != d["sha256"]:
+                raise ValueError(f"{p}: not the dataset this run was trained on (content differs)")
+        datasets = [load_dataset(p) for p in paths]
+        torch.set_num_threads(cfg.torch_threads)
+        run = _OfflineRun(learner_cfg, cfg, datasets, NormalisedReward(**meta["reference"]))
+        run.restore(arrays, meta, str(out / CHECKPOINT_FILE))
+    else:
+        if reference is None:
+            raise ValueError("a new run needs the reference returns (random, expert) of its normalised reward")
+        if out.exists() and (not out.is_dir() or any(out.iterdir())):
+            raise ValueError(f"run folder {str(out)!r} exists and is not empty; resume it or choose another")
+        algorithm_of(learner_cfg)
+        if not paths:
+            raise ValueError("an offline run needs at least one dataset file")
+        datasets = [load_dataset(p) for p in paths]
+        check_datasets(datasets, cfg, [str(p) for p in paths])
+        torch.set_num_threads(cfg.torch_threads)
+        run = _OfflineRun(learner_cfg, cfg, datasets, reference)
+        out.mkdir(exist_ok=True)
+        (out / "config.json").write_text(json.dumps(config_to_json(learner_cfg, cfg), indent=2) + "\n")
+    run.datasets = [{"path": str(p.resolve()), "sha256": file_digest(p)} for p in paths]
+    bar = tqdm(total=cfg.steps, initial=min(run.steps, cfg.steps), disable=not progress,
+               desc=f"{run.algorithm} N={cfg.n_agents} seed {cfg.seed}", unit="step")
+    t0 = time.perf_counter()
+    while run.steps < cfg.steps:
+        run.step()
+        bar.update(1)
+        finished = run.steps >= cfg.steps
+        run.wall_s += time.perf_counter() - t0
+        if run.steps % cfg.eval_every == 0 or finished:
+            row = run.evaluate()
+            bar.set_postfix(norm_reward=f"{row['normalised_reward']:.2f}")
+        if run.steps % cfg.checkpoint_every == 0 or finished:
+            run.write_outputs(out)
+        t0 = time.perf_counter()  # evaluation and checkpoints are not training time
+    bar.close()
+    return run.rows
