@@ -203,12 +203,13 @@ def load_dataset(path) -> Dataset:
     return Dataset(episodes, meta)
 
 
-def check_fits(dataset: Dataset, n_agents: int, obs_dim: int, sim: str = "sim2") -> None:
+def check_fits(dataset: Dataset, n_agents: int, obs_dim: int, sim: str = "sim2", what: str = "dataset") -> None:
     """ValueError unless the dataset's episodes have ``n_agents`` AUVs, observations of size
-    ``obs_dim`` and come from ``sim`` (what a learner or an env of that shape can use)."""
+    ``obs_dim`` and come from ``sim`` (what a learner or an env of that shape can use);
+    ``what`` names the dataset in the message."""
     m = dataset.metadata
     if m["n_agents"] != n_agents or m["obs_dim"] != obs_dim or m["sim"] != sim:
-        raise ValueError(f"dataset: {m['n_agents']} AUVs, observation size {m['obs_dim']}, {m['sim']}; "
+        raise ValueError(f"{what}: {m['n_agents']} AUVs, observation size {m['obs_dim']}, {m['sim']}; "
                          f"needed: {n_agents} AUVs, size {obs_dim}, {sim}")
 
 

@@ -161,7 +161,7 @@ def config_from_json(doc: dict) -> tuple[LearnerConfig, TrainConfig]:
 
 def check_demos(demos: Dataset, cfg: TrainConfig) -> None:
     """ValueError unless the demonstrations fit the run: sim2, the same scenario, N and observation size."""
-    check_fits(demos, cfg.n_agents, cfg.env_config().obs_dim(cfg.n_agents), "sim2")
+    check_fits(demos, cfg.n_agents, cfg.env_config().obs_dim(cfg.n_agents), "sim2", what="demonstrations")
     m = demos.metadata
     if get_scenario(m["scenario"]).name != get_scenario(cfg.scenario).name:
         raise ValueError(f"demonstrations are of scenario {m['scenario']!r}, training is on scenario "
