@@ -33,7 +33,7 @@ class StateExpert:
 
 @pytest.fixture(scope="module")
 def demos():
-    return record_dataset(make_env("1", 2, sim="sim2"), StateExpert(), [0, 1], scenario="1", expert="synthetic",
+    return record_dataset(make_env("1", 2, sim="sim2"), StateExpert(), [0], scenario="1", expert="synthetic",
                           randomize=False, progress=False)
 
 
@@ -75,6 +75,7 @@ def test_gpt_is_causal_and_its_cache_matches_a_full_pass():
     pieces = [gpt(x[:, :4], cache), gpt(x[:, 4:5], cache), gpt(x[:, 5:], cache)]
     assert cache.length == 9
     assert torch.allclose(torch.cat(pieces, 1), y, atol=1e-5)
+    assert torch.allclose(gpt(x, last_only=True), y[:, -1:], atol=1e-5)
 
 
 def test_policy_transformer_is_causal():
@@ -91,6 +92,7 @@ def test_policy_transformer_is_causal():
     assert not torch.allclose(out[:, 3], out2[:, 3], atol=1e-4)
     out3 = model.policy(z, s, a.clone().index_fill_(1, torch.tensor([4]), 0.3), agent)  # a_{L-1} is never read
     assert torch.allclose(out, out3, atol=1e-6)
+    assert torch.allclose(model.policy(z, s, a, agent, last_only=True), out[:, -1:], atol=1e-5)
 
 
 def test_encoder_is_anti_causal():
@@ -177,11 +179,12 @@ def test_training_and_execution_windows_give_the_same_z():
         batch = {k: torch.from_numpy(np.stack([wins.window(0, i, t)[k] for i in range(2)])) for k in
                  ("hindsight", "hindsight_mask", "agent")}
         z_train = model.encode(batch["hindsight"], batch["hindsight_mask"], batch["agent"])
-        z_exec = model.encode(*pol.hindsight(t), pol._agents)
-        assert torch.equal(z_train, z_exec), t
+        assert torch.equal(z_train, model.encode(*pol.hindsight(t), pol._agents)), t
+        assert torch.allclose(z_train, pol.z(t), atol=1e-6), t  # what act() reads: computed in one batch
     # Past the demonstration's end the last training window is held.
     late, last = pol.hindsight(T + 30), pol.hindsight(T - 1)
     assert torch.equal(model.encode(*late, pol._agents), model.encode(*last, pol._agents))
+    assert torch.equal(pol.z(T + 30), pol.z(T - 1))
     assert hindsight_window(demo[:, 0], T - 1, K)[1].sum() == 2
 
 
@@ -193,9 +196,10 @@ def test_maigdt_imitates_a_synthetic_expert_and_acts_in_sim2(demos, tmp_path):
     wins = TrajectoryWindows(demos, context=cfg.context, seed=0)
     probe = wins.sample(256)
     before = model.evaluate_loss(probe)
-    for _ in range(300):
+    for _ in range(200):
         model.update(wins.sample(cfg.batch_size))
     after = model.evaluate_loss(probe)
+    print("maigdt action mse", before, after)
     assert after < 0.05 * before, (before, after)
 
     env = make_env("1", 2, sim="sim2")
@@ -205,8 +209,9 @@ def test_maigdt_imitates_a_synthetic_expert_and_acts_in_sim2(demos, tmp_path):
     expert.reset(env)
     want = np.stack([expert.act(o, None) for o in rec.extras["observations"][:-1]])
     err = np.abs(rec.actions - want)
+    print("maigdt |action error| v, w", err[..., 0].mean(), err[..., 1].mean(), "steps", rec.n_steps)
     assert rec.n_steps > 20
-    assert err[..., 0].mean() < 0.1 and err[..., 1].mean() < 0.1, err.mean(axis=(0, 1))
+    assert err[..., 0].mean() < 0.05 and err[..., 1].mean() < 0.05, err.mean(axis=(0, 1))
 
     path = save_maigdt(tmp_path / "m.safetensors", model, demonstration=demos.episodes[0])
     loaded, demo = load_maigdt(path)

@@ -50,9 +50,13 @@ class CausalSelfAttention(nn.Module):
         self.proj = nn.Linear(embed, embed)
         self.resid_drop = nn.Dropout(dropout)
 
-    def forward(self, x: torch.Tensor, cache: KVCache | None = None, layer: int = 0) -> torch.Tensor:
+    def forward(self, x: torch.Tensor, cache: KVCache | None = None, layer: int = 0,
+                last_only: bool = False) -> torch.Tensor:
+        """(B, m, E) -> (B, m, E), or (B, 1, E) for the last token alone with ``last_only``."""
         b, m, e = x.shape
         q, k, v = self.qkv(x).view(b, m, 3, self.heads, e // self.heads).permute(2, 0, 3, 1, 4)  # (B, H, m, e/H)
+        if last_only:  # the last token attends to every token: no mask needed
+            q, m = q[:, :, -1:], 1
         past = 0
         if cache is not None:
             if layer < len(cache.keys):
@@ -64,10 +68,10 @@ class CausalSelfAttention(nn.Module):
                 cache.keys.append(k)
                 cache.values.append(v)
         p = self.dropout if self.training else 0.0
-        if past == 0:
-            y = F.scaled_dot_product_attention(q, k, v, dropout_p=p, is_causal=True)
-        elif m == 1:  # one new token may attend to every cached one
+        if last_only or (past > 0 and m == 1):  # one query that may attend to every key
             y = F.scaled_dot_product_attention(q, k, v, dropout_p=p)
+        elif past == 0:
+            y = F.scaled_dot_product_attention(q, k, v, dropout_p=p, is_causal=True)
         else:  # new token i sits at position past + i: is_causal would align the mask top-left, wrongly
             allowed = torch.ones(m, past + m, dtype=torch.bool, device=x.device).tril(diagonal=past)
             y = F.scaled_dot_product_attention(q, k, v, attn_mask=allowed, dropout_p=p)
@@ -84,8 +88,9 @@ class Block(nn.Module):
         self.mlp = nn.Sequential(nn.Linear(embed, 4 * embed), nn.GELU(), nn.Linear(4 * embed, embed),
                                  nn.Dropout(dropout))
 
-    def forward(self, x: torch.Tensor, cache: KVCache | None = None, layer: int = 0) -> torch.Tensor:
-        x = x + self.attn(self.ln1(x), cache, layer)
+    def forward(self, x: torch.Tensor, cache: KVCache | None = None, layer: int = 0,
+                last_only: bool = False) -> torch.Tensor:
+        x = (x[:, -1:] if last_only else x) + self.attn(self.ln1(x), cache, layer, last_only)
         return x + self.mlp(self.ln2(x))
 
 
@@ -111,9 +116,15 @@ class GPT(nn.Module):
                 nn.init.normal_(mod.weight, std=0.02)
                 nn.init.zeros_(mod.bias)
 
-    def forward(self, x: torch.Tensor, cache: KVCache | None = None) -> torch.Tensor:
-        """Outputs for the tokens x (B, m, E); with ``cache``, x continues the cached sequence."""
+    def forward(self, x: torch.Tensor, cache: KVCache | None = None, last_only: bool = False) -> torch.Tensor:
+        """Outputs for the tokens x (B, m, E); with ``cache``, x continues the cached sequence.
+
+        ``last_only``: the output of the last token alone, (B, 1, E), as from a full pass; the
+        last block then computes attention and MLP for that token only (inference: about a
+        quarter less work with 3 blocks).  Not with a cache."""
+        if last_only and cache is not None:
+            raise ValueError("GPT: last_only and a cache are not combined")
         x = self.drop(x)
         for i, block in enumerate(self.blocks):
-            x = block(x, cache, i)
+            x = block(x, cache, i, last_only and i == len(self.blocks) - 1)
         return self.ln_f(x)

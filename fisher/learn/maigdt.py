@@ -175,9 +175,11 @@ class MAIGDT(_ScaledInputs):
         return self.encode_all(hindsight, hindsight_mask, agent)[:, 0]
 
     # ----------------------------------------------------------------------------- policy
-    def policy(self, z: torch.Tensor, states: torch.Tensor, actions: torch.Tensor, agent: torch.Tensor) -> torch.Tensor:
+    def policy(self, z: torch.Tensor, states: torch.Tensor, actions: torch.Tensor, agent: torch.Tensor,
+               last_only: bool = False) -> torch.Tensor:
         """Predicted actions (B, L, 2) in the env's units, row j from z and steps 0 .. j (states 0 .. j,
-        actions 0 .. j-1): tokens [z, s_0, a_0, ..., s_{L-1}] (a_{L-1} is never read)."""
+        actions 0 .. j-1): tokens [z, s_0, a_0, ..., s_{L-1}] (a_{L-1} is never read).
+        ``last_only``: row L - 1 alone, (B, 1, 2), for less work at execution."""
         B, L, _ = states.shape
         if L > self.config.context or L < 1:
             raise ValueError(f"policy context of {L} steps; the model takes 1 .. {self.config.context}")
@@ -187,8 +189,9 @@ class MAIGDT(_ScaledInputs):
         a = self.emb_action(self.normalise_action(actions)) + pos + ag
         steps = torch.stack([s, a], dim=2).reshape(B, 2 * L, -1)[:, :-1]  # s_0, a_0, ..., s_{L-1}
         zt = (self.emb_z(z) + self.z_pos)[:, None] + ag
-        h = self.gpt(self.emb_ln(torch.cat([zt, steps], dim=1)))
-        return self.action_from_unit(torch.tanh(self.action_head(h[:, 1::2])))  # outputs at the s tokens
+        h = self.gpt(self.emb_ln(torch.cat([zt, steps], dim=1)), last_only=last_only)
+        h = h if last_only else h[:, 1::2]  # the outputs at the s tokens (the last token is s_{L-1})
+        return self.action_from_unit(torch.tanh(self.action_head(h)))
 
     def predict(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
         """The action (B, 2) at each window's current step (position length - 1)."""
@@ -249,8 +252,10 @@ class MAIGDTPolicy:
     step, t is held at T_demo - 1, the last window training ever shows), and
     its action is the policy's output for z_t and the live episode's last
     L = min(t + 1, K) observations and the actions taken before them.
-    All N AUVs go through one batched forward pass (no key-value cache: z_t
-    and the sliding window change every earlier token each step).
+    z_t of every step is computed once, when the policy is built (the
+    demonstration is fixed before the mission), so a control step is one
+    batched pass of the policy transformer for all N AUVs (no key-value
+    cache: z_t and the sliding window change every earlier token each step).
     """
 
     def __init__(self, model: MAIGDT, demonstration, name: str = "maigdt"):
@@ -260,7 +265,29 @@ class MAIGDTPolicy:
             raise ValueError(f"demonstration has {self.demo.shape[1]} AUVs with observations of size "
                              f"{self.demo.shape[2]}; the model is for {model.n_agents} AUVs, size {model.obs_dim}")
         self._agents = torch.arange(model.n_agents)
+        self._z = self._encode_demonstration()
         self.reset(None)
+
+    @torch.no_grad()
+    def _encode_demonstration(self, chunk: int = 256) -> torch.Tensor:
+        """z_t (T_demo, N, z_dim) for every step of the demonstration, computed once.
+
+        z_t depends only on the demonstration and the weights, so it is taken out of the
+        control loop: a control step then costs one pass of the policy transformer."""
+        steps = len(self.demo) - 1
+        n = self.model.n_agents
+        out = []
+        for start in range(0, steps, chunk):
+            ts = range(start, min(start + chunk, steps))
+            h, m = zip(*(self.hindsight(t) for t in ts))  # each (N, K, D), (N, K)
+            agents = self._agents.repeat(len(ts))
+            z = self.model.encode(torch.cat(h), torch.cat(m), agents)  # (len(ts) N, z)
+            out.append(z.view(len(ts), n, -1))
+        return torch.cat(out)
+
+    def z(self, t: int) -> torch.Tensor:
+        """(N, z_dim) the z of control step t (held at the demonstration's last window past its end)."""
+        return self._z[min(t, len(self._z) - 1)]
 
     def reset(self, env) -> None:
         if env is not None and (env.n_agents != self.model.n_agents
@@ -284,11 +311,11 @@ class MAIGDTPolicy:
         K = self.model.config.context
         self._states = (self._states + [np.asarray(obs, np.float32)])[-K:]
         L = len(self._states)
-        z = self.model.encode(*self.hindsight(self.t), self._agents)
+        z = self.z(self.t)
         states = torch.from_numpy(np.stack(self._states, axis=1))  # (N, L, D)
         past = self._actions[-(L - 1):] if L > 1 else []
         actions = torch.from_numpy(np.stack(past + [np.zeros((self.model.n_agents, 2), np.float32)], axis=1))
-        a = self.model.policy(z, states, actions, self._agents)[:, -1].numpy()
+        a = self.model.policy(z, states, actions, self._agents, last_only=True)[:, 0].numpy()
         self._actions = (self._actions + [a.astype(np.float32)])[-K:]
         self.t += 1
         return a.astype(np.float64)
