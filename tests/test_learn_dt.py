@@ -6,7 +6,7 @@ import torch
 from fisher import make_env
 from fisher.data.dataset import record_dataset
 from fisher.data.rollout import rollout
-from fisher.learn.buffers import ObservationScaler, TrajectoryWindows
+from fisher.learn.buffers import ObservationScaler, dataset_scaler, TrajectoryWindows
 from fisher.learn.checkpoint import load_checkpoint, save_checkpoint
 from fisher.learn.dt import DecisionTransformer, DTConfig, DTPolicy, load_dt, save_dt
 
@@ -69,9 +69,8 @@ def test_loss_ignores_padding():
 
 def test_dt_imitates_and_tracks_returns_in_sim2(demos, tmp_path):
     torch.manual_seed(0)
-    obs = np.concatenate([r.extras["observations"] for r in demos.episodes])
     cfg = DTConfig(context=8, layers=2, embed=64, dropout=0.0, lr=1e-3, max_timestep=500)
-    model = DecisionTransformer(2, 12, LOW, HIGH, ObservationScaler.fit(obs), cfg)
+    model = DecisionTransformer(2, 12, LOW, HIGH, dataset_scaler(demos), cfg)
     wins = TrajectoryWindows(demos, context=cfg.context, seed=0)
     probe = wins.sample(128)
     before = model.evaluate_loss(probe)

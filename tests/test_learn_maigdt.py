@@ -6,7 +6,7 @@ import torch
 from fisher import make_env
 from fisher.data.dataset import Dataset, record_dataset
 from fisher.data.rollout import rollout
-from fisher.learn.buffers import ObservationScaler, TrajectoryWindows, hindsight_window
+from fisher.learn.buffers import ObservationScaler, dataset_scaler, TrajectoryWindows, hindsight_window
 from fisher.learn.checkpoint import save_checkpoint
 from fisher.learn.gpt import GPT, KVCache
 from fisher.learn.maigdt import MAIGDT, MAIGDTConfig, MAIGDTPolicy, load_maigdt, save_maigdt
@@ -190,9 +190,8 @@ def test_training_and_execution_windows_give_the_same_z():
 
 def test_maigdt_imitates_a_synthetic_expert_and_acts_in_sim2(demos, tmp_path):
     torch.manual_seed(0)
-    obs = np.concatenate([r.extras["observations"] for r in demos.episodes])
     cfg = MAIGDTConfig(context=8, layers=2, embed=64, z_dim=8, dropout=0.0, lr=1e-3, batch_size=64)
-    model = MAIGDT(2, 12, LOW, HIGH, ObservationScaler.fit(obs), cfg)
+    model = MAIGDT(2, 12, LOW, HIGH, dataset_scaler(demos), cfg)
     wins = TrajectoryWindows(demos, context=cfg.context, seed=0)
     probe = wins.sample(256)
     before = model.evaluate_loss(probe)

@@ -417,3 +417,10 @@ class TrajectoryWindows:
         agents = self.rng.integers(0, self.n_agents, batch_size)
         wins = [self.window(int(e), int(i), int(t)) for (e, t), i in zip(rows, agents)]
         return {k: torch.from_numpy(np.stack([w[k] for w in wins])).to(device) for k in wins[0]}
+
+
+def dataset_scaler(dataset: Dataset) -> ObservationScaler:
+    """The :class:`ObservationScaler` of a dataset's observations, pooled over episodes, steps and AUVs
+    (what MAIGDT and DT are built with: ``MAIGDT(n, d, low, high, dataset_scaler(ds), config)``)."""
+    return ObservationScaler.fit(np.concatenate([np.asarray(r.extras["observations"], np.float32)
+                                                 for r in dataset.episodes]))
