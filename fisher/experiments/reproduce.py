@@ -255,6 +255,6 @@ def plot(figure: str, rows: list[dict], path: Path, quick: bool = False) -> None
         ax.set_ylabel("normalised reward (expert 1, random 0)")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8, loc="lower right")
-    fig.suptitle(f"{figure}: scenario 1{' (quick profile)' if quick else ''}; mean +- std over seeds")
+    fig.suptitle(f"{figure}: scenario 1{' (quick profile)' if quick else ''}; mean +- std over seeds", y=1.04)
     with atomic_write(path) as f:
         fig.savefig(f, format="png", dpi=120, bbox_inches="tight")
