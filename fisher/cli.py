@@ -10,6 +10,7 @@
     fisher train sac-ctde --scenario 4 --agents 2 --reward-setting mixed --episodes 120 --seed 0 --out RUN
     fisher train madac --resume RUN
     fisher train cql --dataset FILE [--dataset FILE2 ...] --scenario 1 --agents 2 --steps 20000 --seed 0 --out RUN
+    fisher train maigdt --dataset FILE [--demo DEMOS] --scenario 1 --agents 2 --steps 20000 --seed 0 --out RUN
 
 Every command checks all of its inputs (arguments, scenario file, policy
 specs, output paths) before it does any work or writes anything.  Exit codes:
@@ -418,11 +419,14 @@ def _check_resume(args, checkpoint_file: str, resume_info) -> tuple[Path, dict]:
 
 
 def cmd_train_offline(args) -> int:
-    """``fisher train cql --dataset FILE ...``: an offline learner on fixed datasets (fisher.learn.offline)."""
+    """``fisher train cql|dt|maigdt --dataset FILE ...``: an offline learner on fixed datasets (learn.offline)."""
     from fisher.learn import offline
 
     if args.demos or args.bc_steps:
         raise UsageError(f"--demos / --bc-steps: {args.algorithm} learns offline from --dataset FILE")
+    if args.demo and (args.algorithm != "maigdt" or args.resume):
+        raise UsageError("--demo FILE conditions a new maigdt run's evaluation (a resumed run keeps its own); "
+                         f"not for {'--resume' if args.resume else args.algorithm}")
     if args.resume:
         run, meta = _check_resume(args, offline.CHECKPOINT_FILE, offline.resume_info)
         done, total = meta["counters"]["steps"], meta["config"]["offline"]["steps"]
@@ -445,14 +449,29 @@ def cmd_train_offline(args) -> int:
             **{k: v for k, v in (("steps", args.steps), ("eval_every", args.eval_every),
                                  ("checkpoint_every", args.checkpoint_every)) if v is not None})
         from fisher.learn.sac import SACConfig
-        learner = offline.default_offline_config(args.algorithm, sac=SACConfig(hidden=args.hidden))
+        kw = {"cql": {"sac": SACConfig(hidden=args.hidden)}, "maigdt": {"demo": args.demo}}.get(args.algorithm, {})
+        learner = offline.default_offline_config(args.algorithm, **kw)
     except ValueError as e:
         raise UsageError(f"{e}") from None
+    datasets = []
     for path in args.dataset:
         try:
-            offline.check_datasets([load_dataset(path)], cfg)
+            datasets.append(load_dataset(path))
+            offline.check_datasets(datasets[-1:], cfg)
         except (ValueError, OSError) as e:
             raise UsageError(f"--dataset {path!r}: {e}") from None
+    if args.algorithm == "maigdt":  # which demonstration conditions evaluation (SPEC.md), before any work
+        from fisher.learn.maigdt import conditioning_demonstration
+        try:
+            demo = load_dataset(args.demo) if args.demo else None
+        except (ValueError, OSError) as e:
+            raise UsageError(f"--demo {args.demo!r}: {e}") from None
+        try:
+            _, source = conditioning_demonstration(datasets, cfg.scenario, demo, args.demo)
+        except ValueError as e:
+            raise UsageError(f"{e}") from None
+        print(f"evaluation conditioned on the first episode (seed {source['seed']}, {source['expert']}) of "
+              f"{source['source']}")
     expert_policy = _check_policy("the reference expert", "apf", "sim2")
     seeds = cfg.eval_seeds()
     print(f"reference returns on evaluation seeds {seeds.start}..{seeds.stop - 1}: random actions and the "
@@ -555,10 +574,10 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("--quiet", action="store_true")
     m.set_defaults(func=cmd_compare)
     t = sub.add_parser("train", help="train a learner in sim2: online (MADAC, MAIDAC, SAC+CTDE, GAIL+PPO) "
-                                     "or offline on datasets (CQL)")
+                                     "or offline on datasets (CQL, DT, MAIGDT)")
     t.add_argument("algorithm", choices=TRAIN_ALGORITHMS + OFFLINE_ALGORITHMS,
                    help="madac, maidac, gail-ppo: imitation from --demos; sac-ctde: the env's --reward-setting; "
-                        "cql: offline from --dataset")
+                        "cql, dt, maigdt: offline from --dataset")
     t.add_argument("--dataset", action="append", metavar="FILE",
                    help="offline learners: a dataset (fisher collect / fisher demos) with the run's N; repeatable")
     t.add_argument("--steps", type=_int_in("--steps", 1, 10 ** 9),
@@ -566,6 +585,9 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--scenario", default="1", help=scen_help)
     t.add_argument("--agents", type=_agents, default=2)
     t.add_argument("--demos", help="dataset written by `fisher demos` (same scenario and N)")
+    t.add_argument("--demo", metavar="FILE",
+                   help="maigdt: a `fisher demos` dataset of --scenario whose first episode conditions evaluation "
+                        "(default: the first episode of the first --dataset of that scenario)")
     t.add_argument("--episodes", type=_episodes, default=120, help="training episodes (finished env episodes)")
     t.add_argument("--seed", type=_seed, default=0)
     t.add_argument("--out", help="new run folder (refused if it exists and is not empty)")

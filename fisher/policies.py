@@ -119,6 +119,17 @@ def _learned(algorithm: str):
     return build
 
 
+def _transformer(algorithm: str):
+    """MAIGDT (conditioned on the demonstration its file carries) or DT (at its stored target return)."""
+    def build(arg, sim):
+        if algorithm == "maigdt":
+            from fisher.learn.maigdt import load_maigdt_policy
+            return load_maigdt_policy(arg, name=f"maigdt:{arg}")
+        from fisher.learn.dt import load_dt_policy
+        return load_dt_policy(arg, name=f"dt:{arg}")
+    return build
+
+
 register_policy(PolicyEntry("pursuit", _pursuit, ("sim1", "sim2"), None,
                             "pure pursuit of a slot beside the target; knows nothing of obstacles"))
 register_policy(PolicyEntry("apf", _apf, ("sim1", "sim2"), None,
@@ -137,3 +148,7 @@ register_policy(PolicyEntry("sac-ctde", _learned("sac-ctde"), ("sim2",), "run",
                             "SAC+CTDE actors (trained on the env's reward) from a training run folder"))
 register_policy(PolicyEntry("cql", _learned("cql"), ("sim2",), "run",
                             "CQL actors (offline, on a dataset's env reward) from a training run folder"))
+register_policy(PolicyEntry("maigdt", _transformer("maigdt"), ("sim2",), "run",
+                            "MAIGDT (offline) from a training run folder, conditioned on the demonstration it carries"))
+register_policy(PolicyEntry("dt", _transformer("dt"), ("sim2",), "run",
+                            "Decision Transformer (offline) from a training run folder, at its stored target return"))

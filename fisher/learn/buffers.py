@@ -353,22 +353,29 @@ class TrajectoryWindows:
     ``episode``, ``t`` () int64   where the window came from
 
     Sampling is uniform over every (episode, agent, step) of the dataset, from
-    a numpy Generator seeded by ``seed``.
+    a numpy Generator seeded by ``seed``.  ``dataset`` may also be a list of
+    datasets (the files of one offline run, all with the same N and D): their
+    episodes are pooled, numbered in order (``episode`` counts across the files).
     """
 
-    def __init__(self, dataset: Dataset, context: int, setting: str = "cooperative", seed: int = 0):
+    def __init__(self, dataset: Dataset | list[Dataset], context: int, setting: str = "cooperative", seed: int = 0):
         from fisher.sim.names import REWARD_SETTINGS
         if context < 1:
             raise ValueError(f"context must be >= 1, got {context}")
         if setting not in REWARD_SETTINGS:
             raise ValueError(f"setting must be one of {REWARD_SETTINGS}, got {setting!r}")
-        if not dataset.episodes:
+        datasets = list(dataset) if isinstance(dataset, (list, tuple)) else [dataset]
+        if not any(ds.episodes for ds in datasets):
             raise ValueError("TrajectoryWindows needs a dataset with at least one episode")
         k = REWARD_SETTINGS.index(setting)
         self.context, self.setting = int(context), setting
-        self.n_agents, self.obs_dim = int(dataset.metadata["n_agents"]), int(dataset.metadata["obs_dim"])
+        self.n_agents, self.obs_dim = int(datasets[0].metadata["n_agents"]), int(datasets[0].metadata["obs_dim"])
+        for ds in datasets[1:]:
+            if (int(ds.metadata["n_agents"]), int(ds.metadata["obs_dim"])) != (self.n_agents, self.obs_dim):
+                raise ValueError(f"datasets of {ds.metadata['n_agents']} AUVs / observation size "
+                                 f"{ds.metadata['obs_dim']} and of {self.n_agents} / {self.obs_dim} cannot be pooled")
         self.observations, self.actions, self.returns_to_go = [], [], []
-        for rec in dataset.episodes:
+        for rec in (r for ds in datasets for r in ds.episodes):
             obs = np.asarray(rec.extras["observations"], np.float32)  # (T + 1, N, D)
             if obs.shape[1:] != (self.n_agents, self.obs_dim):
                 raise ValueError(f"episode observations of shape {obs.shape[1:]}, the dataset's metadata says "
@@ -419,8 +426,10 @@ class TrajectoryWindows:
         return {k: torch.from_numpy(np.stack([w[k] for w in wins])).to(device) for k in wins[0]}
 
 
-def dataset_scaler(dataset: Dataset) -> ObservationScaler:
-    """The :class:`ObservationScaler` of a dataset's observations, pooled over episodes, steps and AUVs
-    (what MAIGDT and DT are built with: ``MAIGDT(n, d, low, high, dataset_scaler(ds), config)``)."""
+def dataset_scaler(dataset: Dataset | list[Dataset]) -> ObservationScaler:
+    """The :class:`ObservationScaler` of a dataset's observations (or a list of datasets'), pooled over
+    files, episodes, steps and AUVs (what MAIGDT and DT are built with:
+    ``MAIGDT(n, d, low, high, dataset_scaler(ds), config)``)."""
+    datasets = list(dataset) if isinstance(dataset, (list, tuple)) else [dataset]
     return ObservationScaler.fit(np.concatenate([np.asarray(r.extras["observations"], np.float32)
-                                                 for r in dataset.episodes]))
+                                                 for ds in datasets for r in ds.episodes]))

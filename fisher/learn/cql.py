@@ -180,8 +180,9 @@ class CQLLearner(nn.Module):
 
     @classmethod
     def from_datasets(cls, config: CQLConfig, datasets: list[Dataset], n_agents: int, obs_dim: int,
-                      action_low, action_high) -> "CQLLearner":
-        """A fresh learner whose observation scaler is fitted on every state of ``datasets``."""
+                      action_low, action_high, scenario: str | None = None) -> "CQLLearner":
+        """A fresh learner whose observation scaler is fitted on every state of ``datasets``
+        (``scenario``, the evaluation's, is not read: CQL needs nothing of it)."""
         obs = np.concatenate([r.extras["observations"] for ds in datasets for r in ds.episodes])
         return cls(n_agents, obs_dim, action_low, action_high, ObservationScaler.fit(obs), config)
 
@@ -219,6 +220,10 @@ class CQLLearner(nn.Module):
         """Team actions (E, N, 2) for env observations (E, N, D) of E episodes."""
         x = self.scaler(torch.from_numpy(with_indicator(obs)).transpose(0, 1))
         return self.cql.act(x, deterministic).transpose(0, 1).numpy().astype(np.float64)
+
+    def summary(self) -> dict:
+        """What the learner took from the data beyond its scaler: nothing."""
+        return {}
 
     def evaluation_actor(self):
         """The deterministic team policy for one batch of evaluation episodes (CQL keeps no context)."""

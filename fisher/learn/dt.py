@@ -175,20 +175,50 @@ class DTPolicy:
     @torch.no_grad()
     def act(self, obs: np.ndarray, world=None) -> np.ndarray:
         """Actions (N, 2) [v_mps, w_radps] for observations (N, D); ``world`` is not read."""
+        last = self._last_reward()[None] if self.t > 0 else None
+        return self.act_batch(np.asarray(obs)[None], last)[0]
+
+    @torch.no_grad()
+    def act_batch(self, obs: np.ndarray, last_rewards=None) -> np.ndarray:
+        """Actions (E, N, 2) for observations (E, N, D) of E episodes stepped together;
+        ``last_rewards`` (E, N): each AUV's reward of the model's setting for the step just taken
+        (needed at every step but the first; the returns-to-go drop by it)."""
         K, n = self.model.config.context, self.model.n_agents
+        obs = np.asarray(obs, np.float32)
+        E = obs.shape[0]
         if self.t > 0:
-            self._R = self._R - self._last_reward()
-        self._states = (self._states + [np.asarray(obs, np.float32)])[-K:]
+            if last_rewards is None:
+                raise ValueError("DTPolicy.act_batch: the rewards of the last step are needed after step 0")
+            self._R = self._R - np.asarray(last_rewards, np.float32)
+        self._R = np.broadcast_to(self._R, (E, n)).astype(np.float32)
+        self._states = (self._states + [obs])[-K:]
         self._returns = (self._returns + [self._R.copy()])[-K:]
         L = len(self._states)
         past = self._actions[-(L - 1):] if L > 1 else []
-        actions = torch.from_numpy(np.stack(past + [np.zeros((n, 2), np.float32)], axis=1))
-        steps = torch.arange(self.t - L + 1, self.t + 1).expand(n, L)
-        a = self.model(torch.from_numpy(np.stack(self._returns, axis=1)), torch.from_numpy(np.stack(self._states, 1)),
-                       actions, steps, self._agents)[:, -1].numpy()
+        actions = np.stack(past + [np.zeros((E, n, 2), np.float32)], axis=2).reshape(E * n, L, 2)
+        steps = torch.arange(self.t - L + 1, self.t + 1).expand(E * n, L)
+        a = self.model(torch.from_numpy(np.stack(self._returns, axis=2).reshape(E * n, L)),
+                       torch.from_numpy(np.stack(self._states, axis=2).reshape(E * n, L, -1)),
+                       torch.from_numpy(actions), steps, self._agents.repeat(E))[:, -1].numpy().reshape(E, n, 2)
         self._actions = (self._actions + [a.astype(np.float32)])[-K:]
         self.t += 1
         return a.astype(np.float64)
+
+
+class _BatchDTActor:
+    """The batched evaluation actor of :class:`DTPolicy` (:func:`fisher.learn.evaluate.batch_returns`):
+    ``observe`` turns the env's raw reward terms of each step into the rewards ``act_batch`` needs."""
+
+    def __init__(self, policy: DTPolicy):
+        self.policy, self._last = policy, None
+
+    def observe(self, reward_terms, reward_config) -> None:
+        """reward_terms (E, N, 4) of the step just taken, with the env's RewardConfig."""
+        m = self.policy.model
+        self._last = reward_from_terms(reward_terms, m.config.setting, m.n_agents, reward_config).astype(np.float32)
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        return self.policy.act_batch(obs, self._last)
 
 
 def save_dt(path, model: DecisionTransformer, meta: dict | None = None) -> Path:
@@ -222,3 +252,106 @@ def load_dt(path) -> DecisionTransformer:
     load_module("model", model, arrays, source=str(path))
     model.updates = int(meta.get("updates", 0))
     return model.eval()
+
+
+def load_dt_policy(path, name: str = "dt") -> DTPolicy:
+    """The :class:`DTPolicy` of a policy file (or of a run folder holding ``policy.safetensors``) with
+    the target return stored in it (what ``dt:RUN`` runs)."""
+    from fisher.learn.policy import POLICY_FILE
+    path = Path(path)
+    if path.is_dir():
+        path = path / POLICY_FILE
+    model = load_dt(path)
+    _, meta = load_checkpoint(path, KIND)
+    if "target_return" not in meta:
+        raise ValueError(f"{path}: the DT file carries no target return")
+    return DTPolicy(model, np.asarray(meta["target_return"], np.float32), name=name)
+
+
+# --------------------------------------------------------------------------------------------------
+# The offline learner of ``fisher train dt`` (fisher.learn.offline's interface).
+
+
+def target_return(datasets, scenario: str, setting: str = "cooperative") -> tuple[np.ndarray, dict]:
+    """DT's target return (N,) per AUV, in reward units: the returns (the ``setting``'s reward,
+    undiscounted, over the episode's own steps) of the best episode of the datasets.
+
+    Best: among the episodes of the datasets of the evaluation ``scenario`` (all episodes if none
+    is of it), those that ran to the time limit first (an episode cut short by a collision sums
+    fewer penalties and would look better), then the highest return averaged over the AUVs.
+    Returns (target, source) with source a JSON dict saying which episode it is."""
+    from fisher.sim.names import REWARD_SETTINGS
+    k = REWARD_SETTINGS.index(setting)
+    same = [d for d, ds in enumerate(datasets) if ds.metadata["scenario"] == scenario]
+    best = None
+    for d in same or range(len(datasets)):
+        for e, rec in enumerate(datasets[d].episodes):
+            ret = np.asarray(rec.extras["rewards_all_settings"][:, k], np.float64).sum(axis=0)  # (N,)
+            key = (not rec.terminated, float(ret.mean()))
+            if best is None or key > best[0]:
+                best = (key, ret, {"dataset": d, "episode": e, "scenario": datasets[d].metadata["scenario"],
+                                   "seed": int(rec.seed), "steps": int(rec.n_steps),
+                                   "terminated": bool(rec.terminated)})
+    _, ret, source = best
+    return ret.astype(np.float32), dict(source, setting=setting, target_return=[float(x) for x in ret])
+
+
+class DTLearner(nn.Module):
+    """The Decision Transformer as an offline learner of :mod:`fisher.learn.offline` (``fisher train dt``).
+
+    Holds the shared :class:`DecisionTransformer` and, as a buffer, the target return (N,) of
+    :func:`target_return`, from which every evaluation episode starts (written into the policy file).
+    """
+
+    algorithm = "dt"
+    LOG_FIELDS = ("action_mse", "grad_norm")
+
+    def __init__(self, model: DecisionTransformer, target, source: dict):
+        super().__init__()
+        self.model, self.config, self.source = model, model.config, dict(source)
+        self.register_buffer("target_return", torch.as_tensor(np.asarray(target, np.float32)))
+
+    @classmethod
+    def from_datasets(cls, config: DTConfig, datasets, n_agents: int, obs_dim: int, action_low, action_high,
+                      scenario: str) -> "DTLearner":
+        """A fresh model, its scaler fitted on every state of ``datasets``, its target return theirs."""
+        from fisher.learn.buffers import dataset_scaler
+        target, source = target_return(datasets, scenario, config.setting)
+        model = DecisionTransformer(n_agents, obs_dim, action_low, action_high, dataset_scaler(datasets), config)
+        return cls(model, target, source)
+
+    @property
+    def updates(self) -> int:
+        return self.model.updates
+
+    @updates.setter
+    def updates(self, value: int) -> None:
+        self.model.updates = int(value)
+
+    @property
+    def batch_size(self) -> int:
+        return self.config.batch_size
+
+    def make_sampler(self, datasets, seed: int):
+        from fisher.learn.buffers import TrajectoryWindows
+        return TrajectoryWindows(datasets, context=self.config.context, setting=self.config.setting, seed=seed)
+
+    def update(self, batch: dict[str, torch.Tensor]) -> dict[str, float]:
+        return self.model.update(batch)
+
+    def optimizers(self) -> dict[str, torch.optim.Optimizer]:
+        return self.model.optimizers()
+
+    def summary(self) -> dict:
+        """What the learner took from the data: the target return and its episode."""
+        return {"target_return": self.source}
+
+    def evaluation_actor(self):
+        """The batched actor of one batch of evaluation episodes: a fresh :class:`DTPolicy` at the
+        target return, its return-to-go lowered by the rewards ``observe`` is told."""
+        return _BatchDTActor(DTPolicy(self.model, self.target_return.numpy()))
+
+    def save_policy(self, path, meta: dict) -> Path:
+        """The model with its target return (what ``dt:RUN`` loads)."""
+        return save_dt(path, self.model, dict(meta, algorithm=self.algorithm,
+                                              target_return=[float(x) for x in self.target_return]))

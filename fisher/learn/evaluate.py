@@ -56,15 +56,23 @@ def record_return(record: EpisodeRecord, max_steps: int) -> float:
 
 def batch_returns(act, scenario, n_agents: int, config, seeds) -> np.ndarray:
     """Returns (E,) of the team policy ``act(obs (E, N, D)) -> actions (E, N, 2)``, one
-    episode per seed, all E stepped together in one :class:`BatchEnv`."""
+    episode per seed, all E stepped together in one :class:`BatchEnv`.
+
+    An ``act`` with a method ``observe(reward_terms (E, N, 4), reward_config)`` is told the raw
+    reward terms of every step just taken (with the env's :class:`RewardConfig`), before it acts
+    again: a return-conditioned policy (DT) tracks its return-to-go from them, since the
+    observations alone do not give the reward."""
     seeds = [int(s) for s in seeds]
     env = BatchEnv(scenario, n_agents, len(seeds), config)
     obs, _ = env.reset(seed=seeds)
     sums, lengths = np.zeros(len(seeds)), np.zeros(len(seeds), dtype=int)
     terminated = np.zeros(len(seeds), dtype=bool)
     done = np.zeros(len(seeds), dtype=bool)
+    observe = getattr(act, "observe", None)
     while not done.all():
         obs, _, term, trunc, info = env.step(act(obs))
+        if observe is not None:
+            observe(info["reward_terms"], config.reward)
         team = reward_from_terms(info["reward_terms"], "cooperative", n_agents).mean(axis=1)
         stepped = info["stepped"]
         sums[stepped] += team[stepped]

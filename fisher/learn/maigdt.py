@@ -296,8 +296,8 @@ class MAIGDTPolicy:
                              f"size {self.model.obs_dim}; the env has N = {env.n_agents}, size "
                              f"{env.config.obs_dim(env.n_agents)}")
         self.t = 0
-        self._states: list[np.ndarray] = []  # the last K observations (N, D)
-        self._actions: list[np.ndarray] = []  # the actions taken at those steps (N, 2)
+        self._states: list[np.ndarray] = []  # the last K observations (E, N, D)
+        self._actions: list[np.ndarray] = []  # the actions taken at those steps (E, N, 2)
 
     def hindsight(self, t: int) -> tuple[torch.Tensor, torch.Tensor]:
         """The demonstration's windows at step t: states (N, K, D), mask (N, K)."""
@@ -308,14 +308,24 @@ class MAIGDTPolicy:
     @torch.no_grad()
     def act(self, obs: np.ndarray, world=None) -> np.ndarray:
         """Actions (N, 2) [v_mps, w_radps] for observations (N, D); ``world`` is not read."""
-        K = self.model.config.context
-        self._states = (self._states + [np.asarray(obs, np.float32)])[-K:]
+        return self.act_batch(np.asarray(obs)[None])[0]
+
+    @torch.no_grad()
+    def act_batch(self, obs: np.ndarray) -> np.ndarray:
+        """Actions (E, N, 2) for observations (E, N, D) of E episodes stepped together (all at step t,
+        all conditioned on the one demonstration): one pass of the policy for the E N AUVs.
+        E is fixed by the first call after ``reset``."""
+        K, n = self.model.config.context, self.model.n_agents
+        obs = np.asarray(obs, np.float32)
+        E = obs.shape[0]
+        self._states = (self._states + [obs])[-K:]
         L = len(self._states)
-        z = self.z(self.t)
-        states = torch.from_numpy(np.stack(self._states, axis=1))  # (N, L, D)
+        z = self.z(self.t).repeat(E, 1)  # (E N, z): rows episode-major, as the reshapes below
+        states = torch.from_numpy(np.stack(self._states, axis=2).reshape(E * n, L, -1))
         past = self._actions[-(L - 1):] if L > 1 else []
-        actions = torch.from_numpy(np.stack(past + [np.zeros((self.model.n_agents, 2), np.float32)], axis=1))
-        a = self.model.policy(z, states, actions, self._agents, last_only=True)[:, 0].numpy()
+        actions = np.stack(past + [np.zeros((E, n, 2), np.float32)], axis=2).reshape(E * n, L, 2)
+        a = self.model.policy(z, states, torch.from_numpy(actions), self._agents.repeat(E), last_only=True)
+        a = a[:, 0].numpy().reshape(E, n, 2)
         self._actions = (self._actions + [a.astype(np.float32)])[-K:]
         self.t += 1
         return a.astype(np.float64)
@@ -365,3 +375,126 @@ def load_maigdt(path) -> tuple[MAIGDT, np.ndarray | None]:
     if demo is not None and demo.shape[1:] != (n, d):
         raise ValueError(f"{path}: demonstration of shape {demo.shape}, expected (T+1, {n}, {d})")
     return model.eval(), demo
+
+
+def load_maigdt_policy(path, name: str = "maigdt") -> MAIGDTPolicy:
+    """The :class:`MAIGDTPolicy` of a policy file (or of a run folder holding ``policy.safetensors``),
+    conditioned on the demonstration the file carries (what ``maigdt:RUN`` runs)."""
+    from fisher.learn.policy import POLICY_FILE
+    path = Path(path)
+    if path.is_dir():
+        path = path / POLICY_FILE
+    model, demo = load_maigdt(path)
+    if demo is None:
+        raise ValueError(f"{path}: the MAIGDT file carries no demonstration to condition on")
+    return MAIGDTPolicy(model, demo, name=name)
+
+
+# --------------------------------------------------------------------------------------------------
+# The offline learner of ``fisher train maigdt`` (fisher.learn.offline's interface).
+
+
+@dataclass(frozen=True)
+class MAIGDTOfflineConfig:
+    """``fisher train maigdt``: the model's config and the file whose first episode conditions the
+    evaluation episodes (a ``fisher demos`` dataset of the evaluation scenario); None: the first
+    episode of the first training dataset of the evaluation scenario (:func:`conditioning_demonstration`)."""
+
+    model: MAIGDTConfig = dataclasses.field(default_factory=MAIGDTConfig)
+    demo: str | None = None
+
+
+def conditioning_demonstration(datasets, scenario: str, demo=None, demo_name: str | None = None):
+    """The demonstration (T+1, N, D) that conditions MAIGDT at evaluation, and where it came from.
+
+    SPEC.md: a demonstration of the evaluated scenario by the sim2sim expert, never a trajectory
+    of the evaluated episode.  ``demo`` (a Dataset, e.g. of ``fisher demos``): its first episode,
+    if its scenario is ``scenario`` and its N and D are the training data's; else the first
+    episode of the first of ``datasets`` whose scenario is ``scenario``.  ValueError if neither
+    exists.  Returns (observations, source) with source a JSON dict (file or dataset index,
+    scenario, expert, seed, steps)."""
+    from fisher.data.dataset import check_fits
+    if demo is not None:
+        what = f"--demo {demo_name}" if demo_name else "demonstration"
+        m0 = datasets[0].metadata
+        check_fits(demo, int(m0["n_agents"]), int(m0["obs_dim"]), m0["sim"], what)
+        if demo.metadata["scenario"] != scenario:
+            raise ValueError(f"{what}: a demonstration of scenario {demo.metadata['scenario']!r}; evaluation is "
+                             f"on scenario {scenario!r} (SPEC: a demonstration of the same scenario)")
+        source, ds = {"source": demo_name or "demo dataset"}, demo
+    else:
+        hits = [k for k, d in enumerate(datasets) if d.metadata["scenario"] == scenario]
+        if not hits:
+            raise ValueError(f"no training dataset is of the evaluation scenario {scenario!r} (theirs: "
+                             f"{sorted({d.metadata['scenario'] for d in datasets})}); give a demonstration of "
+                             "it (--demo FILE, a `fisher demos` dataset)")
+        source, ds = {"source": f"training dataset {hits[0]}"}, datasets[hits[0]]
+    rec = ds.episodes[0]
+    source.update(episode=0, scenario=ds.metadata["scenario"], expert=ds.metadata["expert"], seed=int(rec.seed),
+                  steps=int(rec.n_steps))
+    return demonstration_observations(rec), source
+
+
+class MAIGDTLearner(nn.Module):
+    """MAIGDT as an offline learner of :mod:`fisher.learn.offline` (``fisher train maigdt``).
+
+    Holds the shared :class:`MAIGDT` and, as a buffer (checkpointed with the weights, written into
+    the policy file), the demonstration (T+1, N, D) that conditions every evaluation episode.
+    Batches: :class:`~fisher.learn.buffers.TrajectoryWindows` of all training files.
+    """
+
+    algorithm = "maigdt"
+    LOG_FIELDS = ("action_mse", "grad_norm")
+
+    def __init__(self, model: MAIGDT, demonstration: np.ndarray, source: dict, config: MAIGDTOfflineConfig):
+        super().__init__()
+        self.model, self.config, self.source = model, config, dict(source)
+        self.register_buffer("demonstration", torch.from_numpy(demonstration_observations(demonstration)))
+
+    @classmethod
+    def from_datasets(cls, config: MAIGDTOfflineConfig, datasets, n_agents: int, obs_dim: int, action_low,
+                      action_high, scenario: str) -> "MAIGDTLearner":
+        """A fresh model, its scaler fitted on every state of ``datasets``, conditioned at evaluation
+        on :func:`conditioning_demonstration` (``config.demo`` read from its file)."""
+        from fisher.data.dataset import load_dataset
+        from fisher.learn.buffers import dataset_scaler
+        demo = load_dataset(config.demo) if config.demo is not None else None
+        obs, source = conditioning_demonstration(datasets, scenario, demo, config.demo)
+        model = MAIGDT(n_agents, obs_dim, action_low, action_high, dataset_scaler(datasets), config.model)
+        return cls(model, obs, source, config)
+
+    @property
+    def updates(self) -> int:
+        return self.model.updates
+
+    @updates.setter
+    def updates(self, value: int) -> None:
+        self.model.updates = int(value)
+
+    @property
+    def batch_size(self) -> int:
+        return self.config.model.batch_size
+
+    def make_sampler(self, datasets, seed: int):
+        from fisher.learn.buffers import TrajectoryWindows
+        return TrajectoryWindows(datasets, context=self.config.model.context, seed=seed)
+
+    def update(self, batch: dict[str, torch.Tensor]) -> dict[str, float]:
+        return self.model.update(batch)
+
+    def optimizers(self) -> dict[str, torch.optim.Optimizer]:
+        return self.model.optimizers()
+
+    def summary(self) -> dict:
+        """What the learner took from the data: the conditioning demonstration's source."""
+        return {"demonstration": self.source}
+
+    def evaluation_actor(self):
+        """``act(obs (E, N, D)) -> (E, N, 2)`` of one batch of evaluation episodes: a fresh
+        :class:`MAIGDTPolicy` on the conditioning demonstration (its context restarts at step 0)."""
+        return MAIGDTPolicy(self.model, self.demonstration.numpy()).act_batch
+
+    def save_policy(self, path, meta: dict) -> Path:
+        """The model with its demonstration (what ``maigdt:RUN`` loads)."""
+        return save_maigdt(path, self.model, self.demonstration.numpy(),
+                           dict(meta, algorithm=self.algorithm, demonstration=self.source))

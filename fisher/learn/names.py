@@ -3,5 +3,5 @@
 # Stage 1, online in sim2: imitation (madac, maidac, gail-ppo) or the env's reward (sac-ctde).
 ALGORITHMS = ("madac", "maidac", "sac-ctde", "gail-ppo")
 
-# Stage 2, offline on fixed datasets (``fisher train cql --dataset FILE``; fisher.learn.offline).
-OFFLINE = ("cql",)
+# Stage 2, offline on fixed datasets (``fisher train cql|dt|maigdt --dataset FILE``; fisher.learn.offline).
+OFFLINE = ("cql", "dt", "maigdt")

@@ -19,19 +19,23 @@ weights and log as an uninterrupted run (up to wall-clock times): the
 datasets are re-read (their content checked against the digests) and the
 sampler and learner rebuilt from them, then the checkpoint's state loaded.
 
-Offline learner interface (CQL now; DT and MAIGDT plug in by adding their
-config and learner classes to :data:`LEARNERS`).  The loop calls, and nothing else:
+Offline learner interface (CQL, DT and MAIGDT: their config and learner classes are in
+:data:`LEARNERS`).  The loop calls, and nothing else:
 
-* ``Learner.from_datasets(config, datasets, n_agents, obs_dim, action_low, action_high)``
+* ``Learner.from_datasets(config, datasets, n_agents, obs_dim, action_low, action_high, scenario)``
   -> a fresh learner (an ``nn.Module``; whatever it derives from the data, e.g. an
-  observation scaler, must be a deterministic function of the datasets);
+  observation scaler, MAIGDT's conditioning demonstration or DT's target return of the
+  evaluation ``scenario``, must be a deterministic function of the datasets and its config);
+* ``learner.summary()`` -> a JSON dict of what it derived (``config.json``'s ``"derived"``);
 * ``learner.make_sampler(datasets, seed)`` -> a sampler with ``sample(batch_size)``
   -> batch and ``rng`` (the numpy Generator behind every draw: its state is checkpointed);
 * ``learner.batch_size``; ``learner.update(batch) -> dict[str, float]`` (one gradient
   step; the keys it logs are ``Learner.LOG_FIELDS``); ``learner.updates`` (its step count);
 * ``learner.evaluation_actor()`` -> ``act(obs (E, N, D)) -> actions (E, N, 2)``, the
   deterministic team policy of one batch of evaluation episodes (a fresh one per
-  evaluation, so that a sequence model can keep its context);
+  evaluation, so that a sequence model can keep its context; it may have
+  ``observe(reward_terms, reward_config)`` to be told each step's rewards, as DT does:
+  :func:`~fisher.learn.evaluate.batch_returns`);
 * ``learner.optimizers()`` -> ``{name: torch optimiser}``;
 * ``learner.save_policy(path, meta)``: the policy file;
 * ``Learner.algorithm``: its name (:data:`fisher.learn.names.OFFLINE`).
@@ -54,7 +58,9 @@ from fisher.data.dataset import Dataset, check_fits, load_dataset
 from fisher.learn.checkpoint import (load_checkpoint, load_module, load_optimizer, module_arrays, optimizer_arrays,
                                      rng_state, save_checkpoint, set_rng_state)
 from fisher.learn.cql import CQLConfig, CQLLearner
+from fisher.learn.dt import DTConfig, DTLearner
 from fisher.learn.evaluate import NormalisedReward, batch_returns
+from fisher.learn.maigdt import MAIGDTLearner, MAIGDTOfflineConfig
 from fisher.learn.names import OFFLINE
 from fisher.learn.policy import POLICY_FILE
 from fisher.learn.runfiles import file_digest, from_dict, plot_curve, write_log
@@ -65,8 +71,9 @@ CHECKPOINT_FILE = "checkpoint.safetensors"
 CHECKPOINT_KIND = "offline-training"
 BASE_FIELDS = ("step", "wall_s", "normalised_reward", "eval_return")
 
-# algorithm -> (config class, learner class).  DT and MAIGDT add theirs here.
-LEARNERS: dict[str, tuple[type, type]] = {"cql": (CQLConfig, CQLLearner)}
+# algorithm -> (config class, learner class).
+LEARNERS: dict[str, tuple[type, type]] = {"cql": (CQLConfig, CQLLearner), "dt": (DTConfig, DTLearner),
+                                          "maigdt": (MAIGDTOfflineConfig, MAIGDTLearner)}
 
 
 @dataclass(frozen=True)
@@ -159,7 +166,7 @@ class _OfflineRun:
         self.obs_dim = self.env_cfg.obs_dim(cfg.n_agents)
         torch.manual_seed(cfg.seed)
         self.learner = LEARNERS[self.algorithm][1].from_datasets(learner_cfg, datasets, cfg.n_agents, self.obs_dim,
-                                                                 low, high)
+                                                                 low, high, cfg.scenario)
         self.sampler = self.learner.make_sampler(datasets, cfg.seed)
         self.fields = BASE_FIELDS + tuple(self.learner.LOG_FIELDS)
         self.wall_s = 0.0
@@ -277,7 +284,8 @@ def train_offline(learner_cfg, cfg: OfflineConfig | None, dataset_paths, out,
         torch.set_num_threads(cfg.torch_threads)
         run = _OfflineRun(learner_cfg, cfg, datasets, reference)
         out.mkdir(exist_ok=True)
-        (out / "config.json").write_text(json.dumps(config_to_json(learner_cfg, cfg), indent=2) + "\n")
+        doc = dict(config_to_json(learner_cfg, cfg), derived=run.learner.summary())
+        (out / "config.json").write_text(json.dumps(doc, indent=2) + "\n")
     run.datasets = [{"path": str(p.resolve()), "sha256": file_digest(p)} for p in paths]
     bar = tqdm(total=cfg.steps, initial=min(run.steps, cfg.steps), disable=not progress,
                desc=f"{run.algorithm} N={cfg.n_agents} seed {cfg.seed}", unit="step")

@@ -1,0 +1,159 @@
+"""MAIGDT and DT as learners of the offline loop (fisher.learn.offline) and of ``fisher train``."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from fisher import make_env
+from fisher.cli import main
+from fisher.data.dataset import load_dataset, record_dataset
+from fisher.data.rollout import rollout
+from fisher.learn import offline as offline_module
+from fisher.learn.buffers import TrajectoryWindows
+from fisher.learn.checkpoint import load_checkpoint
+from fisher.learn.dt import DTConfig, target_return
+from fisher.learn.evaluate import NormalisedReward
+from fisher.learn.maigdt import MAIGDTConfig, MAIGDTOfflineConfig, load_maigdt
+from fisher.learn.offline import OfflineConfig, train_offline
+from fisher.policies import make_policy
+
+torch.set_num_threads(1)
+REFERENCE = NormalisedReward(random=-3000.0, expert=-50.0)
+TINY = dict(context=4, layers=1, heads=1, embed=16, batch_size=8)
+
+
+class SteeringPolicy:
+    """A simple state-dependent expert: full speed, turn rate set by the first observation entry."""
+
+    name = "steering"
+
+    def reset(self, env):
+        self.env = env
+
+    def act(self, obs, world):
+        return np.stack([np.full(len(obs), 1.5), 0.2 * np.tanh(obs[:, 0])], axis=-1)
+
+
+@pytest.fixture(scope="module")
+def datasets(tmp_path_factory):
+    """Two files of scenario 1, N = 2: two episodes (seeds 0, 1), one episode (seed 2)."""
+    root = tmp_path_factory.mktemp("data")
+    env = make_env("1", 2, sim="sim2")
+    for name, seeds in (("a.npz", [0, 1]), ("b.npz", [2])):
+        record_dataset(env, SteeringPolicy(), seeds, scenario="1", expert="steering", randomize=False,
+                       path=root / name, progress=False)
+    return root / "a.npz", root / "b.npz"
+
+
+def _cfg(**kw):
+    return OfflineConfig(**dict(dict(steps=4, eval_every=2, checkpoint_every=2, eval_episodes=2, randomize=False),
+                                **kw))
+
+
+LEARNER_CFGS = {"maigdt": MAIGDTOfflineConfig(MAIGDTConfig(z_dim=4, **TINY)), "dt": DTConfig(**TINY)}
+
+
+def _comparable(rows):
+    return [{k: v for k, v in r.items() if k != "wall_s"} for r in rows]
+
+
+def test_windows_pool_several_files(datasets):
+    a, b = (load_dataset(p) for p in datasets)
+    pooled = TrajectoryWindows([a, b], context=4, seed=0)
+    assert list(pooled.steps) == list(TrajectoryWindows(a, 4).steps) + list(TrajectoryWindows(b, 4).steps)
+    w = pooled.window(2, 1, 3)  # episode 2 is b's first
+    np.testing.assert_array_equal(w["states"][:4], b.episodes[0].extras["observations"][0:4, 1])
+
+
+@pytest.mark.parametrize("algorithm", ["maigdt", "dt"])
+def test_offline_transformer_resume_equals_uninterrupted(algorithm, datasets, tmp_path, monkeypatch):
+    learner, cfg = LEARNER_CFGS[algorithm], _cfg()
+    full = train_offline(learner, cfg, list(datasets), tmp_path / "full", reference=REFERENCE, progress=False)
+    assert [r["step"] for r in full] == [2, 4] and all(np.isfinite(r["action_mse"]) for r in full)
+    for name in ("log.csv", "curve.png", "policy.safetensors", "checkpoint.safetensors", "config.json"):
+        assert (tmp_path / "full" / name).is_file(), name
+    assert "action_mse" in (tmp_path / "full" / "log.csv").read_text().splitlines()[0]
+    derived = json.loads((tmp_path / "full" / "config.json").read_text())["derived"]
+    if algorithm == "maigdt":
+        assert derived["demonstration"]["source"] == "training dataset 0" and derived["demonstration"]["seed"] == 0
+    else:
+        assert derived["target_return"]["dataset"] in (0, 1) and len(derived["target_return"]["target_return"]) == 2
+
+    real_save, calls = offline_module.save_checkpoint, []
+
+    def save_then_interrupt(*args, **kwargs):
+        real_save(*args, **kwargs)
+        calls.append(1)
+        if len(calls) == 1:
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(offline_module, "save_checkpoint", save_then_interrupt)
+    with pytest.raises(KeyboardInterrupt):
+        train_offline(learner, cfg, list(datasets), tmp_path / "cut", reference=REFERENCE, progress=False)
+    monkeypatch.setattr(offline_module, "save_checkpoint", real_save)
+    resumed = train_offline(None, None, None, tmp_path / "cut", resume=True, progress=False)
+    assert _comparable(resumed) == _comparable(full)
+    a, meta_a = load_checkpoint(tmp_path / "full" / "policy.safetensors", algorithm)
+    b, _ = load_checkpoint(tmp_path / "cut" / "policy.safetensors", algorithm)
+    assert a.keys() == b.keys() and meta_a["updates"] == 4
+    for k in a:
+        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+
+
+def test_maigdt_policy_file_carries_its_demonstration_and_runs_in_sim2(datasets, tmp_path):
+    demo = load_dataset(datasets[1])  # --demo: the first episode of this file conditions evaluation
+    learner = MAIGDTOfflineConfig(MAIGDTConfig(z_dim=4, **TINY), demo=str(datasets[1]))
+    train_offline(learner, _cfg(steps=2), [datasets[0]], tmp_path / "run", reference=REFERENCE, progress=False)
+    _, carried = load_maigdt(tmp_path / "run" / "policy.safetensors")
+    np.testing.assert_array_equal(carried, demo.episodes[0].extras["observations"])
+    policy = make_policy(f"maigdt:{tmp_path / 'run'}")
+    rec = rollout(make_env("1", 2, sim="sim2"), policy, seed=5)
+    assert rec.n_steps >= 1 and np.all(np.isfinite(rec.actions))
+    assert np.all(rec.actions[:, :, 0] >= 0.0)
+    dt = make_policy(f"dt:{_dt_run(datasets, tmp_path)}")
+    rec = rollout(make_env("1", 2, sim="sim2"), dt, seed=5)
+    assert rec.n_steps >= 1 and np.all(np.isfinite(rec.actions))
+
+
+def _dt_run(datasets, tmp_path):
+    train_offline(LEARNER_CFGS["dt"], _cfg(steps=2), list(datasets), tmp_path / "dt", reference=REFERENCE,
+                  progress=False)
+    return tmp_path / "dt"
+
+
+def test_dt_target_is_the_best_full_length_episode(datasets):
+    ds = [load_dataset(p) for p in datasets]
+    target, source = target_return(ds, "1")
+    rets = [(d, e, r.extras["rewards_all_settings"][:, 0].sum(axis=0)) for d, x in enumerate(ds)
+            for e, r in enumerate(x.episodes) if not r.terminated] or \
+        [(d, e, r.extras["rewards_all_settings"][:, 0].sum(axis=0)) for d, x in enumerate(ds)
+         for e, r in enumerate(x.episodes)]
+    d, e, best = max(rets, key=lambda x: x[2].mean())
+    assert (source["dataset"], source["episode"]) == (d, e)
+    np.testing.assert_allclose(target, best, rtol=1e-6)
+
+
+def test_cli_train_transformers_refuses_bad_input_before_any_work(datasets, tmp_path, capsys):
+    ds = str(datasets[0])
+    (tmp_path / "full").mkdir()
+    (tmp_path / "full" / "f").write_text("x")
+    cases = [
+        (["train", "maigdt", "--dataset", ds, "--out", str(tmp_path / "full")], "not empty"),
+        (["train", "dt", "--dataset", ds, "--agents", "3", "--out", str(tmp_path / "a")], "2 AUVs"),
+        (["train", "maigdt", "--dataset", ds, "--dataset", str(tmp_path / "none.npz"),
+          "--out", str(tmp_path / "b")], "none.npz"),
+        (["train", "dt", "--dataset", ds, "--demo", ds, "--out", str(tmp_path / "c")], "--demo"),
+        (["train", "maigdt", "--dataset", ds, "--demo", str(tmp_path / "none.npz"), "--out", str(tmp_path / "d")],
+         "none.npz"),
+        (["train", "maigdt", "--dataset", ds, "--scenario", "2", "--out", str(tmp_path / "e")], "scenario"),
+        (["train", "maigdt", "--dataset", ds, "--demo", ds, "--scenario", "2", "--out", str(tmp_path / "f")],
+         "scenario"),
+        (["train", "dt", "--resume", str(tmp_path / "full")], "checkpoint"),
+    ]
+    for argv, message in cases:
+        assert main(argv) == 2, argv
+        assert message in capsys.readouterr().err, argv
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["full"]
