@@ -124,8 +124,8 @@ def test_sac_learns_to_follow_a_waypoint(tmp_path):
     rms_trained = evaluate_tracking(flier(trained), cfg.task, EnvConfig(), seeds)["rms_m"]
     print(f"\nfollow a waypoint: untrained RMS {rms_untrained:.3f} m, trained {rms_trained:.3f} m")
     assert rms_untrained > 0.4
-    # Measured over training seeds 0-3: 0.26-0.47 of the untrained RMS; not learning stays at 1.
-    assert rms_trained < 0.6 * rms_untrained
+    # Measured over training seeds 0-3: 0.19-0.27 of the untrained RMS; not learning stays near 1.
+    assert rms_trained < 0.5 * rms_untrained
 
 
 def _untrained_tracker(cfg):

@@ -10,8 +10,9 @@ bootstraps) and takes ``updates_per_step`` SAC steps on the env's reward
 -(distance + velocity MSE).  Observations are standardised by an
 :class:`~fisher.learn.buffers.ObservationScaler` fitted on the warm-up data.
 Every ``eval_every`` transitions the deterministic policy flies
-``eval_episodes`` fixed episodes (:func:`evaluate_tracking`); the policy with
-the lowest RMS distance after the first 5 s of those episodes is kept.
+``eval_episodes`` fixed episodes that start as sim2sim does, on the waypoint
+at rest (:func:`evaluate_tracking`); the policy with the lowest RMS distance
+after the first 5 s of those episodes is kept.
 
 Run folder: ``log.csv`` (one row per evaluation), ``rl_tracker.safetensors``
 (the best policy: a policy file of :mod:`fisher.learn.policy` with algorithm
@@ -211,8 +212,11 @@ class _Run:
         cfg = self.cfg
         # The actor's forward draws a sample even for the mean action: keep the training
         # stream untouched, so that a run's weights do not depend on when it was evaluated.
+        # Evaluation episodes start as sim2sim does (on the waypoint, at rest): the score is
+        # the tracking, not the approach from an off-reference start.
+        task = dataclasses.replace(cfg.task, start_on_reference_p=1.0)
         with torch.random.fork_rng(devices=[]):
-            ev = evaluate_tracking(lambda o: self.policy_act(o, deterministic=True), cfg.task, self.env_config,
+            ev = evaluate_tracking(lambda o: self.policy_act(o, deterministic=True), task, self.env_config,
                                    range(cfg.eval_seed, cfg.eval_seed + cfg.eval_episodes))
         row = {"env_steps": self.env_steps, "updates": self.updates, "episodes": self.episodes,
                "wall_s": round(self.wall_s, 1), "eval_rms_m": ev["rms_m"], "eval_rms_full_m": ev["rms_full_m"],
@@ -416,7 +420,8 @@ class RLTracker:
         x = self.scaler(torch.from_numpy(with_indicator(obs))[None])  # (1, N, D + 1): N rows of one actor
         with torch.random.fork_rng(devices=[]):  # the forward's unused sample must not move the caller's RNG
             _, _, mean = self.actor(x)
-        return mean[0].numpy().astype(np.float64)
+        # The squashed mean is in the box up to float32 rounding; clip so callers get it exactly.
+        return np.clip(mean[0].numpy().astype(np.float64), [0.0, -self.w_max_radps], [self.v_max_mps, self.w_max_radps])
 
 
 def pretrained_tracker_path() -> Path:

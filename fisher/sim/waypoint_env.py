@@ -25,7 +25,7 @@ sim1's "velocity" mode (p[k+1] = p[k] + dt v[k]) with a speed that moves
 towards piecewise-constant targets in [0, v_max] under random acceleration
 limits (stops included), and a course that turns at piecewise-constant rates
 (switched abruptly, as the APF heading does, or ramped), bounded by
-min(w_max, a_lat / V).  The tracker is told what :class:`Sim2SimPolicy`
+min(turn_fraction w_max, a_lat / V).  The tracker is told what :class:`Sim2SimPolicy`
 tells it: at step k the position p[k], the central-difference velocity and
 acceleration at k, and the same derivatives ``preview_steps`` later
 (:func:`reference_derivatives`, the formulas of Sim2SimPolicy).
@@ -84,13 +84,20 @@ class WaypointConfig:
     preview_steps: how far ahead the "lead" derivatives are (None: round(tau_r / dt),
     Sim2SimPolicy's preview, 4 at 12.5 Hz).  start_on_reference_p: probability that
     an episode starts as sim2sim does (AUV at rest on the waypoint, which is at rest;
-    heading along its first course, or within about 0.5 rad of it); otherwise the AUV starts up to
-    ``start_offset_m`` away, with a random heading and surge speed.
+    heading along its first course, or within about 0.5 rad of it); otherwise the AUV
+    starts up to ``start_offset_m`` away, with a random heading and surge speed.
     segment_s: duration range of a piece of the reference's speed/turn profile;
     accel_mps2: range of its speed-change limit; lateral_accel_mps2: range of the
     bound a_lat on V omega; straight_p, stop_p, abrupt_turn_p: probabilities that a
     piece flies straight, comes to rest, switches its turn rate in one step;
-    speed_range_mps: the range the pieces' target speeds are clipped to (None: [0, v_max]).
+    cruise_p: probability that a moving piece's target speed is drawn from the normal
+    ``cruise_mps`` (mean, std), as the APF expert cruises at the target's speed (the
+    rest are uniform in [0, v_max]); speed_range_mps: the range the pieces' target
+    speeds are clipped to (None: [0, v_max]); turn_fraction: the turn-rate bound as a
+    fraction of w_max (the yaw loop needs headroom to correct).  The defaults keep the
+    references mostly flyable (the LQR tracker follows them to about 0.2 m RMS, most
+    of it in stops and sharp turns at low speed) while still covering those and runs
+    at v_max.
     """
 
     episode_steps: int = 500
@@ -102,12 +109,15 @@ class WaypointConfig:
     start_on_reference_p: float = 0.5
     start_offset_m: float = 3.0
     current_speed_range_mps: tuple[float, float] = (0.0, 0.3)
-    segment_s: tuple[float, float] = (1.0, 8.0)
-    accel_mps2: tuple[float, float] = (0.2, 1.5)
-    lateral_accel_mps2: tuple[float, float] = (0.3, 1.2)
-    straight_p: float = 0.35
-    stop_p: float = 0.1
-    abrupt_turn_p: float = 0.5
+    segment_s: tuple[float, float] = (2.0, 10.0)
+    accel_mps2: tuple[float, float] = (0.05, 0.8)
+    lateral_accel_mps2: tuple[float, float] = (0.05, 0.6)
+    straight_p: float = 0.5
+    stop_p: float = 0.05
+    abrupt_turn_p: float = 0.3
+    cruise_p: float = 0.7
+    cruise_mps: tuple[float, float] = (1.2, 0.2)
+    turn_fraction: float = 0.7
     speed_range_mps: tuple[float, float] | None = None
 
     def __post_init__(self):
@@ -122,7 +132,7 @@ class WaypointConfig:
         for name in ("max_distance_m", "obs_clip_m"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"WaypointConfig.{name} must be > 0, got {getattr(self, name)!r}")
-        for name in ("start_on_reference_p", "straight_p", "stop_p", "abrupt_turn_p"):
+        for name in ("start_on_reference_p", "straight_p", "stop_p", "abrupt_turn_p", "cruise_p", "turn_fraction"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ValueError(f"WaypointConfig.{name} must be a probability in [0, 1], got {getattr(self, name)!r}")
         if not self.start_offset_m >= 0:
@@ -153,7 +163,7 @@ def reference_path(rng: np.random.Generator, n_points: int, dt_s: float, v_max_m
     """Positions (n_points, 2) m of a waypoint sampled every ``dt_s`` s (see the module docstring).
 
     Starts at ``start_xy`` moving at ``speed_mps`` along ``course_rad``.  Speeds stay
-    in [0, v_max_mps], turn rates within +-w_max_radps and +-a_lat / V.
+    in [0, v_max_mps], turn rates within +-turn_fraction w_max_radps and +-a_lat / V.
     """
     cfg = config
     speeds = (0.0, v_max_mps) if cfg.speed_range_mps is None else cfg.speed_range_mps
@@ -166,8 +176,8 @@ def reference_path(rng: np.random.Generator, n_points: int, dt_s: float, v_max_m
         if rng.random() < cfg.stop_p:
             V_goal = 0.0
         else:
-            if rng.random() < 0.5:  # around the target's cruise speed, where the APF expert spends its time
-                V_goal = float(np.clip(rng.normal(1.2, 0.25), 0.0, v_max_mps))
+            if rng.random() < cfg.cruise_p:  # around the target's cruise speed, where the APF expert spends its time
+                V_goal = float(np.clip(rng.normal(*cfg.cruise_mps), 0.0, v_max_mps))
             else:
                 V_goal = rng.uniform(0.0, v_max_mps)
             V_goal = float(np.clip(V_goal, *speeds))
@@ -178,7 +188,7 @@ def reference_path(rng: np.random.Generator, n_points: int, dt_s: float, v_max_m
         dw = rng.uniform(0.5, 3.0) * dt_s  # turn-rate ramp, rad/s per step
         for _ in range(min(n_seg, n_points - 1 - k)):
             V = V + float(np.clip(V_goal - V, -dv, dv))
-            bound = min(w_max_radps, a_lat / max(V, 1e-6))
+            bound = min(cfg.turn_fraction * w_max_radps, a_lat / max(V, 1e-6))
             target = w_goal * bound
             w = target if abrupt else w + float(np.clip(target - w, -dw, dw))
             w = float(np.clip(w, -bound, bound))
