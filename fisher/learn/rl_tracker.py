@@ -29,7 +29,8 @@ lead_vel=None, lead_acc=None) -> (N, 2)``), so
 ``Sim2SimPolicy(APFPolicy(), tracker=RLTracker.for_env(env))`` flies the APF
 plan with it; every AUV runs the same actor on its own observation.
 
-Command line: ``python -m fisher.learn.rl_tracker --out runs/rl_tracker --steps 400000 --seed 0``.
+Command line (the shipped tracker):
+``python -m fisher.learn.rl_tracker --out runs/rl_tracker_s0 --steps 640000 --seed 0``.
 """
 from __future__ import annotations
 
