@@ -157,3 +157,38 @@ def test_cli_train_transformers_refuses_bad_input_before_any_work(datasets, tmp_
         assert main(argv) == 2, argv
         assert message in capsys.readouterr().err, argv
     assert sorted(p.name for p in tmp_path.iterdir()) == ["full"]
+
+
+@pytest.mark.parametrize("algorithm", ["maigdt", "dt"])
+def test_batched_evaluation_actor_acts_as_the_policy_does_in_one_env(algorithm, datasets):
+    """The loop's evaluation (E episodes in one BatchEnv, DT told each step's rewards through
+    ``observe``) takes the actions the single-env policy takes in a rollout of the same seed."""
+    from fisher.learn.evaluate import batch_returns
+    from fisher.learn.offline import LEARNERS
+    cfg = _cfg()
+    env_cfg = cfg.env_config()
+    torch.manual_seed(0)
+    ds = [load_dataset(p) for p in datasets]
+    lim = env_cfg.limits
+    learner = LEARNERS[algorithm][1].from_datasets(LEARNER_CFGS[algorithm], ds, 2, env_cfg.obs_dim(2),
+                                                   [0.0, -lim.w_max_radps], [lim.v_max_mps, lim.w_max_radps], "1")
+    actor, taken = learner.evaluation_actor(), []
+
+    class Recording:
+        def __call__(self, obs):
+            taken.append(actor(obs))
+            return taken[-1]
+    if hasattr(actor, "observe"):
+        Recording.observe = lambda self, terms, reward_config: actor.observe(terms, reward_config)
+    batch_returns(Recording(), "1", 2, env_cfg, [7, 7])
+    if algorithm == "maigdt":
+        from fisher.learn.maigdt import MAIGDTPolicy
+        policy = MAIGDTPolicy(learner.model, learner.demonstration.numpy())
+    else:
+        from fisher.learn.dt import DTPolicy
+        policy = DTPolicy(learner.model, learner.target_return.numpy())
+    rec = rollout(make_env("1", 2, sim="sim2", randomize=False), policy, seed=7)
+    batched = np.stack(taken)[: rec.n_steps]
+    assert len(taken) >= rec.n_steps > 30
+    np.testing.assert_allclose(batched[:, 0], rec.actions, atol=1e-4)
+    np.testing.assert_allclose(batched[:, 1], rec.actions, atol=1e-4)
