@@ -23,9 +23,7 @@ count at or past each grid point.
 """
 from __future__ import annotations
 
-import csv
 import dataclasses
-import io
 import json
 import shutil
 from dataclasses import dataclass
@@ -197,13 +195,8 @@ def reproduce(figure: str, out, quick: bool = False, backend: str = "local", wor
 
 
 def write_csv(rows: list[dict], path: Path) -> None:
-    from fisher.sim.record import atomic_write
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=CSV_FIELDS)
-    w.writeheader()
-    w.writerows(rows)
-    with atomic_write(path) as f:
-        f.write(buf.getvalue().encode())
+    from fisher.learn.runfiles import write_log
+    write_log(rows, path, CSV_FIELDS)
 
 
 def curves(rows: list[dict], key: tuple[str, ...], grid: np.ndarray) -> dict[tuple, np.ndarray]:

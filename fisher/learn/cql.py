@@ -52,10 +52,10 @@ import torch
 from torch import nn
 
 from fisher.data.dataset import Dataset
-from fisher.learn.buffers import ObservationScaler, ReplayBuffer, with_indicator
+from fisher.learn.buffers import ObservationScaler, ReplayBuffer
 from fisher.learn.evaluate import failure_reward
 from fisher.learn.policy import save_policy
-from fisher.learn.sac import SAC, SACConfig
+from fisher.learn.sac import SAC, SACConfig, act_team
 from fisher.learn.sac_ctde import env_reward_with_absorbing
 
 
@@ -215,11 +215,9 @@ class CQLLearner(nn.Module):
         self.updates += 1
         return out
 
-    @torch.no_grad()
     def act(self, obs: np.ndarray, deterministic: bool = False) -> np.ndarray:
         """Team actions (E, N, 2) for env observations (E, N, D) of E episodes."""
-        x = self.scaler(torch.from_numpy(with_indicator(obs)).transpose(0, 1))
-        return self.cql.act(x, deterministic).transpose(0, 1).numpy().astype(np.float64)
+        return act_team(self.cql, self.scaler, obs, deterministic)
 
     def summary(self) -> dict:
         """What the learner took from the data beyond its scaler: nothing."""

@@ -22,9 +22,9 @@ import numpy as np
 import torch
 from torch import nn
 
-from fisher.learn.buffers import ObservationScaler, with_indicator
+from fisher.learn.buffers import ObservationScaler
 from fisher.learn.discriminator import Discriminator, DiscriminatorConfig
-from fisher.learn.sac import SAC, SACConfig
+from fisher.learn.sac import SAC, SACConfig, act_team
 
 
 @dataclass(frozen=True)
@@ -95,8 +95,6 @@ class MADAC(nn.Module):
             self.sac.actor_opt.step()
         return float(loss.detach())
 
-    @torch.no_grad()
     def act(self, obs: np.ndarray, deterministic: bool = False) -> np.ndarray:
         """Team actions (E, N, 2) for env observations (E, N, D) of E episodes."""
-        x = self.scaler(torch.from_numpy(with_indicator(obs)).transpose(0, 1))
-        return self.sac.act(x, deterministic).transpose(0, 1).numpy().astype(np.float64)
+        return act_team(self.sac, self.scaler, obs, deterministic)

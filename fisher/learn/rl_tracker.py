@@ -35,9 +35,7 @@ Command line (the shipped tracker):
 from __future__ import annotations
 
 import argparse
-import csv
 import dataclasses
-import io
 import json
 import time
 import typing
@@ -53,9 +51,9 @@ from fisher.learn.buffers import ObservationScaler, ReplayBuffer, with_indicator
 from fisher.learn.checkpoint import (load_checkpoint, load_module, load_optimizer, module_arrays, optimizer_arrays,
                                      rng_state, save_checkpoint, set_rng_state)
 from fisher.learn.policy import load_policy, save_policy
+from fisher.learn.runfiles import write_log
 from fisher.learn.sac import SAC, SACConfig
 from fisher.sim.config import EnvConfig
-from fisher.sim.record import atomic_write
 from fisher.sim.waypoint_env import OBS_DIM, OBS_NAMES, WaypointBatch, WaypointConfig, tracking_observation
 
 ALGORITHM = "rl-tracker"
@@ -276,12 +274,7 @@ class _Run:
 
 
 def _write_log(rows: list[dict], path: Path) -> None:
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=LOG_FIELDS)
-    w.writeheader()
-    w.writerows(rows)
-    with atomic_write(path) as f:
-        f.write(buf.getvalue().encode())
+    write_log(rows, path, LOG_FIELDS)
 
 
 def train_rl_tracker(out, config: RLTrackerTrainConfig = RLTrackerTrainConfig(), env_config: EnvConfig | None = None,

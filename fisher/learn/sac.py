@@ -15,9 +15,11 @@ from __future__ import annotations
 import copy
 from dataclasses import dataclass
 
+import numpy as np
 import torch
 from torch import nn
 
+from fisher.learn.buffers import with_indicator
 from fisher.learn.networks import SquashedGaussianActor, TwinCritic
 from fisher.table1 import BATCH_SIZE, GAMMA, HIDDEN_UNITS, LR_SAC, MLP_LAYERS
 
@@ -131,3 +133,11 @@ class SAC(nn.Module):
 
     def optimizers(self) -> dict[str, torch.optim.Optimizer]:
         return {"actor_opt": self.actor_opt, "critic_opt": self.critic_opt, "alpha_opt": self.alpha_opt}
+
+
+@torch.no_grad()
+def act_team(sac: SAC, scaler, obs: np.ndarray, deterministic: bool = False) -> np.ndarray:
+    """Team actions (E, N, 2) of ``sac``'s actors for env observations (E, N, D) of E episodes
+    (absorbing indicator 0, then ``scaler``): what every SAC-based learner's ``act`` is."""
+    x = scaler(torch.from_numpy(with_indicator(obs)).transpose(0, 1))
+    return sac.act(x, deterministic).transpose(0, 1).numpy().astype(np.float64)

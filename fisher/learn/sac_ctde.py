@@ -30,9 +30,9 @@ import numpy as np
 import torch
 from torch import nn
 
-from fisher.learn.buffers import ObservationScaler, with_indicator
+from fisher.learn.buffers import ObservationScaler
 from fisher.learn.evaluate import failure_reward
-from fisher.learn.sac import SAC, SACConfig
+from fisher.learn.sac import SAC, SACConfig, act_team
 from fisher.sim.names import REWARD_SETTINGS
 
 
@@ -113,8 +113,6 @@ class SACCTDE(nn.Module):
         self.updates += 1
         return out
 
-    @torch.no_grad()
     def act(self, obs: np.ndarray, deterministic: bool = False) -> np.ndarray:
         """Team actions (E, N, 2) for env observations (E, N, D) of E episodes."""
-        x = self.scaler(torch.from_numpy(with_indicator(obs)).transpose(0, 1))
-        return self.sac.act(x, deterministic).transpose(0, 1).numpy().astype(np.float64)
+        return act_team(self.sac, self.scaler, obs, deterministic)
