@@ -5,6 +5,7 @@
     fisher demos --scenario 1 --agents 2 --episodes 10 --out DIR [--expert apf|mpc]
     fisher collect --policy RUN --scenario 1 --agents 2 --episodes 10 --out FILE.npz
     fisher reproduce fig6 --out DIR [--quick] [--backend local --workers 2 | --backend ray [--address ADDR]]
+    fisher pipeline --scenario 1 --agents 2 --out RUN [--quick]
     fisher compare --scenario 4 --agents 2 --controllers apf,mpc,pursuit --episodes 5 --seed 0 --out DIR
     fisher train madac --scenario 1 --agents 2 --demos DATASET --episodes 120 --seed 0 --out RUN
     fisher train sac-ctde --scenario 4 --agents 2 --reward-setting mixed --episodes 120 --seed 0 --out RUN
@@ -517,6 +518,27 @@ def cmd_reproduce(args) -> int:
     return EXIT_OK
 
 
+def cmd_pipeline(args) -> int:
+    from fisher.eval.metrics import metrics_table
+    from fisher.experiments.pipeline import PipelineConfig, run_pipeline
+
+    out = _check_out(args.out)
+    scenario = _check_scenario(args.scenario)
+    if scenario.name not in ("1", "2", "3", "4", "5", "2-cw", "2-ccw"):
+        raise UsageError(f"--scenario {args.scenario!r}: the pipeline trains on a demonstration scenario (1-5, "
+                         "2-cw, 2-ccw); evaluate G1/G2 with fisher compare")
+    cfg = PipelineConfig(scenario=scenario.name, n_agents=args.agents, seed=args.seed, quick=args.quick,
+                         bc_steps=args.bc_steps)
+    print(f"pipeline, scenario {scenario.name}, N = {args.agents}, seed {args.seed}{' (quick)' if args.quick else ''}: "
+          f"{out} (an interrupted pipeline continues where it stopped)")
+    _make_out(out)
+    rows = run_pipeline(cfg, out, progress=not args.quiet)
+    print(metrics_table(rows))
+    print(f"wrote {out / 'metrics.csv'}, {out / 'overlay.png'}; stage folders madac/, maigdt/; datasets demos.npz, "
+          "offline.npz")
+    return EXIT_OK
+
+
 def _report_training(rows, out: Path) -> int:
     last = rows[-1]
     print(f"episode {last['episode']}: normalised reward {last['normalised_reward']:.3f} "
@@ -635,6 +657,16 @@ def build_parser() -> argparse.ArgumentParser:
                    help="behaviour-cloning warm start for madac/maidac (not in the paper; default 0)")
     r.add_argument("--quiet", action="store_true")
     r.set_defaults(func=cmd_reproduce)
+    q = sub.add_parser("pipeline", help="FISHER end to end: demos -> MADAC -> offline dataset -> MAIGDT -> evaluation")
+    q.add_argument("--scenario", default="1", help="1-5, 2-cw, 2-ccw")
+    q.add_argument("--agents", type=_agents, default=2)
+    q.add_argument("--seed", type=_seed, default=0)
+    q.add_argument("--out", required=True, help="pipeline folder (an existing one is continued)")
+    q.add_argument("--quick", action="store_true", help="tiny budgets at every stage (minutes)")
+    q.add_argument("--bc-steps", type=_int_in("--bc-steps", 0, 10 ** 7), default=0,
+                   help="behaviour-cloning warm start of MADAC's actors (not in the paper; default 0)")
+    q.add_argument("--quiet", action="store_true")
+    q.set_defaults(func=cmd_pipeline)
     c = sub.add_parser("scenarios", help="list the built-in scenarios")
     c.add_argument("--plot", help="also draw every scenario into this figure (.png, .pdf or .svg)")
     c.set_defaults(func=cmd_scenarios)
