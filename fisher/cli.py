@@ -337,17 +337,7 @@ def cmd_train(args) -> int:
                                     resume_info, train)
 
     if args.resume:
-        if args.out:
-            raise UsageError("--resume RUN continues RUN; do not give --out with it")
-        run = Path(args.resume)
-        if not (run / CHECKPOINT_FILE).is_file():
-            raise UsageError(f"--resume {args.resume!r}: no {CHECKPOINT_FILE} in that folder")
-        try:
-            meta = resume_info(run)
-        except ValueError as e:
-            raise UsageError(f"--resume: {e}") from None
-        if meta["algorithm"] != args.algorithm:
-            raise UsageError(f"--resume {args.resume!r} is a {meta['algorithm']} run, not {args.algorithm}")
+        run, meta = _check_resume(args, CHECKPOINT_FILE, resume_info)
         done, total = meta["counters"]["episodes"], meta["config"]["train"]["episodes"]
         print(f"resuming {run}: {done} of {total} episodes done")
         rows = train(None, None, args.demos, run, resume=True, progress=not args.quiet)

@@ -115,29 +115,6 @@ class DecisionTransformer(_ScaledInputs):
         m = batch["mask"].to(err.dtype)
         return (err * m).sum() / m.sum()
 
-    def update(self, batch: dict[str, torch.Tensor]) -> dict[str, float]:
-        """One AdamW step on a :meth:`~fisher.learn.buffers.TrajectoryWindows.sample` batch;
-        returns action_mse and grad_norm."""
-        self.train()
-        loss = self.loss(batch)
-        self.opt.zero_grad(set_to_none=True)
-        loss.backward()
-        norm = nn.utils.clip_grad_norm_(self.parameters(), self.config.grad_clip)
-        self.opt.step()
-        self.updates += 1
-        return {"action_mse": loss.item(), "grad_norm": float(norm)}
-
-    @torch.no_grad()
-    def evaluate_loss(self, batch: dict[str, torch.Tensor]) -> float:
-        was = self.training
-        self.eval()
-        out = self.loss(batch).item()
-        self.train(was)
-        return out
-
-    def optimizers(self) -> dict[str, torch.optim.Optimizer]:
-        return {"opt": self.opt}
-
 
 class DTPolicy:
     """The DT policy of N AUVs with a target return (per AUV, in reward units) (the policy protocol).

@@ -118,6 +118,32 @@ class _ScaledInputs(nn.Module):
     def scaler(self) -> ObservationScaler:
         return ObservationScaler(self.obs_mean.cpu().numpy(), self.obs_std.cpu().numpy())
 
+    # Training steps shared by the sequence models (MAIGDT, DT): each defines ``loss(batch)``,
+    # ``opt`` (AdamW), ``config.grad_clip`` and an ``updates`` counter.
+    def update(self, batch: dict[str, torch.Tensor]) -> dict[str, float]:
+        """One AdamW step on a :meth:`~fisher.learn.buffers.TrajectoryWindows.sample` batch (MAIGDT: Phi and
+        the policy together); returns action_mse and grad_norm."""
+        self.train()
+        loss = self.loss(batch)
+        self.opt.zero_grad(set_to_none=True)
+        loss.backward()
+        norm = nn.utils.clip_grad_norm_(self.parameters(), self.config.grad_clip)
+        self.opt.step()
+        self.updates += 1
+        return {"action_mse": loss.item(), "grad_norm": float(norm)}
+
+    @torch.no_grad()
+    def evaluate_loss(self, batch: dict[str, torch.Tensor]) -> float:
+        """The action MSE of a batch without dropout and without a step."""
+        was = self.training
+        self.eval()
+        out = self.loss(batch).item()
+        self.train(was)
+        return out
+
+    def optimizers(self) -> dict[str, torch.optim.Optimizer]:
+        return {"opt": self.opt}
+
 
 class MAIGDT(_ScaledInputs):
     """Hindsight encoder Phi and policy transformer of one model shared by the N AUVs.
@@ -204,29 +230,6 @@ class MAIGDT(_ScaledInputs):
         target = batch["actions"][torch.arange(len(batch["length"])), batch["length"] - 1]
         return F.mse_loss(self.normalise_action(self.predict(batch)), self.normalise_action(target))
 
-    def update(self, batch: dict[str, torch.Tensor]) -> dict[str, float]:
-        """One AdamW step of Phi and the policy together on a batch of
-        :meth:`~fisher.learn.buffers.TrajectoryWindows.sample`; returns action_mse and grad_norm."""
-        self.train()
-        loss = self.loss(batch)
-        self.opt.zero_grad(set_to_none=True)
-        loss.backward()
-        norm = nn.utils.clip_grad_norm_(self.parameters(), self.config.grad_clip)
-        self.opt.step()
-        self.updates += 1
-        return {"action_mse": loss.item(), "grad_norm": float(norm)}
-
-    @torch.no_grad()
-    def evaluate_loss(self, batch: dict[str, torch.Tensor]) -> float:
-        """The action MSE of a batch without dropout and without a step."""
-        was = self.training
-        self.eval()
-        out = self.loss(batch).item()
-        self.train(was)
-        return out
-
-    def optimizers(self) -> dict[str, torch.optim.Optimizer]:
-        return {"opt": self.opt}
 
 
 # --------------------------------------------------------------------------------------------------
