@@ -29,7 +29,8 @@ from pathlib import Path
 
 from fisher.learn.names import ALGORITHMS as TRAIN_ALGORITHMS
 from fisher.learn.names import OFFLINE as OFFLINE_ALGORITHMS
-from fisher.experiments.names import FIGURES as REPRODUCIBLE
+from fisher.experiments.names import EXPERIMENTS as REPRODUCIBLE
+from fisher.experiments.names import STAGE2
 from fisher.sim.batch import MAX_SEED
 from fisher.sim.names import REWARD_SETTINGS, SIMS
 
@@ -486,6 +487,8 @@ def cmd_reproduce(args) -> int:
     from fisher.experiments.backends import check_backend
     from fisher.experiments.reproduce import plan, reproduce
 
+    if args.figure in STAGE2:
+        return _reproduce_stage2(args)
     out = _check_out(args.out)
     try:
         specs = plan(args.figure, args.quick, args.agents, args.seeds, args.episodes, args.bc_steps, args.algorithms)
@@ -505,6 +508,33 @@ def cmd_reproduce(args) -> int:
     for (a, n, k, seed), values in sorted(finals.items()):
         print(f"  {a:9s} N={n} demos={k:2d} seed {seed}: {values[-1]:6.2f}")
     print(f"wrote {out / (args.figure + '.csv')}, {out / (args.figure + '.png')}")
+    return EXIT_OK
+
+
+def _reproduce_stage2(args) -> int:
+    from fisher.experiments.backends import check_backend
+    from fisher.experiments.stage2 import plan, run_experiment
+
+    out = _check_out(args.out)
+    stage1_only = [opt for opt, v in (("--algorithms", args.algorithms), ("--episodes", args.episodes),
+                                      ("--bc-steps", args.bc_steps or None)) if v is not None]
+    if stage1_only:
+        raise UsageError(f"{', '.join(stage1_only)}: options of fig6/fig7 only; {args.figure} takes --quick, "
+                         "--agents, --seeds, --backend, --workers, --address")
+    try:
+        p = plan(args.figure, args.quick, args.agents, args.seeds)
+        check_backend(args.backend, args.workers, args.address)
+    except ValueError as e:
+        raise UsageError(f"{e}") from None
+    print(f"{args.figure}: {len(p.sources)} source runs, {len(p.datasets)} datasets, {len(p.offline)} offline runs, "
+          f"{len(p.evals)} evaluations on the {args.backend} backend"
+          + (f" ({args.workers} workers)" if args.backend == "local" else "")
+          + f"; under {out} (an interrupted experiment continues where it stopped)")
+    _make_out(out)
+    run_experiment(args.figure, out, args.quick, args.backend, args.workers, args.address, args.agents, args.seeds,
+                   progress=not args.quiet)
+    print((out / f"{args.figure}.md").read_text())
+    print(f"wrote {out / (args.figure + '.csv')}, {out / (args.figure + '.md')}, {out / (args.figure + '.png')}")
     return EXIT_OK
 
 
@@ -627,7 +657,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="behaviour-cloning warm start of the actors, in gradient steps (not in the paper; default 0)")
     t.add_argument("--quiet", action="store_true")
     t.set_defaults(func=cmd_train)
-    r = sub.add_parser("reproduce", help="run one of the paper's experiments (fig6, fig7): runs, CSV and figure")
+    r = sub.add_parser("reproduce", help="run one of the paper's experiments (fig6, fig7, fig8, fig9, table2, "
+                                         "table3): runs, CSV, table and figure")
     r.add_argument("figure", choices=REPRODUCIBLE)
     r.add_argument("--out", required=True, help="experiment folder (runs/, demos/, NAME.csv, NAME.png); "
                                                 "an existing one is continued")

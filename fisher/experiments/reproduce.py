@@ -53,10 +53,12 @@ class RunSpec:
     quick: bool
     episodes: int
     bc_steps: int = 0
+    reward_setting: str = "cooperative"  # what sac-ctde learns from
 
     @property
     def name(self) -> str:
-        base = f"{self.algorithm}_s{self.scenario}_n{self.n_agents}_seed{self.seed}"
+        setting = f"_{self.reward_setting}" if self.algorithm == "sac-ctde" else ""
+        base = f"{self.algorithm}{setting}_s{self.scenario}_n{self.n_agents}_seed{self.seed}"
         return base + (f"_demos{self.n_demos}" if self.figure == "fig7" else "")
 
 
@@ -93,7 +95,7 @@ def _configs(spec: RunSpec):
     if not spec.quick:
         return (default_learner_config(spec.algorithm),
                 TrainConfig(scenario=spec.scenario, n_agents=spec.n_agents, episodes=spec.episodes, seed=spec.seed,
-                            bc_steps=spec.bc_steps))
+                            bc_steps=spec.bc_steps, reward_setting=spec.reward_setting))
     # Quick: tiny networks and a couple of episodes, to exercise every path in seconds.
     learner = default_learner_config(spec.algorithm, hidden=16)
     if isinstance(learner, GAILPPOConfig):
@@ -103,7 +105,7 @@ def _configs(spec: RunSpec):
         learner = dataclasses.replace(learner, sac=dataclasses.replace(learner.sac, batch_size=32))
     cfg = TrainConfig(scenario=spec.scenario, n_agents=spec.n_agents, episodes=spec.episodes, seed=spec.seed,
                       n_envs=2, warmup_steps=100, updates_per_step=1, eval_every=1, eval_episodes=1,
-                      checkpoint_every=1, bc_steps=min(spec.bc_steps, 50))
+                      checkpoint_every=1, bc_steps=min(spec.bc_steps, 50), reward_setting=spec.reward_setting)
     return learner, cfg
 
 

@@ -1,0 +1,418 @@
+"""The paper's stage-2 experiments as commands: ``fisher reproduce fig8|fig9|table2|table3``.
+
+- fig8: MAIGDT vs CQL in scenario 1 for N = 2, 3, 4, each trained on the
+  "expert" (MADAC) and on the "sub-optimal" (SAC+CTDE) dataset of scenario 1;
+  normalised-reward curves against gradient steps, mean +- std over 3 seeds.
+- fig9: one MAIGDT per N (2, 4) trained on the expert datasets of ``2-cw``
+  and ``2-ccw``, evaluated on each task conditioned on that task's
+  demonstration; E(min-distance) against the demonstration's and the side of
+  the obstacle the team goes round.
+- table2: scenario 4, the six metrics of APF and MPC (N = 2, 3, 4), SAC+CTDE
+  in the three reward settings (N = 2) and FISHER (N = 2, 3, 4; MAIGDT on the
+  expert datasets of scenarios 1-5, conditioned on a scenario-4
+  demonstration), each learner over 3 training seeds; repeated with the
+  target from the EKF and with twice the default current (robustness beyond
+  the paper).
+- table3: the table2 FISHER models in G1 and G2 (N = 2, 3, 4), 10 randomised
+  evaluations each, conditioned on the demonstration of scenarios 1-5 that
+  :mod:`fisher.learn.demo_choice` picks for each new layout.
+
+An experiment is four phases of independent tasks, run on a backend of
+:mod:`fisher.experiments.backends`; each task's output is a file, so an
+interrupted experiment continues where it stopped, and experiments sharing an
+``OUT`` folder share their runs (table3 reuses table2's FISHER models):
+
+1. source runs (``OUT/runs/``, ordinary ``fisher train`` folders): MADAC on the
+   APF demonstrations (the expert datasets' policy), SAC+CTDE on the
+   cooperative reward (the sub-optimal datasets' policy), table2's SAC+CTDE
+   baselines, all through :func:`fisher.experiments.reproduce.run_one`;
+2. datasets (``OUT/datasets/KIND_sS_nN.npz``, the ``fisher collect`` format):
+   episodes of a source policy with deterministic actions (the actor's mean)
+   on randomised layouts, seeds from 300000;
+3. offline runs (``OUT/runs/``, ``fisher train maigdt|cql`` folders);
+4. evaluations (``OUT/evals/NAME.json`` and the first episode's record): the
+   six metrics per episode on randomised layouts, seeds from 400000.
+
+Outputs: ``OUT/NAME.csv``, ``OUT/NAME.md`` (the table, laid out like the
+paper's), ``OUT/NAME.png`` (fig8's curves; the tables' and fig9's
+trajectories).  ``--quick`` shrinks every budget (tiny networks, one or two
+episodes per stage, APF as the only expert) to exercise every path.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from fisher.experiments.backends import check_backend, map_runs
+from fisher.experiments.names import STAGE2
+from fisher.experiments.reproduce import FULL_DEMOS, RunSpec, _demos, _reference, run_one
+
+DATASET_SOURCES = {"expert": "madac", "sub-optimal": "sac-ctde"}
+TRAIN_SCENARIOS = ("1", "2", "3", "4", "5")  # stage 2's data (SPEC: scenarios 1-5)
+CONDITIONS = ("nominal", "ekf", "current-2x")  # table2: nominal, EKF target, twice the default current
+DATASET_SEED, EVAL_SEED = 300_000, 400_000
+SAC_SETTINGS = ("cooperative", "mixed", "split")
+
+
+def condition_overrides(condition: str) -> dict:
+    """EnvConfig overrides of an evaluation condition (every one on randomised layouts)."""
+    from fisher.dynamics.current import CurrentParams
+    if condition == "nominal":
+        return {"randomize": True}
+    if condition == "ekf":
+        return {"randomize": True, "target_source": "ekf"}
+    if condition == "current-2x":
+        c = CurrentParams()
+        return {"randomize": True, "current": dataclasses.replace(c, mean_speed_mps=2 * c.mean_speed_mps,
+                                                                   sigma_mps=2 * c.sigma_mps)}
+    raise ValueError(f"condition must be one of {CONDITIONS}, got {condition!r}")
+
+
+# --------------------------------------------------------------------------------------------------
+# What an experiment is made of.
+
+
+@dataclass(frozen=True)
+class DataSpec:
+    """An offline dataset: episodes of the ``kind``'s source policy in ``scenario`` with N AUVs."""
+
+    kind: str
+    scenario: str
+    n_agents: int
+
+    @property
+    def name(self) -> str:
+        return f"{self.kind}_s{self.scenario}_n{self.n_agents}"
+
+
+@dataclass(frozen=True)
+class OfflineSpec:
+    """An offline run: ``algorithm`` on ``data``, evaluated during training on ``scenario``."""
+
+    algorithm: str
+    data: tuple[DataSpec, ...]
+    scenario: str
+    n_agents: int
+    seed: int
+
+    @property
+    def name(self) -> str:
+        kinds = sorted({d.kind for d in self.data})
+        scen = "+".join(d.scenario for d in self.data if d.kind == kinds[0])
+        return f"{self.algorithm}_{'+'.join(kinds)}_s{scen}_on{self.scenario}_n{self.n_agents}_seed{self.seed}"
+
+
+@dataclass(frozen=True)
+class EvalSpec:
+    """Episodes of one controller: ``policy`` is "apf", "mpc", "run:NAME" (an online run) or
+    "offline:NAME" (an offline run); ``demo`` (MAIGDT): None (the demonstration its file
+    carries), a scenario (the first APF demonstration of it) or "choice" (the rule of
+    :mod:`fisher.learn.demo_choice` over the APF demonstrations of scenarios 1-5)."""
+
+    label: str
+    policy: str
+    scenario: str
+    n_agents: int
+    condition: str = "nominal"
+    seed: int | None = None  # the learner's training seed (None: an expert)
+    demo: str | None = None
+    episodes: int = 5
+
+    @property
+    def name(self) -> str:
+        who = self.policy.split(":")[-1]
+        demo = f"_demo-{self.demo}" if self.demo else ""
+        return f"{who}_s{self.scenario}_n{self.n_agents}_{self.condition}{demo}_{self.episodes}ep"
+
+
+@dataclass(frozen=True)
+class Plan:
+    experiment: str
+    quick: bool
+    sources: tuple[RunSpec, ...]
+    datasets: tuple[DataSpec, ...]
+    offline: tuple[OfflineSpec, ...]
+    evals: tuple[EvalSpec, ...]
+
+
+def _source(d: DataSpec, quick: bool) -> RunSpec:
+    return RunSpec("stage2", DATASET_SOURCES[d.kind], d.scenario, d.n_agents, 0, 2 if quick else FULL_DEMOS, quick,
+                   1 if quick else 120)
+
+
+def _grid(experiment: str, quick: bool, agents, seeds):
+    full_n = {"fig8": (2, 3, 4), "fig9": (2, 4), "table2": (2, 3, 4), "table3": (2, 3, 4)}[experiment]
+    grid_n, grid_s = ((2,), (0,)) if quick else (full_n, (0, 1, 2))
+    for name, chosen, grid in (("agents", agents, grid_n), ("seeds", seeds, grid_s)):
+        if chosen is not None and not set(chosen) <= set(grid):
+            raise ValueError(f"{name} must be a subset of {list(grid)} for {experiment}"
+                             f"{' --quick' if quick else ''}, got {sorted(chosen)}")
+    return ([n for n in grid_n if agents is None or n in agents], [s for s in grid_s if seeds is None or s in seeds])
+
+
+def _fisher(n: int, seed: int, quick: bool) -> OfflineSpec:
+    """FISHER's stage 2 for tables II and III: MAIGDT on the expert datasets of scenarios 1-5."""
+    scen = ("1", "4") if quick else TRAIN_SCENARIOS
+    return OfflineSpec("maigdt", tuple(DataSpec("expert", s, n) for s in scen), "4", n, seed)
+
+
+def plan(experiment: str, quick: bool = False, agents=None, seeds=None) -> Plan:
+    """The tasks of ``experiment``; ``agents``/``seeds`` restrict its grid of N and training seeds."""
+    if experiment not in STAGE2:
+        raise ValueError(f"experiment must be one of {STAGE2}, got {experiment!r}")
+    ns, ss = _grid(experiment, quick, agents, seeds)
+    episodes = 1 if quick else (10 if experiment == "table3" else 5)
+    experts = ("apf",) if quick else ("apf", "mpc")
+    sources, offline, evals = [], [], []
+    if experiment == "fig8":
+        for n in ns:
+            for kind in DATASET_SOURCES:
+                for algo in ("maigdt", "cql"):
+                    offline += [OfflineSpec(algo, (DataSpec(kind, "1", n),), "1", n, s) for s in ss]
+        # The trajectory figure: seed ss[0] of each learner on the expert data.
+        evals = [EvalSpec(f"{o.algorithm.upper()} ({o.data[0].kind})", f"offline:{o.name}", "1", o.n_agents,
+                          seed=o.seed, episodes=1) for o in offline if o.seed == ss[0]]
+    elif experiment == "fig9":
+        for n in ns:
+            data = (DataSpec("expert", "2-cw", n), DataSpec("expert", "2-ccw", n))
+            for s in ss:
+                o = OfflineSpec("maigdt", data, "2-cw", n, s)
+                offline.append(o)
+                evals += [EvalSpec("FISHER", f"offline:{o.name}", task, n, seed=s, demo=task, episodes=episodes)
+                          for task in ("2-cw", "2-ccw")]
+            evals += [EvalSpec("APF", "apf", task, n, episodes=episodes) for task in ("2-cw", "2-ccw")]
+    elif experiment == "table2":
+        conditions = CONDITIONS
+        for n in ns:
+            for cond in conditions:
+                evals += [EvalSpec(e.upper(), e, "4", n, cond, episodes=episodes) for e in experts]
+            if n == 2:
+                for setting in SAC_SETTINGS:
+                    for s in ss:
+                        spec = RunSpec("table2", "sac-ctde", "4", 2, s, 0, quick, 1 if quick else 120,
+                                       reward_setting=setting)
+                        sources.append(spec)
+                        evals += [EvalSpec(f"SAC+CTDE ({setting})", f"run:{spec.name}", "4", 2, cond, s,
+                                           episodes=episodes) for cond in conditions]
+            for s in ss:
+                o = _fisher(n, s, quick)
+                offline.append(o)
+                evals += [EvalSpec("FISHER", f"offline:{o.name}", "4", n, cond, s, demo="4", episodes=episodes)
+                          for cond in conditions]
+    else:  # table3
+        for n in ns:
+            for g in ("G1", "G2"):
+                evals.append(EvalSpec("APF", "apf", g, n, episodes=episodes))
+                for s in ss:
+                    o = _fisher(n, s, quick)
+                    if o not in offline:
+                        offline.append(o)
+                    evals.append(EvalSpec("FISHER", f"offline:{o.name}", g, n, seed=s, demo="choice",
+                                          episodes=episodes))
+    datasets = list(dict.fromkeys(d for o in offline for d in o.data))
+    sources = list({r.name: r for r in [_source(d, quick) for d in datasets] + sources}.values())
+    return Plan(experiment, quick, tuple(sources), tuple(datasets), tuple(offline), tuple(evals))
+
+
+# --------------------------------------------------------------------------------------------------
+# The tasks (module-level functions: the backends pickle them by name).
+
+
+def collect_one(source_dir: str, algorithm: str, data_doc: dict, path: str, episodes: int) -> str:
+    """Record ``episodes`` deterministic episodes of a trained source policy as a dataset (skipped
+    when ``path`` already holds them all)."""
+    from fisher.data.dataset import load_dataset, record_dataset
+    from fisher.learn.policy import load_policy
+    from fisher.sim.env import make_env
+    d = DataSpec(**data_doc)
+    p = Path(path)
+    if p.is_file() and load_dataset(p).metadata["n_episodes"] == episodes:
+        return path
+    env = make_env(d.scenario, d.n_agents, sim="sim2", randomize=True)
+    policy = load_policy(source_dir, name=f"{algorithm}:{source_dir}")
+    record_dataset(env, policy, range(DATASET_SEED, DATASET_SEED + episodes), scenario=d.scenario,
+                   expert=f"{algorithm}:{Path(source_dir).name}", randomize=True, path=p, progress=False)
+    return path
+
+
+def _offline_configs(spec: OfflineSpec, quick: bool, demo_path: str | None):
+    from fisher.learn.cql import CQLConfig
+    from fisher.learn.maigdt import MAIGDTConfig, MAIGDTOfflineConfig
+    from fisher.learn.offline import OfflineConfig
+    from fisher.learn.sac import SACConfig
+    if spec.algorithm == "maigdt":
+        model = MAIGDTConfig(embed=32, layers=1, context=8) if quick else MAIGDTConfig()
+        learner = MAIGDTOfflineConfig(model=model, demo=demo_path)
+    elif spec.algorithm == "cql":
+        learner = CQLConfig(sac=SACConfig(hidden=16, batch_size=32)) if quick else CQLConfig()
+    else:
+        raise ValueError(f"offline algorithm must be maigdt or cql here, got {spec.algorithm!r}")
+    every = 20 if quick else 1000
+    cfg = OfflineConfig(scenario=spec.scenario, n_agents=spec.n_agents, steps=40 if quick else 20_000,
+                        seed=spec.seed, eval_every=every, checkpoint_every=every if quick else 5000,
+                        eval_episodes=1 if quick else 5)
+    return learner, cfg
+
+
+def offline_one(spec_doc: dict, quick: bool, run_dir: str, dataset_paths: list[str], demo_path: str | None,
+                reference: dict) -> list[dict]:
+    """Train (or resume, or read back) one offline run; returns its log rows."""
+    from fisher.learn.checkpoint import load_checkpoint
+    from fisher.learn.evaluate import NormalisedReward
+    from fisher.learn.offline import CHECKPOINT_FILE, CHECKPOINT_KIND, train_offline
+    spec = OfflineSpec(**dict(spec_doc, data=tuple(DataSpec(**d) for d in spec_doc["data"])))
+    out = Path(run_dir)
+    if (out / CHECKPOINT_FILE).is_file():
+        _, meta = load_checkpoint(out / CHECKPOINT_FILE, CHECKPOINT_KIND)
+        if meta["counters"]["steps"] >= meta["config"]["offline"]["steps"]:
+            return meta["rows"]
+        return train_offline(None, None, None, out, resume=True, progress=False)
+    if out.exists():  # stopped before its first checkpoint: nothing to keep
+        shutil.rmtree(out)
+    learner, cfg = _offline_configs(spec, quick, demo_path)
+    return train_offline(learner, cfg, dataset_paths, out, reference=NormalisedReward(**reference), progress=False)
+
+
+def winding_rad(record) -> float:
+    """Signed angle (rad) the team's centroid sweeps round the first obstacle's centre (counter-
+    clockwise positive); 0 without obstacles."""
+    if record.n_obstacles == 0:
+        return 0.0
+    rel = record.auv_state[:, :, :2].mean(axis=1) - record.obstacles[0, :2]
+    return float(np.unwrap(np.arctan2(rel[:, 1], rel[:, 0]))[[0, -1]] @ np.array([-1.0, 1.0]))
+
+
+def _build_policy(spec: EvalSpec, out: Path):
+    from fisher.policies import make_policy
+    kind, _, name = spec.policy.partition(":")
+    if kind in ("apf", "mpc"):
+        return make_policy(kind)
+    run = out / "runs" / name
+    if kind == "run":
+        algorithm = json.loads((run / "config.json").read_text())["algorithm"]
+        return make_policy(f"{algorithm}:{run}")
+    algorithm = name.split("_")[0]
+    if algorithm != "maigdt" or spec.demo is None:
+        return make_policy(f"{algorithm}:{run}")
+    from fisher.data.dataset import load_dataset
+    from fisher.learn.maigdt import MAIGDTPolicy, load_maigdt
+    from fisher.learn.policy import POLICY_FILE
+    model, _ = load_maigdt(run / POLICY_FILE)
+    if spec.demo == "choice":
+        from fisher.learn.demo_choice import DemonstrationChoicePolicy
+        library = [rec for s in TRAIN_SCENARIOS for rec in load_dataset(_demo_file(out, s, spec.n_agents)).episodes]
+        return DemonstrationChoicePolicy(model, library, name="FISHER")
+    return MAIGDTPolicy(model, load_dataset(_demo_file(out, spec.demo, spec.n_agents)).episodes[0], name="FISHER")
+
+
+def _demo_file(out: Path, scenario: str, n_agents: int) -> Path:
+    """The APF demonstrations of (scenario, N) in OUT/demos (made before the tasks run)."""
+    hits = sorted((out / "demos").glob(f"demos_{scenario}_n{n_agents}_apf_*.npz"))
+    hits = [h for h in hits if "_first" not in h.name]
+    if not hits:
+        raise ValueError(f"{out / 'demos'}: no APF demonstrations of scenario {scenario} with N = {n_agents}")
+    return hits[0]
+
+
+def evaluate_one(spec_doc: dict, out_dir: str) -> dict:
+    """The six metrics of every episode of one :class:`EvalSpec` (cached in OUT/evals/NAME.json)."""
+    from fisher.data.rollout import rollout
+    from fisher.eval.metrics import metrics
+    from fisher.sim.env import make_env
+    from fisher.sim.record import atomic_write
+    spec = EvalSpec(**spec_doc)
+    out = Path(out_dir)
+    folder = out / "evals"
+    folder.mkdir(exist_ok=True)
+    path = folder / f"{spec.name}.json"
+    if path.is_file():
+        return json.loads(path.read_text())
+    env = make_env(spec.scenario, spec.n_agents, sim="sim2", **condition_overrides(spec.condition))
+    policy = _build_policy(spec, out)
+    episodes = []
+    for k in range(spec.episodes):
+        rec = rollout(env, policy, seed=EVAL_SEED + k)
+        if k == 0:
+            rec.save(folder / f"{spec.name}_first.npz")
+        m = dict(metrics(rec), seed=EVAL_SEED + k, steps=rec.n_steps, ending=rec.termination_reason,
+                 winding_rad=winding_rad(rec))
+        if getattr(policy, "chosen", None) is not None:
+            m["demonstration"] = policy.labels[policy.chosen]
+        episodes.append(m)
+    doc = {"spec": dataclasses.asdict(spec), "episodes": episodes}
+    with atomic_write(path) as f:
+        f.write((json.dumps(doc, indent=1) + "\n").encode())
+    return doc
+
+
+# --------------------------------------------------------------------------------------------------
+# Running an experiment.
+
+
+def _phase(fn, tasks, backend, workers, address, desc, progress):
+    results = [None] * len(tasks)
+    for k, res in tqdm(map_runs(fn, tasks, backend, workers, address), total=len(tasks), desc=desc,
+                       disable=not progress or not tasks, leave=False):
+        results[k] = res
+    return results
+
+
+def run_experiment(experiment: str, out, quick: bool = False, backend: str = "local", workers: int = 1,
+                   address: str | None = None, agents=None, seeds=None, progress: bool = True) -> dict:
+    """Run (or continue) a stage-2 experiment in folder ``out``; writes NAME.csv, NAME.md and NAME.png.
+    Returns {"offline": {run name: log rows}, "evals": {eval name: doc}, "plan": Plan}."""
+    p = plan(experiment, quick, agents, seeds)
+    check_backend(backend, workers, address)
+    out = Path(out)
+    for sub in ("", "runs", "datasets", "evals"):
+        (out / sub).mkdir(exist_ok=True)
+    n_demos = 2 if quick else FULL_DEMOS
+    # Shared inputs, made here before any task: demonstrations (training MADAC, conditioning MAIGDT,
+    # the choice library) and the normalised reward's references.
+    needed = {(s.scenario, s.n_agents) for s in p.sources if s.algorithm == "madac"}
+    needed |= {(o.scenario, o.n_agents) for o in p.offline if o.algorithm == "maigdt"}
+    needed |= {(e.demo, e.n_agents) for e in p.evals if e.demo not in (None, "choice")}
+    needed |= {(s, e.n_agents) for e in p.evals if e.demo == "choice" for s in TRAIN_SCENARIOS}
+    for scen, n in tqdm(sorted(needed), desc="demonstrations", disable=not progress, leave=False):
+        _demos(out, scen, n, n_demos, n_demos)
+    source_tasks = []
+    for s in p.sources:
+        demos = str(_demo_file(out, s.scenario, s.n_agents)) if s.algorithm == "madac" else None
+        source_tasks.append((dataclasses.asdict(s), str(out / "runs" / s.name), demos, _reference(out, s)))
+    _phase(run_one, source_tasks, backend, workers, address, "source runs", progress)
+    episodes = 1 if quick else 20
+    data_tasks = [(str(out / "runs" / _source(d, quick).name), DATASET_SOURCES[d.kind], dataclasses.asdict(d),
+                   str(out / "datasets" / f"{d.name}.npz"), episodes) for d in p.datasets]
+    _phase(collect_one, data_tasks, backend, workers, address, "datasets", progress)
+    offline_tasks = []
+    for o in p.offline:
+        ref_spec = RunSpec("stage2", "madac", o.scenario, o.n_agents, 0, n_demos, quick, 1)
+        demo = str(_demo_file(out, o.scenario, o.n_agents)) if o.algorithm == "maigdt" else None
+        paths = [str(out / "datasets" / f"{d.name}.npz") for d in o.data]
+        offline_tasks.append((dataclasses.asdict(o), quick, str(out / "runs" / o.name), paths, demo,
+                              _reference(out, ref_spec)))
+    logs = _phase(offline_one, offline_tasks, backend, workers, address, "offline runs", progress)
+    docs = _phase(evaluate_one, [(dataclasses.asdict(e), str(out)) for e in p.evals], backend, workers, address,
+                  "evaluations", progress)
+    result = {"plan": p, "offline": {o.name: rows for o, rows in zip(p.offline, logs)},
+              "evals": {e.name: doc for e, doc in zip(p.evals, docs)}}
+    from fisher.experiments import stage2_outputs
+    stage2_outputs.write(experiment, out, result, quick)
+    return result
+
+
+def mean_std(values) -> tuple[float, float]:
+    """Mean and population std of finite-or-inf values (inf mean, nan std for a mix)."""
+    v = np.asarray(list(values), float)
+    if np.all(v == v[0]):
+        return float(v[0]), 0.0
+    if not np.all(np.isfinite(v)):
+        return float(v.mean()), math.nan
+    return float(v.mean()), float(v.std())

@@ -1,0 +1,256 @@
+"""The CSV, Markdown table and figures of the stage-2 experiments (:mod:`fisher.experiments.stage2`).
+
+Tables: a learner's row is the mean +- std over its training seeds of each
+seed's mean over the evaluation episodes (SPEC: results as mean +- std across
+seeds); an expert's row (no training seed) is the mean +- std over the
+episodes.  "full" counts the episodes that ran to the time limit.
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from fisher.eval.metrics import METRIC_KEYS
+
+METRIC_HEADERS = {"min_distance_mean": "E(min-d) /m", "min_distance_std": "Std(min-d) /m",
+                  "consistency_mean": "E(consistency)", "consistency_std": "Std(consistency)",
+                  "min_obstacle_distance": "min obstacle d /m", "danger_time_s": "danger time /s"}
+ALGORITHM_LABELS = {"maigdt": "MAIGDT", "cql": "CQL"}
+ALGORITHM_COLOURS = {"maigdt": "C0", "cql": "C3"}  # one colour per learner; the dataset is the line style
+
+
+def _mean_std(values) -> tuple[float, float]:
+    from fisher.experiments.stage2 import mean_std
+    return mean_std(values)
+
+
+def _fmt(mean: float, std: float, digits: int = 2) -> str:
+    if math.isinf(mean):
+        return "inf" if mean > 0 else "-inf"
+    return f"{mean:.{digits}f} +- {std:.{digits}f}" if not math.isnan(std) else f"{mean:.{digits}f} +- nan"
+
+
+def controller_rows(docs, keys) -> list[dict]:
+    """One row per group of evaluations sharing ``keys`` (fields of EvalSpec, e.g. condition, N, label):
+    each metric's mean and std (over seeds for learners, over episodes for experts), full episodes."""
+    groups: dict[tuple, list[dict]] = {}
+    for doc in docs:
+        groups.setdefault(tuple(doc["spec"][k] for k in keys), []).append(doc)
+    rows = []
+    for group, members in groups.items():
+        learner = members[0]["spec"]["seed"] is not None
+        row = dict(zip(keys, group), seeds=len(members) if learner else 0,
+                   episodes=sum(len(m["episodes"]) for m in members),
+                   full=sum(e["ending"] == "time_limit" for m in members for e in m["episodes"]))
+        for key in METRIC_KEYS:
+            if learner:
+                per_seed = [_mean_std(e[key] for e in m["episodes"])[0] for m in members]
+                row[key], row[key + "_sd"] = _mean_std(per_seed)
+            else:
+                row[key], row[key + "_sd"] = _mean_std(e[key] for m in members for e in m["episodes"])
+        rows.append(row)
+    return rows
+
+
+def write_csv(rows: list[dict], path: Path) -> None:
+    from fisher.sim.record import atomic_write
+    fields = list(rows[0])
+    lines = [",".join(fields)] + [",".join(_cell(r.get(f)) for f in fields) for r in rows]
+    with atomic_write(path) as f:
+        f.write(("\n".join(lines) + "\n").encode())
+
+
+def _cell(v) -> str:
+    if isinstance(v, float):
+        return repr(v)
+    return "" if v is None else str(v).replace(",", ";")
+
+
+def _write_text(path: Path, text: str) -> None:
+    from fisher.sim.record import atomic_write
+    with atomic_write(path) as f:
+        f.write(text.encode())
+
+
+def metrics_markdown(rows: list[dict], lead: tuple[str, ...]) -> str:
+    head = list(lead) + [METRIC_HEADERS[k] for k in METRIC_KEYS] + ["full episodes"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in rows:
+        cells = [str(r[k]) for k in lead] + [_fmt(r[k], r[k + "_sd"]) for k in METRIC_KEYS]
+        lines.append("| " + " | ".join(cells + [f"{r['full']}/{r['episodes']}"]) + " |")
+    return "\n".join(lines)
+
+
+def _first_record(out: Path, name: str):
+    from fisher.sim.record import EpisodeRecord
+    return EpisodeRecord.load(out / "evals" / f"{name}_first.npz")
+
+
+def _trajectory_figure(panels: list[tuple[str, list, list[str]]], path: Path, title: str) -> None:
+    """One panel per (title, records, labels)."""
+    from fisher.eval.plots import plot_trajectories
+    from fisher.sim.record import atomic_write
+    from fisher.sim.render import new_figure
+    cols = min(len(panels), 3)
+    rows = int(math.ceil(len(panels) / cols))
+    fig = new_figure(figsize=(5.0 * cols, 4.6 * rows))
+    axes = fig.subplots(rows, cols, squeeze=False).ravel()
+    for ax, (name, records, labels) in zip(axes, panels):
+        plot_trajectories(records, ax=ax, labels=labels)
+        ax.set_title(name)
+    for ax in axes[len(panels):]:
+        ax.set_visible(False)
+    fig.suptitle(title, y=1.02)
+    with atomic_write(path) as f:
+        fig.savefig(f, format="png", dpi=110, bbox_inches="tight")
+
+
+def write(experiment: str, out: Path, result: dict, quick: bool) -> None:
+    {"fig8": _fig8, "fig9": _fig9, "table2": _table2, "table3": _table3}[experiment](out, result, quick)
+
+
+def _note(quick: bool) -> str:
+    return " (quick profile: tiny networks and budgets, a smoke test, not a result)" if quick else ""
+
+
+def _fig8(out: Path, result: dict, quick: bool) -> None:
+    from fisher.experiments.reproduce import curves
+    from fisher.sim.record import atomic_write
+    from fisher.sim.render import new_figure
+    p = result["plan"]
+    rows = [dict(experiment="fig8", algorithm=o.algorithm, dataset=o.data[0].kind, n_agents=o.n_agents,
+                 seed=o.seed, step=r["step"], wall_s=r["wall_s"], normalised_reward=r["normalised_reward"],
+                 eval_return=r["eval_return"]) for o in p.offline for r in result["offline"][o.name]]
+    write_csv(rows, out / "fig8.csv")
+    table = ["| N | dataset | algorithm | final normalised reward | best | std over evaluations (second half) "
+             "| seeds |", "|---|---|---|---|---|---|---|"]
+    for n in sorted({o.n_agents for o in p.offline}):
+        for kind in ("expert", "sub-optimal"):
+            for algo in ("maigdt", "cql"):
+                runs = [o for o in p.offline if (o.n_agents, o.data[0].kind, o.algorithm) == (n, kind, algo)]
+                if not runs:
+                    continue
+                logs = [[r["normalised_reward"] for r in result["offline"][o.name]] for o in runs]
+                final, best = _mean_std(v[-1] for v in logs), _mean_std(max(v) for v in logs)
+                swing = _mean_std(float(np.std(v[len(v) // 2:])) for v in logs)
+                table.append(f"| {n} | {kind} | {ALGORITHM_LABELS[algo]} | {_fmt(*final)} | {_fmt(*best)} | "
+                             f"{_fmt(*swing)} | {len(runs)} |")
+    _write_text(out / "fig8.md", f"# Fig. 8: MAIGDT vs CQL, scenario 1{_note(quick)}\n\n" + "\n".join(table)
+                + "\n\nNormalised reward (random 0, APF expert 1) of the deterministic policy; mean +- std over "
+                  "training seeds.\n")
+    steps = sorted({r["step"] for r in rows})
+    grid = np.array(steps, float)
+    panels = sorted({r["n_agents"] for r in rows})
+    fig = new_figure(figsize=(4.4 * len(panels), 3.6))
+    axes = fig.subplots(1, len(panels), squeeze=False)[0]
+    renamed = [dict(r, episode=r["step"]) for r in rows]
+    groups = curves(renamed, ("n_agents", "algorithm", "dataset"), grid)
+    for ax, n in zip(axes, panels):
+        for (gn, algo, kind), y in sorted(groups.items()):
+            if gn != n:
+                continue
+            mean, std = y.mean(axis=0), y.std(axis=0)
+            line, = ax.plot(grid, mean, ls="-" if kind == "expert" else "--", color=ALGORITHM_COLOURS[algo],
+                            label=f"{ALGORITHM_LABELS[algo]}, {kind} ({len(y)} seed{'s' if len(y) > 1 else ''})")
+            ax.fill_between(grid, mean - std, mean + std, color=line.get_color(), alpha=0.15, lw=0)
+        ax.axhline(1.0, color="0.4", ls=":", lw=1)
+        ax.set_title(f"N = {n}")
+        ax.set_xlabel("gradient steps")
+        ax.set_ylabel("normalised reward (expert 1, random 0)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="lower right")
+    fig.suptitle(f"fig8: MAIGDT vs CQL on the expert and sub-optimal datasets{_note(quick)}", y=1.04)
+    with atomic_write(out / "fig8.png") as f:
+        fig.savefig(f, format="png", dpi=120, bbox_inches="tight")
+    panels_t = []
+    for n in panels:
+        es = [e for e in p.evals if e.n_agents == n]
+        panels_t.append((f"scenario 1, N = {n}", [_first_record(out, e.name) for e in es], [e.label for e in es]))
+    _trajectory_figure(panels_t, out / "fig8_trajectories.png", f"fig8: first evaluation episode{_note(quick)}")
+
+
+def _fig9(out: Path, result: dict, quick: bool) -> None:
+    from fisher.data.dataset import load_dataset
+    from fisher.eval.metrics import metrics
+    from fisher.experiments.stage2 import _demo_file, winding_rad
+    p, docs = result["plan"], result["evals"]
+    rows, table = [], ["| N | task | demonstration E(min-d) /m | demonstration side | FISHER E(min-d) /m | "
+                       "difference /m | same side (episodes) | APF E(min-d) /m |", "|---|---|---|---|---|---|---|---|"]
+    panels = []
+    for n in sorted({e.n_agents for e in p.evals}):
+        for task in ("2-cw", "2-ccw"):
+            demo = load_dataset(_demo_file(out, task, n)).episodes[0]
+            d_side = np.sign(winding_rad(demo))
+            d_min = metrics(demo)["min_distance_mean"]
+            fisher = [docs[e.name] for e in p.evals if (e.n_agents, e.scenario, e.label) == (n, task, "FISHER")]
+            apf = [docs[e.name] for e in p.evals if (e.n_agents, e.scenario, e.label) == (n, task, "APF")]
+            per_seed = [_mean_std(ep["min_distance_mean"] for ep in d["episodes"])[0] for d in fisher]
+            same = [np.sign(ep["winding_rad"]) == d_side for d in fisher for ep in d["episodes"]]
+            f_mean, f_std = _mean_std(per_seed)
+            a_mean, a_std = _mean_std(ep["min_distance_mean"] for d in apf for ep in d["episodes"])
+            table.append(f"| {n} | {task} | {d_min:.2f} | {'CW' if d_side < 0 else 'CCW'} | {_fmt(f_mean, f_std)} "
+                         f"| {abs(f_mean - d_min):.2f} | {sum(same)}/{len(same)} | {_fmt(a_mean, a_std)} |")
+            for d in fisher + apf:
+                for ep in d["episodes"]:
+                    rows.append(dict(experiment="fig9", n_agents=n, task=task, controller=d["spec"]["label"],
+                                     seed=d["spec"]["seed"], episode_seed=ep["seed"], ending=ep["ending"],
+                                     winding_rad=ep["winding_rad"], demonstration_winding_rad=winding_rad(demo),
+                                     demonstration_min_distance=d_min,
+                                     **{k: ep[k] for k in METRIC_KEYS}))
+            first = [e for e in p.evals if (e.n_agents, e.scenario, e.label) == (n, task, "FISHER")][0]
+            panels.append((f"{task}, N = {n}", [demo, _first_record(out, first.name)],
+                           ["demonstration (APF)", f"FISHER (seed {first.seed})"]))
+    write_csv(rows, out / "fig9.csv")
+    _write_text(out / "fig9.md", f"# Fig. 9: CW and CCW with one MAIGDT per N{_note(quick)}\n\n" + "\n".join(table)
+                + "\n\nFISHER: mean +- std over training seeds; side: the sign of the angle the team's centroid "
+                  "sweeps round the obstacle (CW negative).\n")
+    _trajectory_figure(panels, out / "fig9.png", f"fig9: the model follows the demonstration it is given{_note(quick)}")
+
+
+def _table2(out: Path, result: dict, quick: bool) -> None:
+    p, docs = result["plan"], result["evals"]
+    rows = controller_rows([docs[e.name] for e in p.evals], ("condition", "n_agents", "label"))
+    write_csv([dict(r, experiment="table2", scenario="4") for r in rows], out / "table2.csv")
+    parts = [f"# Table II: scenario 4{_note(quick)}\n"]
+    titles = {"nominal": "Nominal", "ekf": "Target from the EKF (robustness, beyond the paper)",
+              "current-2x": "Twice the default current (robustness, beyond the paper)"}
+    for cond in [c for c in titles if any(r["condition"] == c for r in rows)]:
+        sel = sorted((r for r in rows if r["condition"] == cond), key=lambda r: r["n_agents"])
+        parts += [f"## {titles[cond]}\n", metrics_markdown(sel, ("n_agents", "label")), ""]
+    parts.append("Learners: mean +- std over training seeds of each seed's episode mean; experts: over episodes. "
+                 "APF and MPC read the true world state, so the EKF condition changes only the learners' inputs.")
+    _write_text(out / "table2.md", "\n".join(parts) + "\n")
+    panels = []
+    for n in sorted({e.n_agents for e in p.evals}):
+        es = [e for e in p.evals if e.n_agents == n and e.condition == "nominal" and e.seed in (None, 0)
+              and e.label != "SAC+CTDE (mixed)" and e.label != "SAC+CTDE (split)"]
+        panels.append((f"scenario 4, N = {n}", [_first_record(out, e.name) for e in es], [e.label for e in es]))
+    _trajectory_figure(panels, out / "table2.png", f"table2: first nominal evaluation episode{_note(quick)}")
+
+
+def _table3(out: Path, result: dict, quick: bool) -> None:
+    p, docs = result["plan"], result["evals"]
+    sel = [docs[e.name] for e in p.evals]
+    rows = controller_rows(sel, ("scenario", "n_agents", "label"))
+    for r in rows:
+        chosen = [ep.get("demonstration") for d in sel for ep in d["episodes"]
+                  if (d["spec"]["scenario"], d["spec"]["n_agents"], d["spec"]["label"])
+                  == (r["scenario"], r["n_agents"], r["label"]) and ep.get("demonstration")]
+        r["demonstrations"] = "; ".join(f"{c} x{chosen.count(c)}" for c in sorted(set(chosen)))
+    write_csv([dict(r, experiment="table3") for r in rows], out / "table3.csv")
+    text = metrics_markdown(sorted(rows, key=lambda r: (r["scenario"], r["n_agents"])), ("scenario", "n_agents",
+                                                                                         "label"))
+    used = "\n".join(f"- {r['scenario']}, N = {r['n_agents']}: {r['demonstrations']}" for r in rows
+                     if r["demonstrations"])
+    _write_text(out / "table3.md", f"# Table III: generalisation to G1 and G2{_note(quick)}\n\n{text}\n\n"
+                "FISHER conditioned per episode on the APF demonstration of scenarios 1-5 whose obstacle chart is "
+                "nearest (fisher.learn.demo_choice); chosen demonstrations (scenario/seed x episodes):\n\n"
+                f"{used}\n")
+    panels = []
+    for g in ("G1", "G2"):
+        for n in sorted({e.n_agents for e in p.evals}):
+            es = [e for e in p.evals if (e.scenario, e.n_agents) == (g, n) and e.seed in (None, 0)]
+            panels.append((f"{g}, N = {n}", [_first_record(out, e.name) for e in es], [e.label for e in es]))
+    _trajectory_figure(panels, out / "table3.png", f"table3: first evaluation episode (layouts vary){_note(quick)}")

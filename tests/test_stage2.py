@@ -1,0 +1,142 @@
+"""fisher reproduce fig8|fig9|table2|table3: the task grid, the demonstration choice rule, and the
+quick profiles end to end in one shared folder (their outputs, and continuing without redoing)."""
+import csv
+import math
+
+import numpy as np
+import pytest
+
+from fisher.cli import main
+from fisher.data.dataset import load_dataset
+from fisher.experiments.stage2 import TRAIN_SCENARIOS, plan, run_experiment, winding_rad
+from fisher.learn.demo_choice import UNMATCHED_COST_M, chart_distance, choose_demonstration, obstacle_chart
+
+
+def test_full_plans_hold_the_papers_grids():
+    fig8 = plan("fig8")
+    assert {(o.algorithm, o.data[0].kind, o.n_agents, o.seed) for o in fig8.offline} == {
+        (a, k, n, s) for a in ("maigdt", "cql") for k in ("expert", "sub-optimal") for n in (2, 3, 4)
+        for s in (0, 1, 2)}
+    assert {(s.algorithm, s.scenario) for s in fig8.sources} == {("madac", "1"), ("sac-ctde", "1")}
+    t2 = plan("table2")
+    labels = {(e.label, e.n_agents) for e in t2.evals}
+    assert {("SAC+CTDE (cooperative)", 2), ("SAC+CTDE (mixed)", 2), ("SAC+CTDE (split)", 2)} <= labels
+    assert {("FISHER", n) for n in (2, 3, 4)} | {("MPC", n) for n in (2, 3, 4)} <= labels
+    assert {e.condition for e in t2.evals} == {"nominal", "ekf", "current-2x"}
+    assert all(e.demo == "4" for e in t2.evals if e.label == "FISHER")
+    # FISHER learns from the expert data of scenarios 1-5; table3 evaluates the same models.
+    assert all({d.scenario for d in o.data} == set(TRAIN_SCENARIOS) for o in t2.offline)
+    t3 = plan("table3")
+    assert {o.name for o in t3.offline} == {o.name for o in t2.offline}
+    assert {(e.scenario, e.episodes) for e in t3.evals} == {("G1", 10), ("G2", 10)}
+    assert all(e.demo == "choice" for e in t3.evals if e.label == "FISHER")
+    fig9 = plan("fig9")
+    assert {(e.scenario, e.demo) for e in fig9.evals if e.label == "FISHER"} == {("2-cw", "2-cw"), ("2-ccw", "2-ccw")}
+    assert {n for n in (e.n_agents for e in fig9.evals)} == {2, 4}
+    for p in (fig8, fig9, t2, t3):  # every dataset has its source run; names are unique
+        assert len({o.name for o in p.offline}) == len(p.offline)
+        assert len({e.name for e in p.evals}) == len(p.evals)
+        assert {(d.scenario, d.n_agents) for d in p.datasets} <= {(s.scenario, s.n_agents) for s in p.sources}
+    with pytest.raises(ValueError, match="agents must be a subset"):
+        plan("table2", quick=True, agents=[3])
+    with pytest.raises(ValueError, match="experiment must be one of"):
+        plan("fig6")
+
+
+def test_obstacle_chart_is_in_the_targets_start_frame():
+    obstacles = np.array([[10.0, 20.0, 5.0]])
+    chart = obstacle_chart(obstacles, target_pos=[10.0, 0.0], target_vel=[0.0, 1.2])  # heading +y
+    np.testing.assert_allclose(chart, [[20.0, 0.0, 5.0]], atol=1e-12)  # straight ahead, 20 m
+
+
+def test_chart_distance_counts_obstacles_first_then_arrangement():
+    a = np.array([[30.0, 10.0, 6.0], [60.0, -10.0, 6.0]])
+    assert chart_distance(a, a[::-1]) == pytest.approx(0.0)  # order does not matter
+    near = a + [1.0, 0.0, 0.0]
+    assert chart_distance(a, near) == pytest.approx(2.0)
+    assert chart_distance(a, a[:1]) == pytest.approx(UNMATCHED_COST_M)
+    assert chart_distance(np.zeros((0, 3)), a) == pytest.approx(2 * UNMATCHED_COST_M)
+    far_two = a + [15.0, 15.0, 0.0]  # same count, far away: still nearer than a different count
+    assert choose_demonstration([a[:1], far_two, np.zeros((0, 3))], a) == 1
+    assert choose_demonstration([far_two, near], a) == 1
+
+
+def test_the_demonstrated_side_is_the_sign_of_the_winding(tmp_path):
+    from fisher.data.rollout import rollout
+    from fisher.policies import make_policy
+    from fisher.sim.env import make_env
+    signs = {}
+    for task in ("2-cw", "2-ccw"):
+        rec = rollout(make_env(task, 2, sim="sim2"), make_policy("apf"), seed=0)
+        signs[task] = winding_rad(rec)
+    assert signs["2-cw"] < -math.pi / 2 and signs["2-ccw"] > math.pi / 2
+
+
+@pytest.fixture(scope="module")
+def quick_stage2(tmp_path_factory):
+    """All four quick profiles in one folder, as a user sharing OUT would run them."""
+    out = tmp_path_factory.mktemp("stage2")
+    results = {name: run_experiment(name, out, quick=True, progress=False)
+               for name in ("table2", "table3", "fig9", "fig8")}
+    return out, results
+
+
+def _read(path):
+    with open(path) as f:
+        return list(csv.DictReader(f))
+
+
+def test_quick_tables_have_every_row_and_condition(quick_stage2):
+    out, results = quick_stage2
+    t2 = _read(out / "table2.csv")
+    assert {(r["condition"], r["label"]) for r in t2} == {
+        (c, lab) for c in ("nominal", "ekf", "current-2x")
+        for lab in ("APF", "SAC+CTDE (cooperative)", "SAC+CTDE (mixed)", "SAC+CTDE (split)", "FISHER")}
+    assert all(r["n_agents"] == "2" and r["episodes"] == "1" for r in t2)
+    # The conditions reach the environment: FISHER's inputs differ, so its path does.
+    fisher = {r["condition"]: float(r["min_distance_mean"]) for r in t2 if r["label"] == "FISHER"}
+    assert len(set(fisher.values())) == 3
+    text = (out / "table2.md").read_text()
+    assert "Target from the EKF" in text and "Twice the default current" in text and "| 2 | FISHER |" in text
+    t3 = _read(out / "table3.csv")
+    assert {(r["scenario"], r["label"]) for r in t3} == {(g, lab) for g in ("G1", "G2") for lab in ("APF", "FISHER")}
+    chosen = {r["scenario"]: r["demonstrations"] for r in t3 if r["label"] == "FISHER"}
+    assert all(c.split("/")[0] in TRAIN_SCENARIOS for c in chosen.values())  # only scenarios 1-5
+    for name in ("table2", "table3", "fig8", "fig9"):
+        assert (out / f"{name}.png").stat().st_size > 10_000
+
+
+def test_quick_figures_have_their_curves_and_sides(quick_stage2):
+    out, results = quick_stage2
+    f8 = _read(out / "fig8.csv")
+    assert {(r["algorithm"], r["dataset"]) for r in f8} == {(a, k) for a in ("maigdt", "cql")
+                                                            for k in ("expert", "sub-optimal")}
+    assert {r["step"] for r in f8} == {"20", "40"}
+    assert "| 2 | sub-optimal | CQL |" in (out / "fig8.md").read_text()
+    # The sub-optimal data really are SAC+CTDE's episodes, the expert data MADAC's.
+    assert load_dataset(out / "datasets" / "sub-optimal_s1_n2.npz").metadata["expert"].startswith("sac-ctde:")
+    assert load_dataset(out / "datasets" / "expert_s1_n2.npz").metadata["expert"].startswith("madac:")
+    f9 = _read(out / "fig9.csv")
+    assert {(r["task"], r["controller"]) for r in f9} == {(t, c) for t in ("2-cw", "2-ccw") for c in ("FISHER", "APF")}
+    demo_side = {r["task"]: float(r["demonstration_winding_rad"]) for r in f9}
+    assert demo_side["2-cw"] < 0 < demo_side["2-ccw"]
+    assert (out / "fig8_trajectories.png").is_file()
+
+
+def test_rerunning_reads_everything_back(quick_stage2):
+    out, _ = quick_stage2
+    ckpts = sorted((out / "runs").glob("*/checkpoint.safetensors")) + sorted((out / "evals").glob("*.json"))
+    stamps = [p.stat().st_mtime_ns for p in ckpts]
+    before = _read(out / "table2.csv")
+    run_experiment("table2", out, quick=True, progress=False)
+    assert [p.stat().st_mtime_ns for p in ckpts] == stamps
+    assert _read(out / "table2.csv") == before
+
+
+def test_cli_refuses_stage1_options_and_bad_grids(tmp_path, capsys):
+    for argv, message in ((["--episodes", "5"], "options of fig6/fig7 only"),
+                          (["--agents", "3", "--quick"], "agents must be a subset")):
+        out = tmp_path / "x"
+        assert main(["reproduce", "table2", "--out", str(out), *argv]) == 2
+        assert message in capsys.readouterr().err
+        assert not out.exists()
