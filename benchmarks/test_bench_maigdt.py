@@ -3,7 +3,9 @@
 Goals (issue 10): MAIGDT inference for all N = 4 AUVs in one control step under
 5 ms (the real-time budget is 80 ms), with the paper's sizes (K = 20, 3 layers,
 128-dim embeddings); training steps per second at batch 64, K = 20 (the
-issue's reference: d3rlpy's Decision Transformer, 3.7 steps/s on one thread).
+issue's reference: d3rlpy's Decision Transformer, 3.7 steps/s on one thread;
+``python tools/bench_d3rlpy_dt.py`` measures it at the same sizes where d3rlpy is
+installed, so run both under the same load).
 Inference uses no key-value cache (z_t and the sliding window change every
 token each step): z_t of the whole demonstration is computed when the policy
 is built, and a control step is one batched pass of the policy (2K tokens)

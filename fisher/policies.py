@@ -122,6 +122,9 @@ def _learned(algorithm: str):
 def _transformer(algorithm: str):
     """MAIGDT (conditioned on the demonstration its file carries) or DT (at its stored target return)."""
     def build(arg, sim):
+        if algorithm == "maigdt" and arg == "pretrained":
+            from fisher.learn.pretrained import PretrainedPolicy
+            return PretrainedPolicy("maigdt")
         if algorithm == "maigdt":
             from fisher.learn.maigdt import load_maigdt_policy
             return load_maigdt_policy(arg, name=f"maigdt:{arg}")
@@ -149,6 +152,7 @@ register_policy(PolicyEntry("sac-ctde", _learned("sac-ctde"), ("sim2",), "run",
 register_policy(PolicyEntry("cql", _learned("cql"), ("sim2",), "run",
                             "CQL actors (offline, on a dataset's env reward) from a training run folder"))
 register_policy(PolicyEntry("maigdt", _transformer("maigdt"), ("sim2",), "run",
-                            "MAIGDT (offline) from a training run folder, conditioned on the demonstration it carries"))
+                            "MAIGDT (offline) from a training run folder, conditioned on the demonstration it carries, "
+                            "or 'pretrained'"))
 register_policy(PolicyEntry("dt", _transformer("dt"), ("sim2",), "run",
                             "Decision Transformer (offline) from a training run folder, at its stored target return"))

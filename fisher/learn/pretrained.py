@@ -1,8 +1,9 @@
 """Trained policies shipped with the package (``fisher/learn/pretrained/*.safetensors``).
 
 File names: ``{algorithm}_s{scenario}_n{N}.safetensors``, each a policy file
-(:mod:`fisher.learn.policy`) from a run whose command, seed and log are in
-``fisher/learn/pretrained/README.md``.
+(:mod:`fisher.learn.policy`; MAIGDT: :func:`fisher.learn.maigdt.save_maigdt`, carrying
+the demonstration it is conditioned on) from a run whose command, seed and log are
+in ``fisher/learn/pretrained/README.md``.
 """
 from __future__ import annotations
 
@@ -31,17 +32,22 @@ def available_pretrained() -> list[tuple[str, str, int]]:
 
 
 def pretrained(algorithm: str, scenario: str, n_agents: int) -> LearnedPolicy:
-    """The shipped ``algorithm`` policy for ``scenario`` and N AUVs; ValueError listing what exists."""
+    """The shipped ``algorithm`` policy for ``scenario`` and N AUVs (MAIGDT: conditioned on the
+    demonstration its file carries); ValueError listing what exists."""
     path = pretrained_path(algorithm, str(scenario), n_agents)
     if not path.is_file():
         have = ", ".join(f"{a} scenario {s} N={n}" for a, s, n in available_pretrained()) or "none"
         raise ValueError(f"no pretrained {algorithm} policy for scenario {scenario!r} with N = {n_agents}; "
                          f"shipped: {have}")
+    if algorithm == "maigdt":
+        from fisher.learn.maigdt import load_maigdt_policy
+        return load_maigdt_policy(path, name="maigdt:pretrained")
     return load_policy(path, name=f"{algorithm}:pretrained")
 
 
 class PretrainedPolicy:
-    """``madac:pretrained``: picks the shipped policy for the env's scenario and N at each reset."""
+    """``madac:pretrained``, ``maigdt:pretrained``: picks the shipped policy for the env's scenario and N
+    at each reset."""
 
     def __init__(self, algorithm: str):
         self.algorithm, self.name, self._policy = algorithm, f"{algorithm}:pretrained", None
