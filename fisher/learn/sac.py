@@ -89,12 +89,15 @@ class SAC(nn.Module):
         critic_loss.backward()
         self.critic_opt.step()
 
-        # Actor: maximise min(Q1, Q2) - alpha log pi.
+        # Actor: maximise min(Q1, Q2) - alpha log pi.  The critics are frozen meanwhile: their
+        # weight gradients would be discarded anyway (zeroed before the next critic step).
         a, logp, _ = self.actor(obs)
+        self.critic.requires_grad_(False)
         q_pi = self.critic(self.actor_critic_input(obs, actions, a)).min(dim=0).values
         actor_loss = (alpha * logp - q_pi).mean(dim=-1).sum()
         self.actor_opt.zero_grad(set_to_none=True)
         actor_loss.backward()
+        self.critic.requires_grad_(True)
         self.actor_opt.step()
 
         # Temperature: keep the policy's entropy near the target.
