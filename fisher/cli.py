@@ -124,11 +124,13 @@ def _check_scenario(value: str):
 
 def _check_policy(option: str, spec: str, sim: str):
     """The policy a spec names, built now (a learned policy's file is read and checked here)."""
-    from fisher.policies import make_policy
+    from fisher.policies import make_policy, one_inference_thread
     try:
-        return make_policy(spec, sim)
+        policy = make_policy(spec, sim)
     except (ValueError, OSError) as e:
         raise UsageError(f"{option} {spec!r}: {e}") from None
+    one_inference_thread()
+    return policy
 
 
 def _check_env(scenario, n_agents: int, sim: str, **overrides):

@@ -72,6 +72,19 @@ def check_policy_spec(spec: str, sim: str = "sim2") -> str:
     return spec.strip()
 
 
+def one_inference_thread() -> None:
+    """Put torch (if a learned policy has loaded it) on one intra-op thread.
+
+    A control step of a learned policy is a few small matrix products: on one
+    thread it takes 0.2 ms, on two threads of a 2-core machine that also runs
+    two training jobs 27 ms (measured; the threads spin against each other).
+    The command line and the experiments call this after building their policies;
+    a library user who wants other settings calls ``torch.set_num_threads`` after."""
+    import sys
+    if "torch" in sys.modules:
+        sys.modules["torch"].set_num_threads(1)
+
+
 def make_policy(spec: str, sim: str = "sim2") -> Policy:
     """The policy a spec names, for an env of ``sim`` ("sim1" or "sim2")."""
     entry, arg = parse_spec(check_policy_spec(spec, sim))

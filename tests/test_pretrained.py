@@ -32,3 +32,17 @@ def test_pretrained_spec_picks_the_envs_scenario_and_n():
     assert rec.n_steps > 10 and rec.controller == "madac:pretrained"
     with pytest.raises(ValueError, match="no pretrained madac policy for scenario '5'"):
         policy.reset(make_env("5", 2, sim="sim2", seed=0))
+
+
+def test_the_command_line_runs_learned_policies_on_one_torch_thread():
+    # Two intra-op threads on a loaded 2-core machine made a control step 100x slower (27 ms).
+    import torch
+
+    from fisher.cli import _check_policy
+    before = torch.get_num_threads()
+    try:
+        torch.set_num_threads(2)
+        _check_policy("--policy", "madac:pretrained", "sim2")
+        assert torch.get_num_threads() == 1
+    finally:
+        torch.set_num_threads(before)

@@ -69,9 +69,11 @@ def _recorded(path: Path, episodes: int) -> bool:
 
 def _record(path: Path, policy, spec: str, cfg: PipelineConfig, first_seed: int, episodes: int) -> None:
     from fisher.data.dataset import record_dataset
+    from fisher.policies import one_inference_thread
     from fisher.sim.env import make_env
     if _recorded(path, episodes):
         return
+    one_inference_thread()
     env = make_env(cfg.scenario, cfg.n_agents, sim="sim2", randomize=True)
     record_dataset(env, policy, range(first_seed, first_seed + episodes), scenario=cfg.scenario, expert=spec,
                    randomize=True, path=path, progress=False)
@@ -117,7 +119,7 @@ def _evaluate(out: Path, cfg: PipelineConfig) -> dict[str, dict[str, float]]:
     from fisher.data.rollout import rollout
     from fisher.eval.metrics import METRIC_KEYS, aggregate, metrics
     from fisher.eval.plots import plot_trajectories
-    from fisher.policies import make_policy
+    from fisher.policies import make_policy, one_inference_thread
     from fisher.sim.env import make_env
     from fisher.sim.record import atomic_write
     env = make_env(cfg.scenario, cfg.n_agents, sim="sim2", randomize=True)
@@ -131,6 +133,7 @@ def _evaluate(out: Path, cfg: PipelineConfig) -> dict[str, dict[str, float]]:
     rows, firsts = {}, []
     for label, spec in specs.items():
         policy = make_policy(spec)
+        one_inference_thread()
         recs = [rollout(env, policy, seed=400_000 + k) for k in range(cfg.eval_episodes)]
         rows[label] = dict(aggregate([metrics(r) for r in recs]),
                            full_episodes=sum(r.termination_reason == "time_limit" for r in recs))

@@ -235,8 +235,10 @@ def collect_one(source_dir: str, algorithm: str, data_doc: dict, path: str, epis
     p = Path(path)
     if p.is_file() and load_dataset(p).metadata["n_episodes"] == episodes:
         return path
+    from fisher.policies import one_inference_thread
     env = make_env(d.scenario, d.n_agents, sim="sim2", randomize=True)
     policy = load_policy(source_dir, name=f"{algorithm}:{source_dir}")
+    one_inference_thread()
     record_dataset(env, policy, range(DATASET_SEED, DATASET_SEED + episodes), scenario=d.scenario,
                    expert=f"{algorithm}:{Path(source_dir).name}", randomize=True, path=p, progress=False)
     return path
@@ -335,7 +337,9 @@ def evaluate_one(spec_doc: dict, out_dir: str) -> dict:
     if path.is_file():
         return json.loads(path.read_text())
     env = make_env(spec.scenario, spec.n_agents, sim="sim2", **condition_overrides(spec.condition))
+    from fisher.policies import one_inference_thread
     policy = _build_policy(spec, out)
+    one_inference_thread()
     episodes = []
     for k in range(spec.episodes):
         rec = rollout(env, policy, seed=EVAL_SEED + k)
