@@ -288,6 +288,16 @@ class MAIGDTPolicy:
             out.append(z.view(len(ts), n, -1))
         return torch.cat(out)
 
+    @property
+    def n_agents(self) -> int:
+        return self.model.n_agents
+
+    @property
+    def meta(self) -> dict:
+        """What the policy is for, as the other learned policies' ``meta``."""
+        return {"algorithm": "maigdt", "n_agents": self.model.n_agents, "obs_dim": self.model.obs_dim,
+                "demonstration_steps": len(self.demo) - 1}
+
     def z(self, t: int) -> torch.Tensor:
         """(N, z_dim) the z of control step t (held at the demonstration's last window past its end)."""
         return self._z[min(t, len(self._z) - 1)]
