@@ -43,9 +43,9 @@ def constant_demos(tmp_path_factory):
     return path
 
 
-def _quick(hidden=32, batch=64, lr=3e-4, gamma=0.99, alpha=1.0, **train_kw):
+def _quick(hidden=32, batch=64, lr=3e-4, gamma=0.99, alpha=1.0, disc_kw=None, **train_kw):
     learner = MADACConfig(sac=SACConfig(hidden=hidden, batch_size=batch, lr=lr, gamma=gamma, initial_alpha=alpha),
-                          disc=DiscriminatorConfig(hidden=hidden, lr=lr))
+                          disc=DiscriminatorConfig(hidden=hidden, lr=lr, **(disc_kw or {})))
     kw = dict(episodes=4, n_envs=4, warmup_steps=200, updates_per_step=1, eval_every=2, checkpoint_every=2,
               eval_episodes=1, randomize=False)
     kw.update(train_kw)
@@ -58,8 +58,11 @@ def test_madac_recovers_a_synthetic_experts_actions(constant_demos, tmp_path):
     # where D rates the expert most likely: the expert's own.  (With gamma > 0 the learner also
     # trades actions for the states they lead to, and need not copy a per-step action exactly.)
     # The machinery is the full one: D -> reward -> twin critics -> actor, absorbing states and all.
+    # This synthetic expert loses the target after ~140 steps, so its own data end in the absorbing
+    # state: D reads it with DAC's plain indicator (the default x10 is for experts that never fail;
+    # with it the turn-rate error here is 0.32 instead of 0.17).
     learner, cfg = _quick(lr=1e-3, gamma=0.0, alpha=0.05, episodes=16, updates_per_step=4, eval_every=16,
-                          checkpoint_every=16)
+                          checkpoint_every=16, disc_kw={"absorbing_indicator": 1.0})
     train(learner, cfg, constant_demos, tmp_path / "run", reference=REFERENCE, progress=False)
     policy = load_policy(tmp_path / "run")
     policy.reset(make_env("1", 2, sim="sim2"))

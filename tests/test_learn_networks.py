@@ -106,3 +106,36 @@ def test_discriminator_learns_to_separate():
         out = d.update(policy, expert)
     assert out["disc_accuracy"] > 0.95
     assert (d.reward(*expert).mean() > 1.0) and (d.reward(*policy).mean() < -1.0)
+
+
+def _absorbing_world(seed=4):
+    """Scaled obs (N, B, D + 1): expert states around +1.5 in every feature, a drifting policy's
+    around -1.5, and 2 of the policy's 256 rows the absorbing state (zeros: the expert's mean,
+    indicator 1), as in a replay buffer where a termination leaves one self-loop row."""
+    g = torch.Generator().manual_seed(seed)
+    n, b, d = 2, 256, 4
+    expert = torch.cat([torch.randn(n, b, d, generator=g) * 0.3 + 1.5, torch.zeros(n, b, 1)], dim=-1)
+    policy = torch.cat([torch.randn(n, b, d, generator=g) * 0.3 - 1.5, torch.zeros(n, b, 1)], dim=-1)
+    policy[:, :2] = torch.cat([torch.zeros(d), torch.ones(1)])
+    actions = torch.zeros(n, b, 2)
+    return (policy, actions), (expert, actions)
+
+
+def _trained(config, seed=4, steps=300):
+    torch.manual_seed(seed)
+    d = Discriminator(2, 5, 2, config)
+    policy, expert = _absorbing_world(seed)
+    for _ in range(steps):
+        d.update(policy, expert)
+    r = d.reward(*policy)[0]
+    return r[:2].mean().item(), r[2:].mean().item()  # absorbing, real policy states
+
+
+def test_the_absorbing_state_is_rated_below_the_states_a_drifting_policy_visits():
+    # With DAC's plain recipe the absorbing state (the expert's mean, indicator 1) sits next to
+    # the expert's states for a near-1-Lipschitz D and is rated above the policy's own states,
+    # so terminating pays; with room (indicator x5) and the tail's weight (x100) it does not.
+    plain_abs, plain_real = _trained(DiscriminatorConfig(hidden=32, absorbing_indicator=1.0, absorbing_weight=1.0))
+    assert plain_abs > plain_real
+    fixed_abs, fixed_real = _trained(DiscriminatorConfig(hidden=32))
+    assert fixed_abs < fixed_real - 1.0

@@ -48,7 +48,7 @@ class MADAC(nn.Module):
         super().__init__()
         self.config, self.n_agents, self.obs_dim, self.scaler = config, n_agents, obs_dim, scaler
         self.sac = SAC(n_agents, obs_dim + 1, action_low, action_high, config.sac)  # + absorbing indicator
-        self.disc = Discriminator(n_agents, obs_dim + 1, len(action_low), config.disc)
+        self.disc = Discriminator(n_agents, obs_dim + 1, len(action_low), config.disc, gamma=config.sac.gamma)
         self.updates = 0
 
     @property
