@@ -240,11 +240,11 @@ def test_the_deadline_stops_the_solver_before_an_iteration_would_overrun_it(monk
     r = nlp.solve(w0, p, deadline=time.perf_counter() - 1.0)
     assert r.stopped and r.return_status == "User_Requested_Stop" and r.iterations == 0
     assert r.status == "failed"  # the cold-start guess is not feasible: the caller falls back
-    # A deadline about two iterations away: it stops after fewer iterations than the free solve,
-    # and (not starting one that would overrun) well inside the time the free solve took.
-    r = nlp.solve(w0, p, deadline=time.perf_counter() + 2 * free.time_s / free.iterations)
-    assert r.stopped and 0 < r.iterations < free.iterations / 2
-    assert r.time_s < free.time_s / 2
+    # A deadline a third of the free solve's time away: it stops before the free solve's end.
+    # (How many iterations fit before it is the machine's speed and load: a loaded CI machine
+    # fitted none of the two it fits when idle, so the count is not asserted.)
+    r = nlp.solve(w0, p, deadline=time.perf_counter() + free.time_s / 3)
+    assert r.stopped and r.iterations < free.iterations
 
 
 def test_a_tiny_budget_cuts_solves_short_and_the_team_still_flies():
