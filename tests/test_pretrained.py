@@ -46,3 +46,12 @@ def test_the_command_line_runs_learned_policies_on_one_torch_thread():
         assert torch.get_num_threads() == 1
     finally:
         torch.set_num_threads(before)
+
+
+def test_shipped_maigdt_tracks_with_the_demonstration_it_carries():
+    from fisher.eval.metrics import metrics
+    policy = make_policy("maigdt:pretrained")
+    rec = rollout(make_env("1", 2, sim="sim2", randomize=True), policy, seed=100_000)
+    assert rec.controller == "maigdt:pretrained" and rec.termination_reason == "time_limit"
+    m = metrics(rec)
+    assert 10.0 < m["min_distance_mean"] < 14.0 and m["danger_time_s"] == 0.0  # the expert keeps 12 m
