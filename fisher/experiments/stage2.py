@@ -42,7 +42,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import math
 import shutil
 from dataclasses import dataclass
 from pathlib import Path
@@ -413,10 +412,8 @@ def run_experiment(experiment: str, out, quick: bool = False, backend: str = "lo
 
 
 def mean_std(values) -> tuple[float, float]:
-    """Mean and population std of finite-or-inf values (inf mean, nan std for a mix)."""
-    v = np.asarray(list(values), float)
-    if np.all(v == v[0]):
-        return float(v[0]), 0.0
-    if not np.all(np.isfinite(v)):
-        return float(v.mean()), math.nan
-    return float(v.mean()), float(v.std())
+    """Mean and population std of values, as :func:`fisher.eval.metrics.aggregate` gives them
+    (all inf: inf and 0; a mix of inf and finite: nan std)."""
+    from fisher.eval.metrics import aggregate
+    agg = aggregate({"v": float(v)} for v in values)
+    return agg["v"], agg["v_std"]
