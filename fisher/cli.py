@@ -4,6 +4,7 @@
     fisher scenarios [--plot FILE.png]
     fisher demos --scenario 1 --agents 2 --episodes 10 --out DIR [--expert apf|mpc]
     fisher collect --policy RUN --scenario 1 --agents 2 --episodes 10 --out FILE.npz
+    fisher evaluate --policy RUN --scenario 1 --agents 2 --episodes 20 [--seed 200000] [--out FILE.json]
     fisher reproduce fig6 --out DIR [--quick] [--backend local --workers 2 | --backend ray [--address ADDR]]
     fisher pipeline --scenario 1 --agents 2 --out RUN [--quick]
     fisher compare --scenario 4 --agents 2 --controllers apf,mpc,pursuit --episodes 5 --seed 0 --out DIR
@@ -244,17 +245,10 @@ def cmd_demos(args) -> int:
     return EXIT_OK
 
 
-def cmd_collect(args) -> int:
-    from fisher.data.dataset import load_dataset, record_dataset
-
-    out = Path(args.out)
-    if out.suffix != ".npz":
-        raise UsageError(f"--out {args.out!r}: a dataset file ending in .npz")
-    if not out.parent.is_dir():
-        raise UsageError(f"--out {args.out!r}: the folder {str(out.parent)!r} does not exist")
-    if out.exists():
-        raise UsageError(f"--out {args.out!r} exists; choose a new file (datasets are not overwritten)")
-    scenario = _check_scenario(args.scenario)
+def _check_learned_policy(args, scenario):
+    """(spec, policy, env) for ``--policy`` (a spec, or a bare run folder or policy file, read
+    as its own algorithm) in a sim2 env of ``--agents`` AUVs (randomised unless ``--nominal``);
+    a learned policy trained for another N or observation size is refused."""
     spec = args.policy.strip()
     if ":" not in spec and Path(spec).exists():  # a bare run folder or policy file: its own algorithm
         from fisher.learn.policy import load_policy
@@ -268,6 +262,67 @@ def cmd_collect(args) -> int:
     if meta is not None and (meta["n_agents"] != args.agents or meta["obs_dim"] != env.config.obs_dim(args.agents)):
         raise UsageError(f"--policy {args.policy!r}: trained for N = {meta['n_agents']} AUVs (observation size "
                          f"{meta['obs_dim']}), the env has N = {args.agents} (size {env.config.obs_dim(args.agents)})")
+    return spec, policy, env
+
+
+def cmd_evaluate(args) -> int:
+    import json
+
+    import numpy as np
+
+    from fisher.learn.evaluate import NormalisedReward, episode_outcomes, random_returns
+
+    out = Path(args.out) if args.out else None
+    if out is not None and (out.suffix != ".json" or not out.parent.is_dir()):
+        raise UsageError(f"--out {args.out!r}: a .json file in an existing folder")
+    scenario = _check_scenario(args.scenario)
+    spec, policy, env = _check_learned_policy(args, scenario)
+    expert = _check_policy("--expert", args.expert, "sim2")
+    seeds = range(args.seed, args.seed + args.episodes)
+    progress = not args.quiet
+    cfg = env.config
+    rand = random_returns(scenario, args.agents, cfg, seeds)
+    ref_out = episode_outcomes(expert, scenario, args.agents, cfg, seeds, progress, f"expert {args.expert}")
+    pol_out = episode_outcomes(policy, scenario, args.agents, cfg, seeds, progress, spec)
+    try:
+        ref = NormalisedReward(float(rand.mean()), float(np.mean([o["return"] for o in ref_out])))
+    except ValueError as e:
+        raise RunError(f"reference returns on seeds {seeds.start}..{seeds.stop - 1}: {e}") from None
+    score = ref([o["return"] for o in pol_out])
+    print(f"{spec} on {scenario.name}, N = {args.agents}, seeds {seeds.start}..{seeds.stop - 1} "
+          f"({'nominal' if args.nominal else 'randomised'} layouts)")
+    print(f"{'seed':>8} {'steps':>11} {'ending':<16} {'return':>9} {'expert':>9}")
+    for o, e in zip(pol_out, ref_out):
+        print(f"{o['seed']:>8} {o['steps']:>5}/{o['max_steps']:<5} {o['reason']:<16} {o['return']:>9.1f} "
+              f"{e['return']:>9.1f}")
+    ends = [o["reason"] for o in pol_out]
+    print(f"normalised reward {score:.3f} (return {np.mean([o['return'] for o in pol_out]):.1f}; random "
+          f"{ref.random:.1f}, expert {ref.expert:.1f}); endings: "
+          + ", ".join(f"{ends.count(e)} {e}" for e in sorted(set(ends))))
+    if out is not None:
+        from fisher.sim.record import atomic_write
+        doc = {"policy": spec, "scenario": scenario.name, "n_agents": args.agents, "seeds": [seeds.start, seeds.stop],
+               "randomize": not args.nominal, "expert": args.expert, "normalised_reward": score,
+               "random_return": ref.random, "expert_return": ref.expert, "episodes": pol_out,
+               "expert_episodes": ref_out}
+        with atomic_write(out, "--out") as f:
+            f.write((json.dumps(doc, indent=2) + "\n").encode())
+        print(f"wrote {out}")
+    return EXIT_OK
+
+
+def cmd_collect(args) -> int:
+    from fisher.data.dataset import load_dataset, record_dataset
+
+    out = Path(args.out)
+    if out.suffix != ".npz":
+        raise UsageError(f"--out {args.out!r}: a dataset file ending in .npz")
+    if not out.parent.is_dir():
+        raise UsageError(f"--out {args.out!r}: the folder {str(out.parent)!r} does not exist")
+    if out.exists():
+        raise UsageError(f"--out {args.out!r} exists; choose a new file (datasets are not overwritten)")
+    scenario = _check_scenario(args.scenario)
+    spec, policy, env = _check_learned_policy(args, scenario)
     seeds = range(args.seed, args.seed + args.episodes)
     try:
         # Rewritten after every episode, as fisher demos: an interrupt keeps the episodes done.
@@ -607,6 +662,20 @@ def build_parser() -> argparse.ArgumentParser:
     o.add_argument("--out", required=True, help="the dataset file to write (.npz; refused if it exists)")
     o.add_argument("--quiet", action="store_true")
     o.set_defaults(func=cmd_collect)
+    e = sub.add_parser("evaluate", help="normalised reward of a policy on held-out seeds, with how each episode "
+                                        "ended (random and expert returns measured on the same seeds)")
+    e.add_argument("--policy", required=True, help="a training run folder, a policy file, or a spec (madac:RUN)")
+    e.add_argument("--scenario", default="1", help=scen_help)
+    e.add_argument("--agents", type=_agents, default=2)
+    e.add_argument("--episodes", type=_episodes, default=20)
+    e.add_argument("--seed", type=_seed, default=200_000,
+                   help="first episode seed, episode k uses seed + k (default 200000: apart from training's "
+                        "evaluation seeds 100000+ and its episode seeds 1000000+)")
+    e.add_argument("--expert", default="apf", help="the reference expert (default apf, as the demonstrations)")
+    e.add_argument("--nominal", action="store_true", help="the nominal layout (default: randomised, as in training)")
+    e.add_argument("--out", help="also write the result as JSON to this file")
+    e.add_argument("--quiet", action="store_true")
+    e.set_defaults(func=cmd_evaluate)
     m = sub.add_parser("compare", help="run several controllers in sim2 on the same seeds; Table II-style metrics")
     m.add_argument("--scenario", default="4", help=scen_help)
     m.add_argument("--agents", type=_agents, default=2)

@@ -54,3 +54,48 @@ def test_collect_refuses_bad_input_before_writing(run_folder, tmp_path, capsys):
     assert main(["collect", "--policy", f"madac:{run_folder}", "--out", str(tmp_path / "d.npz")]) == 2
     assert "not madac" in capsys.readouterr().err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["taken.npz"]
+
+
+def test_evaluate_reports_each_episode_against_the_expert_on_the_same_seeds(run_folder, tmp_path, capsys):
+    import json
+
+    from fisher.learn.evaluate import policy_returns
+    from fisher.policies import make_policy
+    from fisher.sim.config import config_with_overrides
+
+    out = tmp_path / "eval.json"
+    assert main(["evaluate", "--policy", str(run_folder), "--agents", "2", "--episodes", "2", "--seed", "11",
+                 "--out", str(out), "--quiet"]) == 0
+    doc = json.loads(out.read_text())
+    assert [e["seed"] for e in doc["episodes"]] == [11, 12] == [e["seed"] for e in doc["expert_episodes"]]
+    for e in doc["episodes"]:
+        assert (e["reason"] == "time_limit") == (e["steps"] == e["max_steps"])
+    mean = np.mean([e["return"] for e in doc["episodes"]])
+    assert doc["normalised_reward"] == pytest.approx((mean - doc["random_return"])
+                                                     / (doc["expert_return"] - doc["random_return"]))
+    # The expert's returns are those of the same seeds in the same (randomised) layouts.
+    cfg = config_with_overrides("sim2", {"randomize": True})
+    expected = policy_returns(make_policy("apf"), "1", 2, cfg, [11, 12])
+    np.testing.assert_allclose([e["return"] for e in doc["expert_episodes"]], expected)
+    assert "normalised reward" in capsys.readouterr().out
+    for extra, message in [(["--agents", "3"], "N = 2"), (["--out", str(tmp_path / "x.txt")], ".json"),
+                           (["--expert", "nope"], "--expert")]:
+        assert main(["evaluate", "--policy", str(run_folder), "--episodes", "1", *extra]) == 2, extra
+        assert message in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["eval.json"]
+
+
+def test_training_keeps_the_policy_of_its_best_evaluation(tmp_path):
+    from fisher.learn.checkpoint import load_checkpoint
+    from fisher.learn.policy import load_policy
+
+    cfg = TrainConfig(episodes=3, n_envs=1, warmup_steps=100, updates_per_step=1, eval_every=1, checkpoint_every=3,
+                      eval_episodes=1, randomize=False)
+    rows = train(SACCTDEConfig(SACConfig(hidden=16, batch_size=32)), cfg, None, tmp_path / "run",
+                 reference=NormalisedReward(random=-3000.0, expert=-50.0), progress=False)
+    scores = [r["normalised_reward"] for r in rows]
+    assert len(set(scores)) > 1  # the evaluations differ, so the choice matters
+    best = int(np.argmax(scores))
+    _, meta = load_checkpoint(tmp_path / "run" / "policy_best.safetensors", "policy")
+    assert meta["episodes"] == rows[best]["episode"] and meta["normalised_reward"] == scores[best]
+    assert load_policy(tmp_path / "run" / "policy_best.safetensors").meta["algorithm"] == "sac-ctde"

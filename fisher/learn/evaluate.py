@@ -96,15 +96,26 @@ def random_returns(scenario, n_agents: int, config, seeds, rng_seed: int = 0, re
     return batch_returns(act, scenario, n_agents, config, [s for s in seeds for _ in range(repeats)])
 
 
+def episode_outcomes(policy, scenario, n_agents: int, config, seeds, progress: bool = False,
+                     label: str = "") -> list[dict]:
+    """How each episode of any policy ends: one :func:`~fisher.data.rollout.rollout` per seed
+    in a TrackingEnv of ``config``; per episode a dict of ``seed``, ``steps``, ``max_steps``,
+    ``reason`` (the termination reason) and ``return`` (the horizon return)."""
+    from tqdm.auto import tqdm
+
+    env = TrackingEnv(scenario, n_agents, config)
+    out = []
+    for s in tqdm([int(s) for s in seeds], disable=not progress, desc=label or None, unit="episode"):
+        rec = rollout(env, policy, seed=s)
+        out.append({"seed": s, "steps": rec.n_steps, "max_steps": env.max_steps, "reason": rec.termination_reason,
+                    "return": record_return(rec, env.max_steps)})
+    return out
+
+
 def policy_returns(policy, scenario, n_agents: int, config, seeds) -> np.ndarray:
     """Returns (E,) of any policy (an expert through its own ``reset``/``act``), one
     :func:`~fisher.data.rollout.rollout` per seed in a TrackingEnv of ``config``."""
-    env = TrackingEnv(scenario, n_agents, config)
-    out = []
-    for s in seeds:
-        rec = rollout(env, policy, seed=int(s))
-        out.append(record_return(rec, env.max_steps))
-    return np.array(out)
+    return np.array([o["return"] for o in episode_outcomes(policy, scenario, n_agents, config, seeds)])
 
 
 def measure_reference(expert_policy, scenario, n_agents: int, config, seeds) -> "NormalisedReward":

@@ -20,7 +20,9 @@ Outputs in the run folder: ``log.csv``, ``curve.png``, ``checkpoint.safetensors`
 (everything the next steps depend on: weights, optimisers, both buffers, the
 environment's state, the RNG states, the log; written atomically every
 ``checkpoint_every`` episodes and at the end) and ``policy.safetensors``
-(the actors and scaler, what ``madac:RUN`` loads).  :func:`train` with
+(the actors and scaler, what ``madac:RUN`` loads) and ``policy_best.safetensors`` (the actors
+at the best evaluation so far, ``madac:RUN/policy_best.safetensors``; chosen on the
+evaluation seeds, so judge it on others: ``fisher evaluate``).  :func:`train` with
 ``resume=True`` continues from the checkpoint and reaches the same weights and
 log as an uninterrupted run (up to wall-clock times).
 """
@@ -58,6 +60,7 @@ from fisher.sim.names import REWARD_SETTINGS
 from fisher.sim.scenarios import get_scenario
 
 CHECKPOINT_FILE = "checkpoint.safetensors"
+BEST_POLICY_FILE = "policy_best.safetensors"  # the actors at the run's best evaluation so far
 CHECKPOINT_KIND = "training"
 LOG_FIELDS = ("episode", "env_steps", "updates", "wall_s", "normalised_reward", "eval_return", "disc_loss",
               "grad_penalty", "disc_accuracy", "disc_reward", "critic_loss", "actor_loss", "alpha", "env_reward")
@@ -306,16 +309,28 @@ class _Run:
         set_rng_state(self.warmup_rng, meta["rngs"]["warmup"])
         self.rows = list(meta["rows"])
 
+    def save_policy(self, path: Path) -> None:
+        nets = self.learner_cfg.ppo if isinstance(self.learner_cfg, GAILPPOConfig) else self.learner_cfg.sac
+        meta = {"algorithm": self.algorithm, "n_agents": self.cfg.n_agents, "obs_dim": self.env.obs_dim,
+                "hidden": nets.hidden, "layers": nets.layers, "scenario": self.cfg.scenario,
+                "reward_setting": self.cfg.reward_setting, "episodes": self.episodes, "seed": self.cfg.seed}
+        if self.rows:
+            meta["normalised_reward"] = self.rows[-1]["normalised_reward"]
+        save_policy(path, self.learner.actor, self.learner.scaler, meta)
+
+    def save_if_best(self, out: Path) -> None:
+        """After an evaluation: the actors become ``policy_best.safetensors`` if their normalised
+        reward is the highest of the run so far (the earliest of equals is kept)."""
+        scores = [r["normalised_reward"] for r in self.rows]
+        if scores and scores[-1] > max(scores[:-1], default=-np.inf):
+            self.save_policy(out / BEST_POLICY_FILE)
+
     def write_outputs(self, out: Path, checkpoint: bool) -> None:
         write_log(self.rows, out / "log.csv", LOG_FIELDS)
         setting = "" if self.algorithm != "sac-ctde" else f" ({self.cfg.reward_setting})"
         plot_curve(self.rows, out / "curve.png", f"{self.algorithm.upper()}{setting}, scenario {self.cfg.scenario}, "
                    f"N = {self.cfg.n_agents}, seed {self.cfg.seed}")
-        nets = self.learner_cfg.ppo if isinstance(self.learner_cfg, GAILPPOConfig) else self.learner_cfg.sac
-        save_policy(out / POLICY_FILE, self.learner.actor, self.learner.scaler,
-                    {"algorithm": self.algorithm, "n_agents": self.cfg.n_agents, "obs_dim": self.env.obs_dim,
-                     "hidden": nets.hidden, "layers": nets.layers, "scenario": self.cfg.scenario,
-                     "reward_setting": self.cfg.reward_setting, "episodes": self.episodes, "seed": self.cfg.seed})
+        self.save_policy(out / POLICY_FILE)
         if checkpoint:
             save_checkpoint(out / CHECKPOINT_FILE, *self.state())
 
@@ -418,6 +433,7 @@ def train(learner_cfg: LearnerConfig | None, cfg: TrainConfig | None, demos_path
         t0 = time.perf_counter()
         if run.episodes >= next_eval or finished:
             row = run.evaluate()
+            run.save_if_best(out)
             bar.set_postfix(norm_reward=f"{row['normalised_reward']:.2f}")
             next_eval = (run.episodes // cfg.eval_every + 1) * cfg.eval_every
         if run.episodes >= next_ckpt or finished:
