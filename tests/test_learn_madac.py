@@ -178,3 +178,19 @@ def test_maidac_trains_decentralised_discriminators_and_loads_as_maidac(constant
         make_policy(f"madac:{tmp_path / 'run'}")
     _, meta = load_checkpoint(tmp_path / "run" / "checkpoint.safetensors", "training")
     assert meta["algorithm"] == "maidac"
+
+
+def test_madac_with_centralised_critics_reads_the_team_and_survives_its_config(constant_demos, tmp_path):
+    from fisher.learn.train import config_from_json, config_to_json
+    learner, cfg = _quick(hidden=16, batch=32, episodes=2, eval_every=2, checkpoint_every=2)
+    learner = MADACConfig(sac=learner.sac, disc=learner.disc, critics="centralised")
+    train(learner, cfg, constant_demos, tmp_path / "run", reference=REFERENCE, progress=False)
+    arrays, meta = load_checkpoint(tmp_path / "run" / "checkpoint.safetensors", "training")
+    back, _ = config_from_json(meta["config"])
+    assert back.critics == "centralised"
+    obs_dim = meta["obs_dim"] + 1  # with the absorbing indicator
+    first = [k for k in arrays if k.startswith("learner/sac.critic.") and k.endswith("weight")][0]
+    assert arrays[first].shape[1] == 2 * (obs_dim + 2)  # both agents' (s, a)
+    assert config_to_json(back, cfg)["learner"]["critics"] == "centralised"
+    with pytest.raises(ValueError, match="critics"):
+        MADACConfig(critics="shared")

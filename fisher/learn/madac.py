@@ -1,7 +1,9 @@
 """MADAC: multi-agent discriminator-actor-critic (Algorithm 1, first stage of FISHER).
 
 Each AUV i has its own SAC actor and twin critics on its own observation s_i
-and action a_i (the agent-batched :class:`~fisher.learn.sac.SAC`).  The reward
+and action a_i (the agent-batched :class:`~fisher.learn.sac.SAC`; with
+``critics="centralised"``, not in the paper, the critics read the team's
+observations and actions as SAC+CTDE's do).  The reward
 is not the environment's: a discriminator D, trained to tell expert (s, a)
 from the replay buffer's, gives r = log D - log(1 - D).  Centralised D
 (MADAC): one D over the team's concatenated (s_1, a_1, ..., s_N, a_N), the
@@ -25,6 +27,9 @@ from torch import nn
 from fisher.learn.buffers import ObservationScaler
 from fisher.learn.discriminator import Discriminator, DiscriminatorConfig
 from fisher.learn.sac import SAC, SACConfig, act_team
+from fisher.learn.sac_ctde import CentralisedCriticSAC
+
+CRITICS = ("decentralised", "centralised")
 
 
 @dataclass(frozen=True)
@@ -34,10 +39,15 @@ class MADACConfig:
     sac: SACConfig = field(default_factory=SACConfig)
     disc: DiscriminatorConfig = field(default_factory=DiscriminatorConfig)
     disc_every: int = 1  # one discriminator step per this many SAC steps
+    # "decentralised": agent i's critics read (s_i, a_i), as Algorithm 1.  "centralised" (not
+    # in the paper): they read the team's (s, a), as SAC+CTDE's; the reward is the team's anyway.
+    critics: str = "decentralised"
 
     def __post_init__(self):
         if self.disc_every < 1:
             raise ValueError(f"MADACConfig.disc_every must be >= 1, got {self.disc_every}")
+        if self.critics not in CRITICS:
+            raise ValueError(f"MADACConfig.critics must be one of {CRITICS}, got {self.critics!r}")
 
 
 class MADAC(nn.Module):
@@ -47,7 +57,8 @@ class MADAC(nn.Module):
                  config: MADACConfig = MADACConfig()):
         super().__init__()
         self.config, self.n_agents, self.obs_dim, self.scaler = config, n_agents, obs_dim, scaler
-        self.sac = SAC(n_agents, obs_dim + 1, action_low, action_high, config.sac)  # + absorbing indicator
+        sac = CentralisedCriticSAC if config.critics == "centralised" else SAC
+        self.sac = sac(n_agents, obs_dim + 1, action_low, action_high, config.sac)  # + absorbing indicator
         self.disc = Discriminator(n_agents, obs_dim + 1, len(action_low), config.disc, gamma=config.sac.gamma)
         self.updates = 0
 
