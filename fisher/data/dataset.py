@@ -231,3 +231,12 @@ def record_dataset(env, policy, seeds, *, scenario: str, expert: str, randomize:
     if dataset is None:
         raise ValueError("seeds must hold at least one seed")
     return dataset
+
+
+def holds_episodes(path, episodes: int) -> bool:
+    """Whether the dataset file ``path`` exists and holds ``episodes`` episodes: a recording an
+    experiment can keep.  :func:`record_dataset` rewrites its file after every episode, so a
+    shorter file is an interrupted recording, to be made again."""
+    path = Path(path)
+    return path.is_file() and load_dataset(path).metadata["n_episodes"] == episodes
+

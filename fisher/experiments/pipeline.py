@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -61,17 +60,11 @@ class PipelineConfig:
         return 1 if self.quick else 3
 
 
-def _recorded(path: Path, episodes: int) -> bool:
-    """A dataset file that holds all ``episodes`` (recorders rewrite it after every episode)."""
-    from fisher.data.dataset import load_dataset
-    return path.is_file() and load_dataset(path).metadata["n_episodes"] == episodes
-
-
 def _record(path: Path, policy, spec: str, cfg: PipelineConfig, first_seed: int, episodes: int) -> None:
-    from fisher.data.dataset import record_dataset
+    from fisher.data.dataset import holds_episodes, record_dataset
     from fisher.policies import one_inference_thread
     from fisher.sim.env import make_env
-    if _recorded(path, episodes):
+    if holds_episodes(path, episodes):
         return
     one_inference_thread()
     env = make_env(cfg.scenario, cfg.n_agents, sim="sim2", randomize=True)
@@ -94,25 +87,15 @@ def _reference(out: Path, cfg: PipelineConfig, seeds) -> dict:
 
 
 def _maigdt(out: Path, cfg: PipelineConfig, reference: dict) -> None:
-    from fisher.learn.checkpoint import load_checkpoint
     from fisher.learn.evaluate import NormalisedReward
     from fisher.learn.maigdt import MAIGDTConfig, MAIGDTOfflineConfig
-    from fisher.learn.offline import CHECKPOINT_FILE, CHECKPOINT_KIND, OfflineConfig, train_offline
-    run = out / "maigdt"
-    if (run / CHECKPOINT_FILE).is_file():
-        _, meta = load_checkpoint(run / CHECKPOINT_FILE, CHECKPOINT_KIND)
-        if meta["counters"]["steps"] < meta["config"]["offline"]["steps"]:
-            train_offline(None, None, None, run, resume=True, progress=False)
-        return
-    if run.exists():
-        shutil.rmtree(run)
+    from fisher.learn.offline import OfflineConfig, train_offline_to_end
     model = MAIGDTConfig(embed=32, layers=1, context=8) if cfg.quick else MAIGDTConfig()
     learner = MAIGDTOfflineConfig(model=model, demo=str(out / "demos.npz"))
     every = 50 if cfg.quick else 1000
     offline = OfflineConfig(scenario=cfg.scenario, n_agents=cfg.n_agents, steps=cfg.maigdt_steps, seed=cfg.seed,
                             eval_every=every, checkpoint_every=every, eval_episodes=1 if cfg.quick else 5)
-    train_offline(learner, offline, [out / "offline.npz"], run, reference=NormalisedReward(**reference),
-                  progress=False)
+    train_offline_to_end(learner, offline, [out / "offline.npz"], out / "maigdt", NormalisedReward(**reference))
 
 
 def _evaluate(out: Path, cfg: PipelineConfig) -> dict[str, dict[str, float]]:

@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -111,21 +110,11 @@ def _configs(spec: RunSpec):
 
 def run_one(spec_doc: dict, run_dir: str, demos_path: str | None, reference: dict) -> list[dict]:
     """Train (or resume, or read back) one run; returns its evaluation rows with the spec's fields."""
-    from fisher.learn.checkpoint import load_checkpoint
     from fisher.learn.evaluate import NormalisedReward
-    from fisher.learn.train import CHECKPOINT_FILE, CHECKPOINT_KIND, train
+    from fisher.learn.train import train_to_end
     spec = RunSpec(**spec_doc)
-    out = Path(run_dir)
-    ckpt = out / CHECKPOINT_FILE
-    if ckpt.is_file():
-        _, meta = load_checkpoint(ckpt, CHECKPOINT_KIND)
-        done = meta["counters"]["episodes"] >= meta["config"]["train"]["episodes"]
-        rows = meta["rows"] if done else train(None, None, demos_path, out, resume=True, progress=False)
-    else:
-        if out.exists():  # started but stopped before its first checkpoint: nothing to keep
-            shutil.rmtree(out)
-        learner, cfg = _configs(spec)
-        rows = train(learner, cfg, demos_path, out, reference=NormalisedReward(**reference), progress=False)
+    learner, cfg = _configs(spec)
+    rows = train_to_end(learner, cfg, demos_path, run_dir, NormalisedReward(**reference))
     keep = {k: getattr(spec, k) for k in ("figure", "algorithm", "scenario", "n_agents", "seed", "n_demos")}
     return [dict(keep, **{k: r[k] for k in CSV_FIELDS if k in r}) for r in rows]
 

@@ -42,7 +42,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -227,12 +226,12 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None) -> Plan:
 def collect_one(source_dir: str, algorithm: str, data_doc: dict, path: str, episodes: int) -> str:
     """Record ``episodes`` deterministic episodes of a trained source policy as a dataset (skipped
     when ``path`` already holds them all)."""
-    from fisher.data.dataset import load_dataset, record_dataset
+    from fisher.data.dataset import holds_episodes, record_dataset
     from fisher.learn.policy import load_policy
     from fisher.sim.env import make_env
     d = DataSpec(**data_doc)
     p = Path(path)
-    if p.is_file() and load_dataset(p).metadata["n_episodes"] == episodes:
+    if holds_episodes(p, episodes):
         return path
     from fisher.policies import one_inference_thread
     env = make_env(d.scenario, d.n_agents, sim="sim2", randomize=True)
@@ -265,20 +264,11 @@ def _offline_configs(spec: OfflineSpec, quick: bool, demo_path: str | None):
 def offline_one(spec_doc: dict, quick: bool, run_dir: str, dataset_paths: list[str], demo_path: str | None,
                 reference: dict) -> list[dict]:
     """Train (or resume, or read back) one offline run; returns its log rows."""
-    from fisher.learn.checkpoint import load_checkpoint
     from fisher.learn.evaluate import NormalisedReward
-    from fisher.learn.offline import CHECKPOINT_FILE, CHECKPOINT_KIND, train_offline
+    from fisher.learn.offline import train_offline_to_end
     spec = OfflineSpec(**dict(spec_doc, data=tuple(DataSpec(**d) for d in spec_doc["data"])))
-    out = Path(run_dir)
-    if (out / CHECKPOINT_FILE).is_file():
-        _, meta = load_checkpoint(out / CHECKPOINT_FILE, CHECKPOINT_KIND)
-        if meta["counters"]["steps"] >= meta["config"]["offline"]["steps"]:
-            return meta["rows"]
-        return train_offline(None, None, None, out, resume=True, progress=False)
-    if out.exists():  # stopped before its first checkpoint: nothing to keep
-        shutil.rmtree(out)
     learner, cfg = _offline_configs(spec, quick, demo_path)
-    return train_offline(learner, cfg, dataset_paths, out, reference=NormalisedReward(**reference), progress=False)
+    return train_offline_to_end(learner, cfg, dataset_paths, run_dir, NormalisedReward(**reference))
 
 
 def winding_rad(record) -> float:

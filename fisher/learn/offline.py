@@ -46,6 +46,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import shutil
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -303,3 +304,20 @@ def train_offline(learner_cfg, cfg: OfflineConfig | None, dataset_paths, out,
         t0 = time.perf_counter()  # evaluation and checkpoints are not training time
     bar.close()
     return run.rows
+
+
+def train_offline_to_end(learner_cfg, cfg: OfflineConfig, dataset_paths, out, reference: NormalisedReward,
+                         progress: bool = False) -> list[dict]:
+    """What an experiment's task wants of an offline run folder: read back a finished run's
+    rows, resume an unfinished one from its checkpoint, or train a new one (a folder stopped
+    before its first checkpoint holds nothing to keep and is cleared first)."""
+    out = Path(out)
+    if (out / CHECKPOINT_FILE).is_file():
+        _, meta = load_checkpoint(out / CHECKPOINT_FILE, CHECKPOINT_KIND)
+        if meta["counters"]["steps"] >= meta["config"]["offline"]["steps"]:
+            return meta["rows"]
+        return train_offline(None, None, None, out, resume=True, progress=progress)
+    if out.exists():
+        shutil.rmtree(out)
+    return train_offline(learner_cfg, cfg, dataset_paths, out, reference=reference, progress=progress)
+

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import shutil
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -442,3 +443,20 @@ def train(learner_cfg: LearnerConfig | None, cfg: TrainConfig | None, demos_path
         t0 = time.perf_counter()  # evaluation and checkpoints are not training time
     bar.close()
     return run.rows
+
+
+def train_to_end(learner_cfg: LearnerConfig, cfg: TrainConfig, demos_path, out, reference: NormalisedReward,
+                 progress: bool = False) -> list[dict]:
+    """What an experiment's task wants of a run folder: read back a finished run's rows,
+    resume an unfinished one from its checkpoint, or train a new one (a folder stopped before
+    its first checkpoint holds nothing to keep and is cleared first)."""
+    out = Path(out)
+    if (out / CHECKPOINT_FILE).is_file():
+        _, meta = load_checkpoint(out / CHECKPOINT_FILE, CHECKPOINT_KIND)
+        if meta["counters"]["episodes"] >= meta["config"]["train"]["episodes"]:
+            return meta["rows"]
+        return train(None, None, demos_path, out, resume=True, progress=progress)
+    if out.exists():
+        shutil.rmtree(out)
+    return train(learner_cfg, cfg, demos_path, out, reference=reference, progress=progress)
+
