@@ -422,10 +422,12 @@ def cmd_train(args) -> int:
                           checkpoint_every=args.checkpoint_every, torch_threads=args.threads,
                           randomize=not args.nominal, bc_steps=args.bc_steps, reward_setting=args.reward_setting)
         learner = default_learner_config(args.algorithm, hidden=args.hidden)
-        if args.critics is not None:
-            if not hasattr(learner, "critics"):
-                raise ValueError(f"--critics: for madac and maidac, not {args.algorithm}")
-            learner = dataclasses.replace(learner, critics=args.critics)
+        for option, field, value in (("--critics", "critics", args.critics), ("--bc-weight", "bc_weight",
+                                                                               args.bc_weight)):
+            if value is not None:
+                if not hasattr(learner, field):
+                    raise ValueError(f"{option}: for madac and maidac, not {args.algorithm}")
+                learner = dataclasses.replace(learner, **{field: value})
         if args.grad_penalty is not None or args.disc_every is not None:
             if not hasattr(learner, "disc"):
                 raise ValueError(f"--grad-penalty and --disc-every set the discriminator; {args.algorithm} has none")
@@ -729,6 +731,9 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--critics", choices=("decentralised", "centralised"),
                    help="madac/maidac: agent i's critics read its own (s_i, a_i) (default, as the paper) or the "
                         "team's (s, a) (not in the paper)")
+    t.add_argument("--bc-weight", type=_float_in("--bc-weight", 0.0, 1e6),
+                   help="madac/maidac: behaviour cloning in the actor's loss, weight x mean|Q| x MSE to the expert's "
+                        "actions on expert states (TD3+BC's scaling; not in the paper; default 0)")
     t.add_argument("--reward-setting", choices=REWARD_SETTINGS, default="cooperative",
                    help="the environment's reward (what sac-ctde learns from; evaluation always uses cooperative)")
     t.add_argument("--bc-steps", type=_int_in("--bc-steps", 0, 10 ** 7), default=0,

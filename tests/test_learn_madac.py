@@ -194,3 +194,31 @@ def test_madac_with_centralised_critics_reads_the_team_and_survives_its_config(c
     assert config_to_json(back, cfg)["learner"]["critics"] == "centralised"
     with pytest.raises(ValueError, match="critics"):
         MADACConfig(critics="shared")
+
+
+def test_the_bc_term_pulls_the_actor_to_the_expert_within_madac_updates(constant_demos):
+    from fisher.learn.buffers import ObservationScaler, ReplayBuffer
+    from fisher.learn.madac import MADAC
+    ds = load_dataset(constant_demos)
+    obs = np.concatenate([r.extras["observations"] for r in ds.episodes])
+    expert = ReplayBuffer(20_000, 2, 12, [0.0, -1.0], [2.4, 1.0], seed=0)
+    expert.add_dataset(ds)
+    # Policy data: the expert's states with uniformly random actions, so that D and the critics
+    # have something to learn but no reason to prefer the expert's action.
+    replay = ReplayBuffer(20_000, 2, 12, [0.0, -1.0], [2.4, 1.0], seed=1)
+    replay.add_dataset(ds)
+    rng = np.random.default_rng(0)
+    replay.actions[:replay.size] = np.stack([rng.uniform(0, 2.4, replay.actions[:replay.size].shape[:-1]),
+                                             rng.uniform(-1, 1, replay.actions[:replay.size].shape[:-1])], -1)
+    errors = {}
+    for w in (0.0, 4.0):
+        torch.manual_seed(0)
+        learner = MADAC(2, 12, [0.0, -1.0], [2.4, 1.0], ObservationScaler.fit(obs),
+                        MADACConfig(sac=SACConfig(hidden=32, batch_size=64, lr=1e-3), bc_weight=w))
+        for _ in range(300):
+            out = learner.update(replay.sample(64), expert.sample(64))
+        assert ("actor_penalty" in out) == (w > 0)
+        errors[w] = np.median(np.abs(learner.act(obs[::7], deterministic=True) - EXPERT_ACTION))
+    assert errors[4.0] < 0.3 * errors[0.0], errors
+    with pytest.raises(ValueError, match="bc_weight"):
+        MADACConfig(bc_weight=-1.0)

@@ -42,10 +42,16 @@ class MADACConfig:
     # "decentralised": agent i's critics read (s_i, a_i), as Algorithm 1.  "centralised" (not
     # in the paper): they read the team's (s, a), as SAC+CTDE's; the reward is the team's anyway.
     critics: str = "decentralised"
+    # Behaviour cloning in the actor's loss (not in the paper): bc_weight * mean|Q| * the MSE of the
+    # actors' mean action to the expert's on the expert batch's real states (TD3+BC's scaling,
+    # whose weight 1 / 2.5 = 0.4).  0: off.
+    bc_weight: float = 0.0
 
     def __post_init__(self):
         if self.disc_every < 1:
             raise ValueError(f"MADACConfig.disc_every must be >= 1, got {self.disc_every}")
+        if not (self.bc_weight >= 0.0 and np.isfinite(self.bc_weight)):
+            raise ValueError(f"MADACConfig.bc_weight must be a finite number >= 0, got {self.bc_weight!r}")
         if self.critics not in CRITICS:
             raise ValueError(f"MADACConfig.critics must be one of {CRITICS}, got {self.critics!r}")
 
@@ -85,22 +91,32 @@ class MADAC(nn.Module):
         if self.updates % self.config.disc_every == 0:
             out = self.disc.update((batch["obs"], norm(batch["actions"])), (expert["obs"], norm(expert["actions"])))
         reward = self.disc.reward(batch["obs"], norm(batch["actions"]))
-        out.update(self.sac.update(batch, reward), disc_reward=reward.mean().item(),
+        penalty = None
+        if self.config.bc_weight > 0:
+            def penalty(q_scale):
+                # Per agent, as the actor loss (summed over agents): -Q_i + w |Q| MSE_i.
+                return self.config.bc_weight * q_scale * self.n_agents * self._bc_loss(expert)
+        out.update(self.sac.update(batch, reward, penalty), disc_reward=reward.mean().item(),
                    env_reward=batch["env_reward"].mean().item())
         self.updates += 1
         return out
+
+    def _bc_loss(self, expert: dict[str, torch.Tensor]) -> torch.Tensor:
+        """Squared error (normalised action units, summed over the action dimensions, averaged
+        over the agents' real rows) of the actors' mean action to the expert's, on a scaled expert batch."""
+        actor = self.sac.actor
+        real = 1.0 - expert["obs"][..., -1]  # absorbing self-loops carry a random action: skip them
+        _, _, mean = actor(expert["obs"])
+        err = (actor.normalise_action(mean) - actor.normalise_action(expert["actions"])).pow(2).sum(-1)
+        return (err * real).sum() / real.sum().clamp(min=1.0)
 
     def behaviour_cloning(self, expert_buffer, steps: int) -> float:
         """Warm start (optional, not in the paper): ``steps`` Adam steps of the actors' mean
         action towards the expert's (MSE in normalised action units) on the expert buffer's
         real states.  Returns the last loss."""
-        actor, loss = self.sac.actor, torch.zeros(())
+        loss = torch.zeros(())
         for _ in range(steps):
-            b = self._scaled(expert_buffer.sample(self.config.sac.batch_size))
-            real = 1.0 - b["obs"][..., -1]  # absorbing self-loops carry a random action: skip them
-            _, _, mean = actor(b["obs"])
-            err = (actor.normalise_action(mean) - actor.normalise_action(b["actions"])).pow(2).sum(-1)
-            loss = (err * real).sum() / real.sum().clamp(min=1.0)
+            loss = self._bc_loss(self._scaled(expert_buffer.sample(self.config.sac.batch_size)))
             self.sac.actor_opt.zero_grad(set_to_none=True)
             loss.backward()
             self.sac.actor_opt.step()

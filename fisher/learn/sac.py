@@ -78,8 +78,12 @@ class SAC(nn.Module):
         """What agent i's critic reads in agent i's actor loss: here its own fresh action."""
         return self.critic_input(obs, policy_actions)
 
-    def update(self, batch: dict[str, torch.Tensor], reward: torch.Tensor) -> dict[str, float]:
-        """One gradient step of every agent on ``batch`` (obs, actions, next_obs) with ``reward`` (N, B)."""
+    def update(self, batch: dict[str, torch.Tensor], reward: torch.Tensor,
+               actor_penalty=None) -> dict[str, float]:
+        """One gradient step of every agent on ``batch`` (obs, actions, next_obs) with ``reward`` (N, B).
+
+        ``actor_penalty(q_scale) -> tensor``, if given, is added to the actor's loss; ``q_scale``
+        is the batch's mean |Q| of the policy's actions, detached (MADAC's optional BC term)."""
         cfg = self.config
         obs, actions = batch["obs"], batch["actions"]
         alpha = self.log_alpha.exp().detach()[:, None]  # (N, 1)
@@ -95,8 +99,9 @@ class SAC(nn.Module):
         self.critic.requires_grad_(False)
         q_pi = self.critic(self.actor_critic_input(obs, actions, a)).min(dim=0).values
         actor_loss = (alpha * logp - q_pi).mean(dim=-1).sum()
+        penalty = actor_penalty(q_pi.detach().abs().mean()) if actor_penalty is not None else None
         self.actor_opt.zero_grad(set_to_none=True)
-        actor_loss.backward()
+        (actor_loss if penalty is None else actor_loss + penalty).backward()
         self.critic.requires_grad_(True)
         self.actor_opt.step()
 
@@ -109,6 +114,8 @@ class SAC(nn.Module):
         # Polyak averaging of the target critics, one fused call over all tensors.
         with torch.no_grad():
             torch._foreach_lerp_(list(self.critic_target.parameters()), list(self.critic.parameters()), cfg.tau)
+        if penalty is not None:
+            extra["actor_penalty"] = penalty.item() / self.n_agents
         return {"critic_loss": critic_loss.item() / self.n_agents, "actor_loss": actor_loss.item() / self.n_agents,
                 "alpha": float(alpha.mean()), "q_mean": q.mean().item(), **extra}
 
