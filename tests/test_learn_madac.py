@@ -135,6 +135,9 @@ def test_cli_train_refuses_bad_input_before_any_work(constant_demos, tmp_path, c
         (["train", "madac", "--out", str(tmp_path / "c")], "--demos"),
         (["train", "sac-ctde", "--demos", str(constant_demos), "--out", str(tmp_path / "e")], "--demos"),
         (["train", "sac-ctde", "--bc-steps", "10", "--out", str(tmp_path / "f")], "--bc-steps"),
+        (["train", "sac-ctde", "--bc-weight", "0.4", "--out", str(tmp_path / "g")], "--bc-weight"),
+        (["train", "gail-ppo", "--demos", str(constant_demos), "--critics", "centralised", "--out",
+          str(tmp_path / "h")], "--critics"),
         (["simulate", "--policy", f"madac:{tmp_path / 'nothing'}", "--out", str(tmp_path / "d")], "madac"),
     ]
     for argv, message in cases:
