@@ -5,7 +5,8 @@ expert (s, a); replay (s, a); replay states with the actor's mean and with a fre
 sampled action; expert states with the actor's mean; absorbing replay rows.  If the
 replay states score low whatever the action, D separates by the states the policy
 visits (not by its exploration noise).  Also the actor's mean against the expert's
-action at expert states (RMS, normalised action units in [-1, 1]).
+action at expert states (RMS, normalised action units in [-1, 1]), and D's reward and
+the critics' Q against the commanded speed, on replay and expert states.
 """
 import sys
 from pathlib import Path
@@ -49,6 +50,18 @@ def main(run: str) -> None:
                       f"median {r.median().item():6.2f}")
         err = (norm(mean_e) - norm(eb["actions"]))[:, real_e].reshape(-1, 2)
         print("  actor mean - expert action at expert states, RMS [v, w]:", err.pow(2).mean(0).sqrt().numpy().round(3))
+        # What the actor is pulled towards in speed: D's reward and the critics' min Q with every
+        # agent's commanded speed set to v (turn rate: the actor's), on both kinds of states.
+        for label, b, real, mean in (("replay", pb, real_p, mean_p), ("expert", eb, real_e, mean_e)):
+            obs = b["obs"][:, real]
+            print(f"  {label} states: data speed {b['actions'][:, real][..., 0].mean().item():.2f} m/s, "
+                  f"actor mean speed {mean[:, real][..., 0].mean().item():.2f} m/s")
+            for v in (0.0, 0.6, 1.2, 1.8, 2.4):
+                a = mean[:, real].clone()
+                a[..., 0] = v
+                q = learner.sac.critic(learner.sac.critic_input(obs, a)).min(0).values.mean().item()
+                print(f"    speed {v:.1f} m/s: D reward {learner.disc.reward(obs, norm(a)).mean().item():7.2f}, "
+                      f"Q {q:8.2f}")
 
 
 if __name__ == "__main__":
