@@ -29,6 +29,7 @@ import sys
 from pathlib import Path
 
 from fisher.learn.names import ALGORITHMS as TRAIN_ALGORITHMS
+from fisher.learn.names import CRITICS
 from fisher.learn.names import OFFLINE as OFFLINE_ALGORITHMS
 from fisher.experiments.names import EXPERIMENTS as REPRODUCIBLE
 from fisher.experiments.names import STAGE2
@@ -728,7 +729,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="discriminator gradient-penalty factor (default: the paper's 1.0)")
     t.add_argument("--disc-every", type=_int_in("--disc-every", 1, 1001),
                    help="madac/maidac: one discriminator step per this many SAC steps (default 1)")
-    t.add_argument("--critics", choices=("decentralised", "centralised"),
+    t.add_argument("--critics", choices=CRITICS,
                    help="madac/maidac: agent i's critics read its own (s_i, a_i) (default, as the paper) or the "
                         "team's (s, a) (not in the paper)")
     t.add_argument("--bc-weight", type=_float_in("--bc-weight", 0.0, 1e6),

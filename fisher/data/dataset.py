@@ -239,4 +239,3 @@ def holds_episodes(path, episodes: int) -> bool:
     shorter file is an interrupted recording, to be made again."""
     path = Path(path)
     return path.is_file() and load_dataset(path).metadata["n_episodes"] == episodes
-

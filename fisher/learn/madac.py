@@ -27,9 +27,8 @@ from torch import nn
 from fisher.learn.buffers import ObservationScaler
 from fisher.learn.discriminator import Discriminator, DiscriminatorConfig
 from fisher.learn.sac import SAC, SACConfig, act_team
+from fisher.learn.names import CRITICS
 from fisher.learn.sac_ctde import CentralisedCriticSAC
-
-CRITICS = ("decentralised", "centralised")
 
 
 @dataclass(frozen=True)

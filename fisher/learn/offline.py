@@ -320,4 +320,3 @@ def train_offline_to_end(learner_cfg, cfg: OfflineConfig, dataset_paths, out, re
     if out.exists():
         shutil.rmtree(out)
     return train_offline(learner_cfg, cfg, dataset_paths, out, reference=reference, progress=progress)
-

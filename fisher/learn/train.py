@@ -459,4 +459,3 @@ def train_to_end(learner_cfg: LearnerConfig, cfg: TrainConfig, demos_path, out, 
     if out.exists():
         shutil.rmtree(out)
     return train(learner_cfg, cfg, demos_path, out, reference=reference, progress=progress)
-
