@@ -33,6 +33,7 @@ from fisher.learn.names import CRITICS
 from fisher.learn.names import OFFLINE as OFFLINE_ALGORITHMS
 from fisher.experiments.names import EXPERIMENTS as REPRODUCIBLE
 from fisher.experiments.names import STAGE2
+from fisher.learn.runfiles import MAX_RUN_SEED
 from fisher.sim.batch import MAX_SEED
 from fisher.sim.names import REWARD_SETTINGS, SIMS
 
@@ -63,6 +64,7 @@ def _int_in(option: str, low: int, high: int):
 
 _agents = _int_in("--agents", 2, 65)
 _seed = _int_in("--seed", 0, MAX_SEED // 2)  # room for the seeds of the following episodes
+_run_seed = _int_in("--seed", 0, MAX_RUN_SEED + 1)  # a training run's seed (its env seeds: learn.runfiles)
 _episodes = _int_in("--episodes", 1, 100_001)
 
 
@@ -383,14 +385,67 @@ def cmd_compare(args) -> int:
     return EXIT_OK
 
 
+# What `fisher train` reads for each learner, besides _TRAIN_COMMON: any other option given is
+# refused, so that no flag goes silently unused (e.g. --grad-penalty for dt).
+_TRAIN_COMMON = ("scenario", "agents", "seed", "out", "eval_every", "eval_episodes", "checkpoint_every", "threads",
+                 "nominal")
+_ONLINE = ("episodes", "n_envs", "updates_per_step", "warmup_steps", "hidden")
+_IMITATION = _ONLINE + ("demos", "grad_penalty", "disc_every", "critics", "bc_weight", "bc_steps")
+TRAIN_OPTIONS = {
+    "madac": _IMITATION, "maidac": _IMITATION,
+    "sac-ctde": _ONLINE + ("reward_setting",),
+    "gail-ppo": ("episodes", "n_envs", "hidden", "demos", "grad_penalty"),  # PPO: no warm-up, one update per iteration
+    "cql": ("dataset", "steps", "hidden"), "dt": ("dataset", "steps"), "maigdt": ("dataset", "steps", "demo"),
+}
+TRAIN_DEFAULTS = {"scenario": "1", "agents": 2, "episodes": 120, "seed": 0, "n_envs": 4, "updates_per_step": 2,
+                  "warmup_steps": 2000, "eval_episodes": 5, "threads": 1, "hidden": 128,
+                  "reward_setting": "cooperative", "bc_steps": 0}
+
+
+def _flag(dest: str) -> str:
+    return "--" + dest.replace("_", "-")
+
+
+def _check_train_options(args) -> None:
+    """Refuse options the learner (or a resumed run) does not read, then fill in the defaults."""
+    known = set(_TRAIN_COMMON).union(*TRAIN_OPTIONS.values())
+    given = sorted((d for d in known if getattr(args, d) not in (None, False)), key=_flag)
+    if args.resume:
+        data = [d for d in ("demos", "dataset") if d in TRAIN_OPTIONS[args.algorithm]]  # the run's data, moved
+        extra = [d for d in given if d not in data]
+        if extra:
+            raise UsageError(f"{', '.join(map(_flag, extra))}: a resumed run keeps the settings it was started with "
+                             f"(its config.json); give only --resume RUN [{' '.join(_flag(d) + ' FILE' for d in data)}"
+                             " if moved] [--quiet]")
+    else:
+        allowed = set(_TRAIN_COMMON) | set(TRAIN_OPTIONS[args.algorithm])
+        extra = [d for d in given if d not in allowed]
+        if extra:
+            own = ", ".join(_flag(d) for d in TRAIN_OPTIONS[args.algorithm])
+            raise UsageError(f"{', '.join(map(_flag, extra))}: not an option of {args.algorithm} (its own: {own}; "
+                             "and the options every run takes)")
+    for dest, value in TRAIN_DEFAULTS.items():
+        if getattr(args, dest) is None:
+            setattr(args, dest, value)
+
+
+def _check_eval_checkpoint(args, eval_default: int, checkpoint_from: int) -> None:
+    """--eval-every and --checkpoint-every: defaults, and checkpoints on evaluation points."""
+    if args.eval_every is None:
+        args.eval_every = eval_default
+    if args.checkpoint_every is None:  # the first multiple of --eval-every from the default interval
+        args.checkpoint_every = -(-checkpoint_from // args.eval_every) * args.eval_every
+    elif args.checkpoint_every % args.eval_every:
+        raise UsageError(f"--checkpoint-every ({args.checkpoint_every}) must be a multiple of --eval-every "
+                         f"({args.eval_every}): checkpoints fall on evaluations")
+
+
 def cmd_train(args) -> int:
+    _check_train_options(args)
     if args.algorithm in OFFLINE_ALGORITHMS:
         return cmd_train_offline(args)
-    if args.dataset or args.steps is not None:
-        raise UsageError(f"--dataset and --steps are for the offline learners {OFFLINE_ALGORITHMS}; "
-                         f"{args.algorithm} trains online (--demos, --episodes)")
-    args.eval_every = 10 if args.eval_every is None else args.eval_every  # episodes
-    args.checkpoint_every = 10 if args.checkpoint_every is None else args.checkpoint_every
+    if not args.resume:
+        _check_eval_checkpoint(args, 10, 10)  # episodes
     from fisher.learn.evaluate import measure_reference
     from fisher.learn.train import (CHECKPOINT_FILE, TrainConfig, check_demos, default_learner_config, needs_demos,
                                     resume_info, train)
@@ -405,10 +460,6 @@ def cmd_train(args) -> int:
     if not args.out or (imitation and not args.demos):
         raise UsageError(f"a new {args.algorithm} run needs " + ("--demos DATASET and " if imitation else "")
                          + "--out RUN (or --resume RUN)")
-    if args.demos and not imitation:
-        raise UsageError(f"--demos: {args.algorithm} learns from the environment's reward, not from demonstrations")
-    if args.bc_steps and args.algorithm not in ("madac", "maidac"):
-        raise UsageError(f"--bc-steps: the behaviour-cloning warm start is for madac and maidac, not {args.algorithm}")
     out = _check_out(args.out)
     if out.exists() and any(out.iterdir()):
         raise UsageError(f"--out {args.out!r} exists and is not empty; continue it with --resume {args.out}, "
@@ -423,22 +474,14 @@ def cmd_train(args) -> int:
                           checkpoint_every=args.checkpoint_every, torch_threads=args.threads,
                           randomize=not args.nominal, bc_steps=args.bc_steps, reward_setting=args.reward_setting)
         learner = default_learner_config(args.algorithm, hidden=args.hidden)
-        for option, field, value in (("--critics", "critics", args.critics), ("--bc-weight", "bc_weight",
-                                                                               args.bc_weight)):
+        # _check_train_options let through only the options this learner's config has.
+        for field, value in (("critics", args.critics), ("bc_weight", args.bc_weight),
+                             ("disc_every", args.disc_every)):
             if value is not None:
-                if not hasattr(learner, field):
-                    raise ValueError(f"{option}: for madac and maidac, not {args.algorithm}")
                 learner = dataclasses.replace(learner, **{field: value})
-        if args.grad_penalty is not None or args.disc_every is not None:
-            if not hasattr(learner, "disc"):
-                raise ValueError(f"--grad-penalty and --disc-every set the discriminator; {args.algorithm} has none")
-            disc = learner.disc if args.grad_penalty is None else dataclasses.replace(
-                learner.disc, gradient_penalty=args.grad_penalty)
-            learner = dataclasses.replace(learner, disc=disc)
-            if args.disc_every is not None:
-                if not hasattr(learner, "disc_every"):
-                    raise ValueError(f"--disc-every: {args.algorithm} updates its discriminator per PPO iteration")
-                learner = dataclasses.replace(learner, disc_every=args.disc_every)
+        if args.grad_penalty is not None:
+            learner = dataclasses.replace(learner, disc=dataclasses.replace(learner.disc,
+                                                                            gradient_penalty=args.grad_penalty))
     except (ValueError, OSError) as e:
         raise UsageError(f"{e}") from None
     if demos is not None:
@@ -478,11 +521,6 @@ def cmd_train_offline(args) -> int:
     """``fisher train cql|dt|maigdt --dataset FILE ...``: an offline learner on fixed datasets (learn.offline)."""
     from fisher.learn import offline
 
-    if args.demos or args.bc_steps:
-        raise UsageError(f"--demos / --bc-steps: {args.algorithm} learns offline from --dataset FILE")
-    if args.demo and (args.algorithm != "maigdt" or args.resume):
-        raise UsageError("--demo FILE conditions a new maigdt run's evaluation (a resumed run keeps its own); "
-                         f"not for {'--resume' if args.resume else args.algorithm}")
     if args.resume:
         run, meta = _check_resume(args, offline.CHECKPOINT_FILE, offline.resume_info)
         done, total = meta["counters"]["steps"], meta["config"]["offline"]["steps"]
@@ -492,6 +530,7 @@ def cmd_train_offline(args) -> int:
     if not args.out or not args.dataset:
         raise UsageError(f"a new {args.algorithm} run needs --dataset FILE (one or more) and --out RUN "
                          "(or --resume RUN)")
+    _check_eval_checkpoint(args, 1000, 5000)  # gradient steps
     out = _check_out(args.out)
     if out.exists() and any(out.iterdir()):
         raise UsageError(f"--out {args.out!r} exists and is not empty; continue it with --resume {args.out}, "
@@ -501,9 +540,8 @@ def cmd_train_offline(args) -> int:
     try:
         cfg = offline.OfflineConfig(
             scenario=scenario.name, n_agents=args.agents, seed=args.seed, eval_episodes=args.eval_episodes,
-            torch_threads=args.threads, randomize=not args.nominal,
-            **{k: v for k, v in (("steps", args.steps), ("eval_every", args.eval_every),
-                                 ("checkpoint_every", args.checkpoint_every)) if v is not None})
+            torch_threads=args.threads, randomize=not args.nominal, eval_every=args.eval_every,
+            checkpoint_every=args.checkpoint_every, **({} if args.steps is None else {"steps": args.steps}))
         from fisher.learn.sac import SACConfig
         kw = {"cql": {"sac": SACConfig(hidden=args.hidden)}, "maigdt": {"demo": args.demo}}.get(args.algorithm, {})
         learner = offline.default_offline_config(args.algorithm, **kw)
@@ -549,7 +587,8 @@ def _report_offline(rows, out: Path) -> int:
 
 def cmd_reproduce(args) -> int:
     from fisher.experiments.backends import check_backend
-    from fisher.experiments.reproduce import plan, reproduce
+    from fisher.experiments.folder import check_folder
+    from fisher.experiments.reproduce import folder_settings, plan, reproduce
 
     if args.figure in STAGE2:
         return _reproduce_stage2(args)
@@ -557,6 +596,7 @@ def cmd_reproduce(args) -> int:
     try:
         specs = plan(args.figure, args.quick, args.agents, args.seeds, args.episodes, args.bc_steps, args.algorithms)
         check_backend(args.backend, args.workers, args.address)
+        check_folder(out, folder_settings(args.quick, args.episodes, args.bc_steps))
     except ValueError as e:
         raise UsageError(f"{e}") from None
     print(f"{args.figure}: {len(specs)} runs on the {args.backend} backend"
@@ -577,7 +617,9 @@ def cmd_reproduce(args) -> int:
 
 def _reproduce_stage2(args) -> int:
     from fisher.experiments.backends import check_backend
-    from fisher.experiments.stage2 import plan, run_experiment
+    from fisher.experiments.folder import check_folder
+    from fisher.experiments.reproduce import folder_settings
+    from fisher.experiments.stage2 import plan, run_experiment, source_episodes
 
     out = _check_out(args.out)
     stage1_only = [opt for opt, v in (("--algorithms", args.algorithms), ("--episodes", args.episodes),
@@ -588,6 +630,7 @@ def _reproduce_stage2(args) -> int:
     try:
         p = plan(args.figure, args.quick, args.agents, args.seeds)
         check_backend(args.backend, args.workers, args.address)
+        check_folder(out, folder_settings(args.quick, source_episodes(args.quick)))
     except ValueError as e:
         raise UsageError(f"{e}") from None
     print(f"{args.figure}: {len(p.sources)} source runs, {len(p.datasets)} datasets, {len(p.offline)} offline runs, "
@@ -613,6 +656,11 @@ def cmd_pipeline(args) -> int:
                          "2-cw, 2-ccw); evaluate G1/G2 with fisher compare")
     cfg = PipelineConfig(scenario=scenario.name, n_agents=args.agents, seed=args.seed, quick=args.quick,
                          bc_steps=args.bc_steps)
+    from fisher.experiments.folder import check_folder
+    try:
+        check_folder(out, cfg.folder_settings())
+    except ValueError as e:
+        raise UsageError(f"{e}") from None
     print(f"pipeline, scenario {scenario.name}, N = {args.agents}, seed {args.seed}{' (quick)' if args.quick else ''}: "
           f"{out} (an interrupted pipeline continues where it stopped)")
     _make_out(out)
@@ -702,28 +750,32 @@ def build_parser() -> argparse.ArgumentParser:
                    help="offline learners: a dataset (fisher collect / fisher demos) with the run's N; repeatable")
     t.add_argument("--steps", type=_int_in("--steps", 1, 10 ** 9),
                    help="offline learners: gradient steps (default 20000)")
-    t.add_argument("--scenario", default="1", help=scen_help)
-    t.add_argument("--agents", type=_agents, default=2)
+    # Defaults of None: an option given is told from one left out (TRAIN_OPTIONS, TRAIN_DEFAULTS).
+    t.add_argument("--scenario", help=scen_help + " (default 1)")
+    t.add_argument("--agents", type=_agents, help="N (default 2)")
     t.add_argument("--demos", help="dataset written by `fisher demos` (same scenario and N)")
     t.add_argument("--demo", metavar="FILE",
                    help="maigdt: a `fisher demos` dataset of --scenario whose first episode conditions evaluation "
                         "(default: the first episode of the first --dataset of that scenario)")
-    t.add_argument("--episodes", type=_episodes, default=120, help="training episodes (finished env episodes)")
-    t.add_argument("--seed", type=_seed, default=0)
+    t.add_argument("--episodes", type=_episodes, help="training episodes (finished env episodes; default 120)")
+    t.add_argument("--seed", type=_run_seed, help="default 0")
     t.add_argument("--out", help="new run folder (refused if it exists and is not empty)")
-    t.add_argument("--resume", metavar="RUN", help="continue the run in this folder from its checkpoint")
-    t.add_argument("--n-envs", type=_int_in("--n-envs", 1, 1025), default=4, help="episodes stepped in parallel")
-    t.add_argument("--updates-per-step", type=_int_in("--updates-per-step", 0, 65), default=2,
-                   help="learner updates per batch step (update-to-data ratio = this / n-envs)")
-    t.add_argument("--warmup-steps", type=_int_in("--warmup-steps", 0, 10 ** 7), default=2000)
+    t.add_argument("--resume", metavar="RUN", help="continue the run in this folder from its checkpoint, "
+                                                   "with the settings it was started with")
+    t.add_argument("--n-envs", type=_int_in("--n-envs", 1, 1025), help="episodes stepped in parallel (default 4)")
+    t.add_argument("--updates-per-step", type=_int_in("--updates-per-step", 0, 65),
+                   help="learner updates per batch step (update-to-data ratio = this / n-envs; default 2)")
+    t.add_argument("--warmup-steps", type=_int_in("--warmup-steps", 0, 10 ** 7),
+                   help="transitions of uniformly random actions first (default 2000)")
     t.add_argument("--eval-every", type=_int_in("--eval-every", 1, 10 ** 6),
                    help="episodes between evaluations (default 10; offline: gradient steps, default 1000)")
-    t.add_argument("--eval-episodes", type=_int_in("--eval-episodes", 1, 1001), default=5)
+    t.add_argument("--eval-episodes", type=_int_in("--eval-episodes", 1, 1001),
+                   help="evaluation layouts (default 5)")
     t.add_argument("--checkpoint-every", type=_int_in("--checkpoint-every", 1, 10 ** 6),
-                   help="episodes between checkpoints, a multiple of --eval-every (default 10; offline: "
-                        "gradient steps, default 5000)")
-    t.add_argument("--threads", type=_int_in("--threads", 1, 65), default=1, help="torch threads")
-    t.add_argument("--hidden", type=_int_in("--hidden", 8, 4097), default=128, help="hidden units of every MLP")
+                   help="episodes between checkpoints, a multiple of --eval-every (default: the first multiple "
+                        "from 10; offline: gradient steps, from 5000)")
+    t.add_argument("--threads", type=_int_in("--threads", 1, 65), help="torch threads (default 1)")
+    t.add_argument("--hidden", type=_int_in("--hidden", 8, 4097), help="hidden units of every MLP (default 128)")
     t.add_argument("--nominal", action="store_true", help="train on the nominal layout (default: randomised)")
     t.add_argument("--grad-penalty", type=_float_in("--grad-penalty", 0.0, 1e6),
                    help="discriminator gradient-penalty factor (default: the paper's 1.0)")
@@ -735,10 +787,12 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--bc-weight", type=_float_in("--bc-weight", 0.0, 1e6),
                    help="madac/maidac: behaviour cloning in the actor's loss, weight x mean|Q| x MSE to the expert's "
                         "actions on expert states (TD3+BC's scaling; not in the paper; default 0)")
-    t.add_argument("--reward-setting", choices=REWARD_SETTINGS, default="cooperative",
-                   help="the environment's reward (what sac-ctde learns from; evaluation always uses cooperative)")
-    t.add_argument("--bc-steps", type=_int_in("--bc-steps", 0, 10 ** 7), default=0,
-                   help="behaviour-cloning warm start of the actors, in gradient steps (not in the paper; default 0)")
+    t.add_argument("--reward-setting", choices=REWARD_SETTINGS,
+                   help="sac-ctde: the environment's reward it learns from (default cooperative; evaluation always "
+                        "uses cooperative)")
+    t.add_argument("--bc-steps", type=_int_in("--bc-steps", 0, 10 ** 7),
+                   help="madac/maidac: behaviour-cloning warm start of the actors, in gradient steps (not in the "
+                        "paper; default 0)")
     t.add_argument("--quiet", action="store_true")
     t.set_defaults(func=cmd_train)
     r = sub.add_parser("reproduce", help="run one of the paper's experiments (fig6, fig7, fig8, fig9, table2, "
@@ -765,7 +819,7 @@ def build_parser() -> argparse.ArgumentParser:
     q = sub.add_parser("pipeline", help="FISHER end to end: demos -> MADAC -> offline dataset -> MAIGDT -> evaluation")
     q.add_argument("--scenario", default="1", help="1-5, 2-cw, 2-ccw")
     q.add_argument("--agents", type=_agents, default=2)
-    q.add_argument("--seed", type=_seed, default=0)
+    q.add_argument("--seed", type=_run_seed, default=0)
     q.add_argument("--out", required=True, help="pipeline folder (an existing one is continued)")
     q.add_argument("--quick", action="store_true", help="tiny budgets at every stage (minutes)")
     q.add_argument("--bc-steps", type=_int_in("--bc-steps", 0, 10 ** 7), default=0,

@@ -213,6 +213,19 @@ def check_fits(dataset: Dataset, n_agents: int, obs_dim: int, sim: str = "sim2",
                          f"needed: {n_agents} AUVs, size {obs_dim}, {sim}")
 
 
+def check_held_out(dataset: Dataset, scenario: str, seeds, what: str = "dataset") -> None:
+    """ValueError if an episode of ``dataset`` in ``scenario`` was recorded on one of the evaluation
+    ``seeds``: a seed fixes the layout, so a learner would be evaluated on layouts it trained on."""
+    from fisher.sim.scenarios import get_scenario
+    if get_scenario(dataset.metadata["scenario"]).name != get_scenario(scenario).name:
+        return
+    held = {int(s) for s in seeds}
+    hits = sorted({int(rec.seed) for rec in dataset.episodes} & held)
+    if hits:
+        raise ValueError(f"{what}: episodes recorded on evaluation seeds {hits[:5]}{' ...' if len(hits) > 5 else ''} "
+                         f"(the run evaluates on seeds {min(held)}..{max(held)}); record it on other seeds")
+
+
 def record_dataset(env, policy, seeds, *, scenario: str, expert: str, randomize: bool,
                    path=None, progress: bool = True) -> Dataset:
     """Roll ``policy`` out once per seed in ``env`` and collect a Dataset.

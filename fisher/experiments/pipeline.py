@@ -16,6 +16,8 @@ Resumable stage by stage: a finished stage (its file complete, its run at
 its budget) is not redone; an interrupted training stage resumes from its
 checkpoint; an interrupted recording is recorded again.  The reference
 returns of the normalised reward are measured once (``reference.json``).
+The folder is stamped with the config (``experiment.json``): a call with
+another one (e.g. the full budgets on a ``--quick`` folder) is refused.
 """
 from __future__ import annotations
 
@@ -24,6 +26,7 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
+from fisher.experiments.folder import stamp_folder
 from fisher.experiments.reproduce import RunSpec, run_one
 
 STAGES = ("demos", "madac", "collect", "maigdt", "evaluate")
@@ -38,6 +41,10 @@ class PipelineConfig:
     seed: int = 0
     quick: bool = False
     bc_steps: int = 0  # MADAC's behaviour-cloning warm start (not in the paper)
+
+    def folder_settings(self) -> dict:
+        """What decides every stage's output (:mod:`fisher.experiments.folder`)."""
+        return {"pipeline": dataclasses.asdict(self)}
 
     @property
     def n_demos(self) -> int:
@@ -137,6 +144,7 @@ def run_pipeline(cfg: PipelineConfig, out, progress: bool = True) -> dict[str, d
     from fisher.policies import make_policy
     out = Path(out)
     out.mkdir(exist_ok=True)
+    stamp_folder(out, cfg.folder_settings())
     say = print if progress else (lambda *a, **k: None)
     say(f"[1/5] demonstrations: {cfg.n_demos} episodes of apf (sim2sim), randomised layouts", flush=True)
     _record(out / "demos.npz", make_policy("apf"), "apf", cfg, 0, cfg.n_demos)

@@ -32,6 +32,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from fisher.experiments.backends import check_backend, map_runs
+from fisher.experiments.folder import stamp_folder
 from fisher.experiments.names import FIGURES
 
 CSV_FIELDS = ("figure", "algorithm", "scenario", "n_agents", "seed", "n_demos", "episode", "env_steps", "wall_s",
@@ -61,6 +62,16 @@ class RunSpec:
         return base + (f"_demos{self.n_demos}" if self.figure == "fig7" else "")
 
 
+def budget(quick: bool, episodes: int | None = None) -> int:
+    """Training episodes of every run: ``episodes``, or 2 (quick) or 120 (the paper's)."""
+    return episodes or (2 if quick else 120)
+
+
+def folder_settings(quick: bool, episodes: int | None = None, bc_steps: int = 0) -> dict:
+    """What decides the runs in a stage-1 experiment folder (:mod:`fisher.experiments.folder`)."""
+    return {"quick": bool(quick), "episodes": budget(quick, episodes), "bc_steps": int(bc_steps)}
+
+
 def plan(figure: str, quick: bool = False, agents=None, seeds=None, episodes: int | None = None,
          bc_steps: int = 0, algorithms=None) -> list[RunSpec]:
     """The runs of ``figure``; ``agents``/``seeds``/``algorithms`` restrict the grid, ``episodes``
@@ -69,7 +80,7 @@ def plan(figure: str, quick: bool = False, agents=None, seeds=None, episodes: in
         raise ValueError(f"figure must be one of {FIGURES}, got {figure!r}")
     if episodes is not None and (isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1):
         raise ValueError(f"episodes must be an integer >= 1, got {episodes!r}")
-    budget = episodes or (2 if quick else 120)
+    n_episodes = budget(quick, episodes)
     if figure == "fig6":
         grid_n, grid_s = ((2,), (0, 1)) if quick else ((2, 3, 4), (0, 1, 2))
         cells = [(a, n, s, (2 if quick else FULL_DEMOS)) for n in grid_n for a in ("madac", "maidac", "gail-ppo")
@@ -83,7 +94,7 @@ def plan(figure: str, quick: bool = False, agents=None, seeds=None, episodes: in
         if chosen is not None and not set(chosen) <= set(grid):
             raise ValueError(f"{name} must be a subset of {list(grid)} for {figure}"
                              f"{' --quick' if quick else ''}, got {sorted(chosen)}")
-    return [RunSpec(figure, a, "1", n, s, k, quick, budget, bc_steps if a in ("madac", "maidac") else 0)
+    return [RunSpec(figure, a, "1", n, s, k, quick, n_episodes, bc_steps if a in ("madac", "maidac") else 0)
             for a, n, s, k in cells if (agents is None or n in agents) and (seeds is None or s in seeds)
             and (algorithms is None or a in algorithms)]
 
@@ -165,6 +176,7 @@ def reproduce(figure: str, out, quick: bool = False, backend: str = "local", wor
     check_backend(backend, workers, address)
     out = Path(out)
     out.mkdir(exist_ok=True)
+    stamp_folder(out, folder_settings(quick, episodes, bc_steps))
     (out / "runs").mkdir(exist_ok=True)
     tasks = []
     for spec in tqdm(specs, desc="demonstrations and references", disable=not progress, leave=False):

@@ -49,8 +49,9 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from fisher.experiments.backends import check_backend, map_runs
+from fisher.experiments.folder import stamp_folder
 from fisher.experiments.names import STAGE2
-from fisher.experiments.reproduce import FULL_DEMOS, RunSpec, _demos, _reference, run_one
+from fisher.experiments.reproduce import FULL_DEMOS, RunSpec, _demos, _reference, folder_settings, run_one
 
 DATASET_SOURCES = {"expert": "madac", "sub-optimal": "sac-ctde"}
 TRAIN_SCENARIOS = ("1", "2", "3", "4", "5")  # stage 2's data (SPEC: scenarios 1-5)
@@ -140,9 +141,14 @@ class Plan:
     evals: tuple[EvalSpec, ...]
 
 
+def source_episodes(quick: bool) -> int:
+    """Training episodes of a stage-1 source run (the paper's 120; quick: 1)."""
+    return 1 if quick else 120
+
+
 def _source(d: DataSpec, quick: bool) -> RunSpec:
     return RunSpec("stage2", DATASET_SOURCES[d.kind], d.scenario, d.n_agents, 0, 2 if quick else FULL_DEMOS, quick,
-                   1 if quick else 120)
+                   source_episodes(quick))
 
 
 def _grid(experiment: str, quick: bool, agents, seeds):
@@ -364,7 +370,9 @@ def run_experiment(experiment: str, out, quick: bool = False, backend: str = "lo
     p = plan(experiment, quick, agents, seeds)
     check_backend(backend, workers, address)
     out = Path(out)
-    for sub in ("", "runs", "datasets", "evals"):
+    out.mkdir(exist_ok=True)
+    stamp_folder(out, folder_settings(quick, source_episodes(quick)))
+    for sub in ("runs", "datasets", "evals"):
         (out / sub).mkdir(exist_ok=True)
     n_demos = 2 if quick else FULL_DEMOS
     # Shared inputs, made here before any task: demonstrations (training MADAC, conditioning MAIGDT,

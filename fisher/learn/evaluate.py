@@ -20,6 +20,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import torch
 
 from fisher.data.rollout import rollout
 from fisher.sim.batch import BatchEnv
@@ -61,7 +62,16 @@ def batch_returns(act, scenario, n_agents: int, config, seeds) -> np.ndarray:
     An ``act`` with a method ``observe(reward_terms (E, N, 4), reward_config)`` is told the raw
     reward terms of every step just taken (with the env's :class:`RewardConfig`), before it acts
     again: a return-conditioned policy (DT) tracks its return-to-go from them, since the
-    observations alone do not give the reward."""
+    observations alone do not give the reward.
+
+    Torch's global RNG is left as it was: a learned policy may draw from it even when it acts
+    deterministically (a squashed Gaussian's noise, dropout), and a training run's weights must
+    not depend on when or how long it was evaluated."""
+    with torch.random.fork_rng(devices=[]):
+        return _batch_returns(act, scenario, n_agents, config, seeds)
+
+
+def _batch_returns(act, scenario, n_agents: int, config, seeds) -> np.ndarray:
     seeds = [int(s) for s in seeds]
     env = BatchEnv(scenario, n_agents, len(seeds), config)
     obs, _ = env.reset(seed=seeds)
@@ -123,20 +133,36 @@ def measure_reference(expert_policy, scenario, n_agents: int, config, seeds) -> 
     on the evaluation seeds ``seeds`` of ``config`` (sim2)."""
     rand = random_returns(scenario, n_agents, config, seeds)
     exp = policy_returns(expert_policy, scenario, n_agents, config, seeds)
-    return NormalisedReward(float(rand.mean()), float(exp.mean()))
+    return NormalisedReward(float(rand.mean()), float(exp.mean()), tuple(seeds))
 
 
 @dataclass(frozen=True)
 class NormalisedReward:
-    """(R - random) / (expert - random); ``random`` and ``expert`` are mean returns."""
+    """(R - random) / (expert - random); ``random`` and ``expert`` are mean returns, measured on
+    the evaluation seeds ``seeds`` (None: not recorded, e.g. a hand-made reference in a test)."""
 
     random: float
     expert: float
+    seeds: tuple[int, ...] | None = None
 
     def __post_init__(self):
         if not (np.isfinite(self.random) and np.isfinite(self.expert)) or self.expert <= self.random:
             raise ValueError(f"normalised reward needs finite returns with expert > random; got expert "
                              f"{self.expert}, random {self.random}")
+        if self.seeds is not None:
+            object.__setattr__(self, "seeds", tuple(int(s) for s in self.seeds))  # JSON gives a list back
+
+    def check_seeds(self, seeds) -> None:
+        """ValueError if the reference was measured on other evaluation seeds than ``seeds``: a
+        curve normalised against other layouts' returns would be silently off."""
+        if self.seeds is not None and self.seeds != tuple(int(s) for s in seeds):
+            raise ValueError(f"the reference returns were measured on seeds {_span(self.seeds)}, the run "
+                             f"evaluates on {_span(seeds)}")
 
     def __call__(self, returns) -> float:
         return float((np.mean(returns) - self.random) / (self.expert - self.random))
+
+
+def _span(seeds) -> str:
+    seeds = [int(s) for s in seeds]
+    return f"{seeds[0]}..{seeds[-1]} ({len(seeds)})" if seeds else "none"

@@ -46,7 +46,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import shutil
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -55,7 +54,7 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from fisher.data.dataset import Dataset, check_fits, load_dataset
+from fisher.data.dataset import Dataset, check_fits, check_held_out, load_dataset
 from fisher.learn.checkpoint import (load_checkpoint, load_module, load_optimizer, module_arrays, optimizer_arrays,
                                      rng_state, save_checkpoint, set_rng_state)
 from fisher.learn.cql import CQLConfig, CQLLearner
@@ -64,7 +63,8 @@ from fisher.learn.evaluate import NormalisedReward, batch_returns
 from fisher.learn.maigdt import MAIGDTLearner, MAIGDTOfflineConfig
 from fisher.learn.names import OFFLINE
 from fisher.learn.policy import POLICY_FILE
-from fisher.learn.runfiles import file_digest, from_dict, plot_curve, write_log
+from fisher.learn.runfiles import (check_same_config, clear_unstarted_run, file_digest, from_dict, plot_curve,
+                                   write_json, write_log)
 from fisher.sim.config import config_with_overrides
 from fisher.sim.scenarios import get_scenario
 
@@ -143,13 +143,15 @@ def config_from_json(doc: dict):
 
 def check_datasets(datasets: list[Dataset], cfg: OfflineConfig, names=None) -> None:
     """ValueError unless every dataset fits the run: sim2, N AUVs and the observation size of the
-    evaluation env (scenarios may differ: the evaluation scenario need not be in the data)."""
+    evaluation env (scenarios may differ: the evaluation scenario need not be in the data), and no
+    episode of the evaluation scenario on an evaluation seed."""
     if not datasets:
         raise ValueError("an offline run needs at least one dataset")
     obs_dim = cfg.env_config().obs_dim(cfg.n_agents)
     for k, ds in enumerate(datasets):
         try:
             check_fits(ds, cfg.n_agents, obs_dim, "sim2")
+            check_held_out(ds, cfg.scenario, cfg.eval_seeds())
         except ValueError as e:
             raise ValueError(f"{names[k] if names else f'dataset {k}'}: {e}") from None
 
@@ -208,10 +210,15 @@ class _OfflineRun:
                 "obs_dim": self.obs_dim, "config": config_to_json(self.learner_cfg, self.cfg), "optimizers": opts,
                 "counters": {"steps": self.steps, "wall_s": self.wall_s},
                 "rngs": {"sampler": rng_state(self.sampler.rng)}, "reference": dataclasses.asdict(self.reference),
-                "rows": self.rows, "datasets": self.datasets}
+                "rows": self.rows, "datasets": self.datasets, "derived": self.learner.summary()}
         return arrays, meta
 
     def restore(self, arrays: dict[str, np.ndarray], meta: dict, source: str) -> None:
+        # What the learner took from its data files (MAIGDT: the conditioning demonstration) must be
+        # what the run began with; the datasets themselves are checked by digest.
+        if "derived" in meta and json.loads(json.dumps(self.learner.summary())) != meta["derived"]:
+            raise ValueError(f"{source}: the run's data changed since it began (it took {meta['derived']}, the files "
+                             f"now give {self.learner.summary()})")
         load_module("learner", self.learner, arrays, source)
         for name, opt in self.learner.optimizers().items():
             load_optimizer(name, opt, arrays, meta["optimizers"][name], source)
@@ -277,6 +284,7 @@ def train_offline(learner_cfg, cfg: OfflineConfig | None, dataset_paths, out,
             raise ValueError("a new run needs the reference returns (random, expert) of its normalised reward")
         if out.exists() and (not out.is_dir() or any(out.iterdir())):
             raise ValueError(f"run folder {str(out)!r} exists and is not empty; resume it or choose another")
+        reference.check_seeds(cfg.eval_seeds())
         algorithm_of(learner_cfg)
         if not paths:
             raise ValueError("an offline run needs at least one dataset file")
@@ -286,7 +294,7 @@ def train_offline(learner_cfg, cfg: OfflineConfig | None, dataset_paths, out,
         run = _OfflineRun(learner_cfg, cfg, datasets, reference)
         out.mkdir(exist_ok=True)
         doc = dict(config_to_json(learner_cfg, cfg), derived=run.learner.summary())
-        (out / "config.json").write_text(json.dumps(doc, indent=2) + "\n")
+        write_json(doc, out / "config.json")
     run.datasets = [{"path": str(p.resolve()), "sha256": file_digest(p)} for p in paths]
     bar = tqdm(total=cfg.steps, initial=min(run.steps, cfg.steps), disable=not progress,
                desc=f"{run.algorithm} N={cfg.n_agents} seed {cfg.seed}", unit="step")
@@ -310,13 +318,15 @@ def train_offline_to_end(learner_cfg, cfg: OfflineConfig, dataset_paths, out, re
                          progress: bool = False) -> list[dict]:
     """What an experiment's task wants of an offline run folder: read back a finished run's
     rows, resume an unfinished one from its checkpoint, or train a new one (a folder stopped
-    before its first checkpoint holds nothing to keep and is cleared first)."""
+    before its first checkpoint holds nothing to keep and is cleared first).  ValueError if the
+    folder holds a run of another config than ``learner_cfg`` and ``cfg``."""
     out = Path(out)
     if (out / CHECKPOINT_FILE).is_file():
         _, meta = load_checkpoint(out / CHECKPOINT_FILE, CHECKPOINT_KIND)
+        # Through the config classes, so fields added since the run was made read as their defaults.
+        check_same_config(config_to_json(*config_from_json(meta["config"])), config_to_json(learner_cfg, cfg), out)
         if meta["counters"]["steps"] >= meta["config"]["offline"]["steps"]:
             return meta["rows"]
         return train_offline(None, None, None, out, resume=True, progress=progress)
-    if out.exists():
-        shutil.rmtree(out)
+    clear_unstarted_run(out)
     return train_offline(learner_cfg, cfg, dataset_paths, out, reference=reference, progress=progress)

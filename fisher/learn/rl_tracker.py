@@ -38,7 +38,6 @@ import argparse
 import dataclasses
 import json
 import time
-import typing
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -51,7 +50,7 @@ from fisher.learn.buffers import ObservationScaler, ReplayBuffer, with_indicator
 from fisher.learn.checkpoint import (load_checkpoint, load_module, load_optimizer, module_arrays, optimizer_arrays,
                                      rng_state, save_checkpoint, set_rng_state)
 from fisher.learn.policy import load_policy, save_policy
-from fisher.learn.runfiles import write_log
+from fisher.learn.runfiles import check_run_seed, from_dict, training_env_seed, write_log
 from fisher.learn.sac import SAC, SACConfig
 from fisher.sim.config import EnvConfig
 from fisher.sim.waypoint_env import OBS_DIM, OBS_NAMES, WaypointBatch, WaypointConfig, tracking_observation
@@ -87,7 +86,8 @@ class RLTrackerTrainConfig:
     task: WaypointConfig = field(default_factory=WaypointConfig)
 
     def __post_init__(self):
-        for name, low in (("steps", 1), ("seed", 0), ("n_envs", 1), ("warmup_steps", 1), ("updates_per_step", 0),
+        check_run_seed(self.seed, "RLTrackerTrainConfig")
+        for name, low in (("steps", 1), ("n_envs", 1), ("warmup_steps", 1), ("updates_per_step", 0),
                           ("buffer_capacity", 1000), ("eval_every", 1), ("eval_episodes", 1), ("eval_seed", 0),
                           ("checkpoint_every", 1), ("torch_threads", 1)):
             v = getattr(self, name)
@@ -99,7 +99,7 @@ class RLTrackerTrainConfig:
 
     def train_seed(self, episode: int) -> int:
         """Seed of the ``episode``-th training episode: far from the evaluation seeds."""
-        return 1_000_000 * (self.seed + 1) + episode
+        return training_env_seed(self.seed, episode)
 
     def to_json(self) -> dict:
         """A JSON-ready dict (tuples as lists, as it reads back from a checkpoint)."""
@@ -107,22 +107,7 @@ class RLTrackerTrainConfig:
 
     @classmethod
     def from_json(cls, doc: dict) -> "RLTrackerTrainConfig":
-        return _from_dict(cls, doc)
-
-
-def _from_dict(cls, doc: dict):
-    """A (nested) frozen config dataclass from its ``dataclasses.asdict`` form (tuples restored)."""
-    hints = typing.get_type_hints(cls)
-    kwargs = {}
-    for f in dataclasses.fields(cls):
-        if f.name in doc:
-            t, v = hints[f.name], doc[f.name]
-            if dataclasses.is_dataclass(t):
-                v = _from_dict(t, v)
-            elif isinstance(v, list):
-                v = tuple(v)
-            kwargs[f.name] = v
-    return cls(**kwargs)
+        return from_dict(cls, doc)
 
 
 # ------------------------------------------------------------ evaluation
@@ -291,6 +276,8 @@ def train_rl_tracker(out, config: RLTrackerTrainConfig = RLTrackerTrainConfig(),
     cfg = config
     env_config = EnvConfig() if env_config is None else env_config
     out = Path(out)
+    if not resume and out.exists() and (not out.is_dir() or any(out.iterdir())):
+        raise ValueError(f"run folder {str(out)!r} exists and is not empty; resume it or choose another")
     out.mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(cfg.torch_threads)
     run = _Run(cfg, env_config)

@@ -11,10 +11,78 @@ import csv
 import dataclasses
 import hashlib
 import io
+import json
 import typing
 from pathlib import Path
 
+from fisher.sim.batch import MAX_SEED
 from fisher.sim.record import atomic_write
+
+# Env seeds of training run ``seed``: SEED_STRIDE * (seed + 1) + k for its k-th episode (or batch
+# row), so they never meet the evaluation seeds (100000 on) nor another run seed's episodes.
+SEED_STRIDE = 1_000_000
+MAX_RUN_SEED = MAX_SEED // SEED_STRIDE - 2  # the largest run seed whose env seeds stay below MAX_SEED
+
+# What a run folder holds before its first checkpoint (and atomic_write's temporary files):
+# a folder with anything else in it is not a run folder and is never cleared.
+RUN_FILES = ("config.json", "log.csv", "curve.png", "policy.safetensors", "policy_best.safetensors")
+
+
+def training_env_seed(run_seed: int, k: int) -> int:
+    """The env seed of episode (or batch row) ``k`` of training run ``run_seed``."""
+    return SEED_STRIDE * (run_seed + 1) + k
+
+
+def check_run_seed(seed, owner: str) -> None:
+    """ValueError unless ``seed`` is a run seed whose env seeds fit (0 <= seed <= MAX_RUN_SEED)."""
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= MAX_RUN_SEED:
+        raise ValueError(f"{owner}.seed must be an integer in [0, {MAX_RUN_SEED}], got {seed!r}")
+
+
+def write_json(doc: dict, path: Path) -> None:
+    """``doc`` as indented JSON, written atomically."""
+    with atomic_write(path) as f:
+        f.write((json.dumps(doc, indent=2) + "\n").encode())
+
+
+def config_differences(stored: dict, wanted: dict, prefix: str = "") -> list[str]:
+    """Where the config a run folder was made with differs from the one asked for, as
+    ``"key: stored X, asked Y"`` lines over nested dicts (JSON forms: tuples compare as lists)."""
+    wanted = json.loads(json.dumps(wanted))
+    out = []
+    for key in sorted(set(stored) | set(wanted)):
+        a, b = stored.get(key), wanted.get(key)
+        if isinstance(a, dict) and isinstance(b, dict):
+            out += config_differences(a, b, f"{prefix}{key}.")
+        elif a != b:
+            out.append(f"{prefix}{key}: stored {a!r}, asked {b!r}")
+    return out
+
+
+def check_same_config(stored: dict, wanted: dict, out: Path) -> None:
+    """ValueError if the run in ``out`` was made with another config than ``wanted``: an
+    experiment never reports a run of other settings (a --quick one, another budget) as its own."""
+    diff = config_differences(stored, wanted)
+    if diff:
+        raise ValueError(f"run folder {str(out)!r} holds a run of other settings ({'; '.join(diff[:6])}"
+                         f"{'; ...' if len(diff) > 6 else ''}); give the experiment another folder")
+
+
+def clear_unstarted_run(out: Path) -> None:
+    """Empty a run folder stopped before its first checkpoint (it holds nothing to keep).
+    ValueError if it holds anything a run does not write: a mistyped path never deletes data."""
+    out = Path(out)
+    if not out.exists():
+        return
+    if not out.is_dir():
+        raise ValueError(f"run folder {str(out)!r} is a file")
+    others = [p.name for p in out.iterdir()
+              if not (p.is_file() and (p.name in RUN_FILES or (p.name.startswith(".") and p.name.endswith(".tmp"))))]
+    if others:
+        raise ValueError(f"run folder {str(out)!r} has no checkpoint but holds {sorted(others)[:5]}, which a run "
+                         "does not write; not clearing it")
+    for p in out.iterdir():
+        p.unlink()
 
 
 def write_log(rows: list[dict], path: Path, fields: tuple[str, ...]) -> None:
@@ -54,11 +122,16 @@ def file_digest(path: Path) -> str:
 
 
 def from_dict(cls, doc: dict):
-    """A (nested) frozen config dataclass from its ``dataclasses.asdict`` form."""
+    """A (nested) frozen config dataclass from its ``dataclasses.asdict`` form as JSON gives it
+    back (lists restored to tuples)."""
     hints = typing.get_type_hints(cls)
     kwargs = {}
     for f in dataclasses.fields(cls):
         if f.name in doc:
-            t = hints[f.name]
-            kwargs[f.name] = from_dict(t, doc[f.name]) if dataclasses.is_dataclass(t) else doc[f.name]
+            t, v = hints[f.name], doc[f.name]
+            if dataclasses.is_dataclass(t):
+                v = from_dict(t, v)
+            elif isinstance(v, list):
+                v = tuple(v)
+            kwargs[f.name] = v
     return cls(**kwargs)

@@ -33,7 +33,6 @@ from torch import nn
 from fisher.learn.buffers import ObservationScaler
 from fisher.learn.evaluate import failure_reward
 from fisher.learn.sac import SAC, SACConfig, act_team
-from fisher.sim.names import REWARD_SETTINGS
 
 
 def env_reward_with_absorbing(batch: dict[str, torch.Tensor], absorbing_reward: float) -> torch.Tensor:
@@ -72,15 +71,9 @@ class CentralisedCriticSAC(SAC):
 
 @dataclass(frozen=True)
 class SACCTDEConfig:
-    """SAC's defaults and the reward setting the environment pays."""
+    """SAC's defaults (the reward the environment pays is the run's: TrainConfig.reward_setting)."""
 
     sac: SACConfig = field(default_factory=SACConfig)
-    reward_setting: str = "cooperative"
-
-    def __post_init__(self):
-        if self.reward_setting not in REWARD_SETTINGS:
-            raise ValueError(f"SACCTDEConfig.reward_setting must be one of {REWARD_SETTINGS}, "
-                             f"got {self.reward_setting!r}")
 
 
 class SACCTDE(nn.Module):

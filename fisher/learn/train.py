@@ -29,8 +29,6 @@ log as an uninterrupted run (up to wall-clock times).
 from __future__ import annotations
 
 import dataclasses
-import json
-import shutil
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -39,7 +37,7 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from fisher.data.dataset import Dataset, check_fits, load_dataset
+from fisher.data.dataset import Dataset, check_fits, check_held_out, load_dataset
 from fisher.learn.buffers import ObservationScaler, ReplayBuffer, RolloutBuffer
 from fisher.learn.checkpoint import (load_checkpoint, load_module, load_optimizer, module_arrays, optimizer_arrays,
                                      rng_state, save_checkpoint, set_rng_state)
@@ -50,9 +48,8 @@ from fisher.learn.madac import MADAC, MADACConfig
 from fisher.learn.names import ALGORITHMS
 from fisher.learn.ppo import PPOConfig
 from fisher.learn.policy import POLICY_FILE, save_policy
-from fisher.learn.runfiles import file_digest as _file_digest
-from fisher.learn.runfiles import from_dict as _from_dict
-from fisher.learn.runfiles import plot_curve, write_log
+from fisher.learn.runfiles import (check_run_seed, check_same_config, clear_unstarted_run, file_digest, from_dict,
+                                   plot_curve, training_env_seed, write_json, write_log)
 from fisher.learn.sac import SACConfig
 from fisher.learn.sac_ctde import SACCTDE, SACCTDEConfig
 from fisher.sim.batch import BatchEnv
@@ -91,7 +88,8 @@ class TrainConfig:
     def __post_init__(self):
         ints = [("n_agents", 2), ("episodes", 1), ("n_envs", 1), ("warmup_steps", 0), ("updates_per_step", 0),
                 ("buffer_capacity", 1000), ("eval_every", 1), ("eval_episodes", 1), ("eval_seed", 0),
-                ("checkpoint_every", 1), ("torch_threads", 1), ("seed", 0), ("bc_steps", 0)]
+                ("checkpoint_every", 1), ("torch_threads", 1), ("bc_steps", 0)]
+        check_run_seed(self.seed, "TrainConfig")
         for name, low in ints:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < low:
@@ -113,7 +111,7 @@ class TrainConfig:
 
     def train_seed(self, row: int) -> int:
         """First env seed of batch row ``row``: far from the evaluation seeds."""
-        return 1_000_000 * (self.seed + 1) + row
+        return training_env_seed(self.seed, row)
 
 
 LearnerConfig = MADACConfig | SACCTDEConfig | GAILPPOConfig
@@ -160,16 +158,18 @@ def config_from_json(doc: dict) -> tuple[LearnerConfig, TrainConfig]:
     algorithm = doc.get("algorithm")
     if algorithm not in _CONFIG_TYPES:
         raise ValueError(f"run config: unknown algorithm {algorithm!r} (known: {ALGORITHMS})")
-    return _from_dict(_CONFIG_TYPES[algorithm], doc["learner"]), TrainConfig(**doc["train"])
+    return from_dict(_CONFIG_TYPES[algorithm], doc["learner"]), TrainConfig(**doc["train"])
 
 
 def check_demos(demos: Dataset, cfg: TrainConfig) -> None:
-    """ValueError unless the demonstrations fit the run: sim2, the same scenario, N and observation size."""
+    """ValueError unless the demonstrations fit the run: sim2, the same scenario, N and observation size,
+    none recorded on the evaluation seeds."""
     check_fits(demos, cfg.n_agents, cfg.env_config().obs_dim(cfg.n_agents), "sim2", what="demonstrations")
     m = demos.metadata
     if get_scenario(m["scenario"]).name != get_scenario(cfg.scenario).name:
         raise ValueError(f"demonstrations are of scenario {m['scenario']!r}, training is on scenario "
                          f"{cfg.scenario!r}")
+    check_held_out(demos, cfg.scenario, cfg.eval_seeds(), "demonstrations")
 
 
 def make_learner(learner_cfg: LearnerConfig, n_agents: int, obs_dim: int, low, high,
@@ -390,7 +390,7 @@ def train(learner_cfg: LearnerConfig | None, cfg: TrainConfig | None, demos_path
         demos = None
         if meta["demos"] is not None:
             demos_path = Path(demos_path if demos_path is not None else meta["demos"]["path"])
-            if _file_digest(demos_path) != meta["demos"]["sha256"]:
+            if file_digest(demos_path) != meta["demos"]["sha256"]:
                 raise ValueError(f"{demos_path}: not the demonstrations this run was trained on (content differs)")
             demos = load_dataset(demos_path)
         torch.set_num_threads(cfg.torch_threads)
@@ -401,6 +401,7 @@ def train(learner_cfg: LearnerConfig | None, cfg: TrainConfig | None, demos_path
             raise ValueError("a new run needs the reference returns (random, expert) of its normalised reward")
         if out.exists() and (not out.is_dir() or any(out.iterdir())):
             raise ValueError(f"run folder {str(out)!r} exists and is not empty; resume it or choose another")
+        reference.check_seeds(cfg.eval_seeds())
         algorithm = algorithm_of(learner_cfg)
         if needs_demos(algorithm) != (demos_path is not None):
             raise ValueError(f"{algorithm} learns from demonstrations: give demos_path" if needs_demos(algorithm)
@@ -416,10 +417,10 @@ def train(learner_cfg: LearnerConfig | None, cfg: TrainConfig | None, demos_path
             if progress:
                 print(f"behaviour-cloning warm start: {cfg.bc_steps} steps, final loss {loss:.4f}")
         out.mkdir(exist_ok=True)
-        (out / "config.json").write_text(json.dumps(config_to_json(learner_cfg, cfg), indent=2) + "\n")
+        write_json(config_to_json(learner_cfg, cfg), out / "config.json")
     if demos is not None:
         demos_path = Path(demos_path)
-        run.demos = {"path": str(demos_path.resolve()), "sha256": _file_digest(demos_path)}
+        run.demos = {"path": str(demos_path.resolve()), "sha256": file_digest(demos_path)}
     bar = tqdm(total=cfg.episodes, initial=min(run.episodes, cfg.episodes), disable=not progress,
                desc=f"{run.algorithm} N={cfg.n_agents} seed {cfg.seed}", unit="episode")
     next_eval = (run.episodes // cfg.eval_every + 1) * cfg.eval_every
@@ -449,13 +450,15 @@ def train_to_end(learner_cfg: LearnerConfig, cfg: TrainConfig, demos_path, out, 
                  progress: bool = False) -> list[dict]:
     """What an experiment's task wants of a run folder: read back a finished run's rows,
     resume an unfinished one from its checkpoint, or train a new one (a folder stopped before
-    its first checkpoint holds nothing to keep and is cleared first)."""
+    its first checkpoint holds nothing to keep and is cleared first).  ValueError if the folder
+    holds a run of another config than ``learner_cfg`` and ``cfg``."""
     out = Path(out)
     if (out / CHECKPOINT_FILE).is_file():
         _, meta = load_checkpoint(out / CHECKPOINT_FILE, CHECKPOINT_KIND)
+        # Through the config classes, so fields added since the run was made read as their defaults.
+        check_same_config(config_to_json(*config_from_json(meta["config"])), config_to_json(learner_cfg, cfg), out)
         if meta["counters"]["episodes"] >= meta["config"]["train"]["episodes"]:
             return meta["rows"]
         return train(None, None, demos_path, out, resume=True, progress=progress)
-    if out.exists():
-        shutil.rmtree(out)
+    clear_unstarted_run(out)
     return train(learner_cfg, cfg, demos_path, out, reference=reference, progress=progress)
