@@ -271,7 +271,7 @@ class MPCPolicy:
         lim = ec.limits  # the env's action box and control period: the one place they are read
         n = env.n_agents
         self.n, self.dt_env = n, float(lim.dt_s)
-        self.a_lo, self.a_hi = np.array([0.0, -lim.w_max_radps]), np.array([lim.v_max_mps, lim.w_max_radps])
+        self.a_lo, self.a_hi = lim.box()
         self.budget_s = None if cfg.solve_time_fraction is None else cfg.solve_time_fraction * self.dt_env
         key = (n, ec.vehicle, ec.lowlevel, lim.v_max_mps, lim.w_max_radps)
         if key != self._key:  # the NLP is built once per team size, vehicle and action box

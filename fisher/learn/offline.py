@@ -165,7 +165,7 @@ class _OfflineRun:
         check_datasets(datasets, cfg)
         self.env_cfg = cfg.env_config()
         lim = self.env_cfg.limits
-        low, high = [0.0, -lim.w_max_radps], [lim.v_max_mps, lim.w_max_radps]
+        low, high = lim.box()
         self.obs_dim = self.env_cfg.obs_dim(cfg.n_agents)
         torch.manual_seed(cfg.seed)
         self.learner = LEARNERS[self.algorithm][1].from_datasets(learner_cfg, datasets, cfg.n_agents, self.obs_dim,

@@ -38,7 +38,7 @@ class LearnedPolicy:
 
     def reset(self, env) -> None:
         lim = env.config.limits
-        box = ([0.0, -lim.w_max_radps], [lim.v_max_mps, lim.w_max_radps])
+        box = lim.box()
         if env.n_agents != self.n_agents or env.config.obs_dim(env.n_agents) != self.obs_dim:
             raise ValueError(f"policy {self.name!r} was trained for N = {self.n_agents} AUVs with observations of "
                              f"size {self.obs_dim}; the env has N = {env.n_agents}, size "

@@ -191,7 +191,7 @@ class _Run:
         self.algorithm = algorithm_of(learner_cfg)
         self.env_cfg = cfg.env_config()
         lim = self.env_cfg.limits
-        self.low, self.high = [0.0, -lim.w_max_radps], [lim.v_max_mps, lim.w_max_radps]
+        self.low, self.high = lim.box()
         self.env = BatchEnv(cfg.scenario, cfg.n_agents, cfg.n_envs, self.env_cfg, autoreset=True)
         obs_dim = self.env.obs_dim
         torch.manual_seed(cfg.seed)

@@ -31,6 +31,10 @@ class ActionLimits:
     w_max_radps: float
     dt_s: float
 
+    def box(self) -> tuple[np.ndarray, np.ndarray]:
+        """The unicycle action box: low (2,) = [0, -w_max], high (2,) = [v_max, w_max] (m/s, rad/s)."""
+        return np.array([0.0, -self.w_max_radps]), np.array([self.v_max_mps, self.w_max_radps])
+
 
 @dataclass(frozen=True)
 class EnvConfig:
