@@ -26,6 +26,13 @@ def test_quick_pipeline_end_to_end_and_stage_by_stage_resume(tmp_path, capsys):
     # The same seeds, the same numbers (MPC aside: its real-time deadline makes it depend on machine load).
     for name in ("APF", "MADAC", "FISHER (MAIGDT)"):
         assert again[name] == table[name], name
+    # A finished pipeline reads its metrics back: nothing is rewritten, the table is the file's.
+    written = (out / "metrics.csv").stat().st_mtime_ns
+    from fisher.experiments.pipeline import PipelineConfig, run_pipeline
+    rows = run_pipeline(PipelineConfig(quick=True), out, progress=False)
+    assert (out / "metrics.csv").stat().st_mtime_ns == written
+    assert {k: {m: repr(v) for m, v in r.items()} for k, r in rows.items()} == {
+        k: {m: v for m, v in r.items() if m != "controller"} for k, r in again.items()}
 
 
 def test_pipeline_refuses_a_scenario_without_demonstrations(tmp_path, capsys):

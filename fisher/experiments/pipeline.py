@@ -21,6 +21,7 @@ another one (e.g. the full budgets on a ``--quick`` folder) is refused.
 """
 from __future__ import annotations
 
+import csv
 import dataclasses
 import json
 from dataclasses import dataclass
@@ -109,15 +110,14 @@ def _evaluate(out: Path, cfg: PipelineConfig) -> dict[str, dict[str, float]]:
     from fisher.data.rollout import rollout
     from fisher.eval.metrics import METRIC_KEYS, aggregate, metrics
     from fisher.eval.plots import plot_trajectories
+    from fisher.learn.runfiles import write_log
     from fisher.policies import make_policy, one_inference_thread
     from fisher.sim.env import make_env
-    from fisher.sim.record import atomic_write
     env = make_env(cfg.scenario, cfg.n_agents, sim="sim2", randomize=True)
     path = out / "metrics.csv"
     if path.is_file():  # finished: read back
-        lines = path.read_text().splitlines()
-        header = lines[0].split(",")
-        return {v[0]: dict(zip(header[1:], map(float, v[1:]))) for v in (ln.split(",") for ln in lines[1:])}
+        with open(path, newline="") as f:
+            return {r.pop("controller"): {k: float(v) for k, v in r.items()} for r in csv.DictReader(f)}
     specs = {"APF": "apf", "MPC": "mpc", "MADAC": f"madac:{out / 'madac'}",
              "FISHER (MAIGDT)": f"maigdt:{out / 'maigdt'}"}
     rows, firsts = {}, []
@@ -128,12 +128,10 @@ def _evaluate(out: Path, cfg: PipelineConfig) -> dict[str, dict[str, float]]:
         rows[label] = dict(aggregate([metrics(r) for r in recs]),
                            full_episodes=sum(r.termination_reason == "time_limit" for r in recs))
         firsts.append(recs[0])
-    header = ["controller"] + [k for key in METRIC_KEYS for k in (key, key + "_std")] + ["full_episodes"]
-    lines = [",".join(header)] + [",".join([name] + [repr(float(agg[k])) for k in header[1:]])
-                                  for name, agg in rows.items()]
+    header = ("controller",) + tuple(k for key in METRIC_KEYS for k in (key, key + "_std")) + ("full_episodes",)
     plot_trajectories(firsts, labels=list(rows), path=out / "overlay.png")
-    with atomic_write(path) as f:
-        f.write(("\n".join(lines) + "\n").encode())
+    write_log([dict(controller=name, **{k: float(agg[k]) for k in header[1:]}) for name, agg in rows.items()],
+              path, header)
     return rows
 
 

@@ -55,17 +55,9 @@ def controller_rows(docs, keys) -> list[dict]:
 
 
 def write_csv(rows: list[dict], path: Path) -> None:
-    from fisher.sim.record import atomic_write
-    fields = list(rows[0])
-    lines = [",".join(fields)] + [",".join(_cell(r.get(f)) for f in fields) for r in rows]
-    with atomic_write(path) as f:
-        f.write(("\n".join(lines) + "\n").encode())
-
-
-def _cell(v) -> str:
-    if isinstance(v, float):
-        return repr(v)
-    return "" if v is None else str(v).replace(",", ";")
+    """The rows as CSV, columns in the first row's order (missing cells empty)."""
+    from fisher.learn.runfiles import write_log
+    write_log(rows, path, tuple(rows[0]))
 
 
 def _write_text(path: Path, text: str) -> None:
