@@ -594,9 +594,10 @@ def cmd_reproduce(args) -> int:
         return _reproduce_stage2(args)
     out = _check_out(args.out)
     try:
-        specs = plan(args.figure, args.quick, args.agents, args.seeds, args.episodes, args.bc_steps, args.algorithms)
+        specs = plan(args.figure, args.quick, args.agents, args.seeds, args.episodes, args.bc_steps, args.algorithms,
+                     args.bc_weight)
         check_backend(args.backend, args.workers, args.address)
-        check_folder(out, folder_settings(args.quick, args.episodes, args.bc_steps))
+        check_folder(out, folder_settings(args.quick, args.episodes, args.bc_steps, args.bc_weight))
     except ValueError as e:
         raise UsageError(f"{e}") from None
     print(f"{args.figure}: {len(specs)} runs on the {args.backend} backend"
@@ -604,7 +605,8 @@ def cmd_reproduce(args) -> int:
           + f"; run folders under {out / 'runs'} (an interrupted reproduction continues where it stopped)")
     _make_out(out)
     rows = reproduce(args.figure, out, args.quick, args.backend, args.workers, args.address, args.agents,
-                     args.seeds, args.episodes, args.bc_steps, progress=not args.quiet, algorithms=args.algorithms)
+                     args.seeds, args.episodes, args.bc_steps, progress=not args.quiet, algorithms=args.algorithms,
+                     bc_weight=args.bc_weight)
     finals: dict[tuple, list[float]] = {}
     for r in rows:
         finals.setdefault((r["algorithm"], r["n_agents"], r["n_demos"], r["seed"]), []).append(r["normalised_reward"])
@@ -626,11 +628,11 @@ def _reproduce_stage2(args) -> int:
                                       ("--bc-steps", args.bc_steps or None)) if v is not None]
     if stage1_only:
         raise UsageError(f"{', '.join(stage1_only)}: options of fig6/fig7 only; {args.figure} takes --quick, "
-                         "--agents, --seeds, --backend, --workers, --address")
+                         "--agents, --seeds, --bc-weight, --backend, --workers, --address")
     try:
-        p = plan(args.figure, args.quick, args.agents, args.seeds)
+        p = plan(args.figure, args.quick, args.agents, args.seeds, args.bc_weight)
         check_backend(args.backend, args.workers, args.address)
-        check_folder(out, folder_settings(args.quick, source_episodes(args.quick)))
+        check_folder(out, folder_settings(args.quick, source_episodes(args.quick), bc_weight=args.bc_weight))
     except ValueError as e:
         raise UsageError(f"{e}") from None
     print(f"{args.figure}: {len(p.sources)} source runs, {len(p.datasets)} datasets, {len(p.offline)} offline runs, "
@@ -639,7 +641,7 @@ def _reproduce_stage2(args) -> int:
           + f"; under {out} (an interrupted experiment continues where it stopped)")
     _make_out(out)
     run_experiment(args.figure, out, args.quick, args.backend, args.workers, args.address, args.agents, args.seeds,
-                   progress=not args.quiet)
+                   progress=not args.quiet, bc_weight=args.bc_weight)
     print((out / f"{args.figure}.md").read_text())
     print(f"wrote {out / (args.figure + '.csv')}, {out / (args.figure + '.md')}, {out / (args.figure + '.png')}")
     return EXIT_OK
@@ -655,7 +657,7 @@ def cmd_pipeline(args) -> int:
         raise UsageError(f"--scenario {args.scenario!r}: the pipeline trains on a demonstration scenario (1-5, "
                          "2-cw, 2-ccw); evaluate G1/G2 with fisher compare")
     cfg = PipelineConfig(scenario=scenario.name, n_agents=args.agents, seed=args.seed, quick=args.quick,
-                         bc_steps=args.bc_steps)
+                         bc_steps=args.bc_steps, bc_weight=args.bc_weight)
     from fisher.experiments.folder import check_folder
     try:
         check_folder(out, cfg.folder_settings())
@@ -814,6 +816,9 @@ def build_parser() -> argparse.ArgumentParser:
                                                                               "(default: 120; quick: 2)")
     r.add_argument("--bc-steps", type=_int_in("--bc-steps", 0, 10 ** 7), default=0,
                    help="behaviour-cloning warm start for madac/maidac (not in the paper; default 0)")
+    r.add_argument("--bc-weight", type=_float_in("--bc-weight", 0.0, 1e6), default=0.0,
+                   help="the BC term in madac/maidac's actor loss (fisher train --bc-weight; stage 2: the MADAC runs "
+                        "that make the expert datasets; not in the paper; default 0)")
     r.add_argument("--quiet", action="store_true")
     r.set_defaults(func=cmd_reproduce)
     q = sub.add_parser("pipeline", help="FISHER end to end: demos -> MADAC -> offline dataset -> MAIGDT -> evaluation")
@@ -824,6 +829,8 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--quick", action="store_true", help="tiny budgets at every stage (minutes)")
     q.add_argument("--bc-steps", type=_int_in("--bc-steps", 0, 10 ** 7), default=0,
                    help="behaviour-cloning warm start of MADAC's actors (not in the paper; default 0)")
+    q.add_argument("--bc-weight", type=_float_in("--bc-weight", 0.0, 1e6), default=0.0,
+                   help="the BC term in MADAC's actor loss (fisher train --bc-weight; not in the paper; default 0)")
     q.add_argument("--quiet", action="store_true")
     q.set_defaults(func=cmd_pipeline)
     c = sub.add_parser("scenarios", help="list the built-in scenarios")

@@ -223,3 +223,21 @@ def test_a_maigdt_run_refuses_to_resume_on_another_conditioning_demonstration(de
                    path=demo, progress=False)  # the same file name, another episode
     with pytest.raises(ValueError, match="data changed"):
         train_offline(None, None, None, tmp_path / "run", resume=True, progress=False)
+
+
+def test_the_bc_term_reaches_the_madac_runs_of_every_experiment_and_only_them():
+    from fisher.experiments import stage2
+    from fisher.experiments.reproduce import _configs, plan
+    fig6 = plan("fig6", bc_weight=0.4)
+    for spec in fig6:
+        learner, _ = _configs(spec)
+        assert getattr(learner, "bc_weight", 0.0) == (0.4 if spec.algorithm in ("madac", "maidac") else 0.0)
+        assert spec.name.endswith("_bcw0.4") == (spec.algorithm in ("madac", "maidac"))
+    assert {s.name for s in plan("fig6")}.isdisjoint({s.name for s in fig6 if s.algorithm != "gail-ppo"})
+    t2 = stage2.plan("table2", bc_weight=0.4)
+    for spec in t2.sources:
+        assert spec.bc_weight == (0.4 if spec.algorithm == "madac" else 0.0)
+        assert getattr(_configs(spec)[0], "bc_weight", 0.0) == spec.bc_weight
+    with pytest.raises(ValueError, match="bc_weight must be a number"):
+        plan("fig6", bc_weight=-1.0)
+    assert folder_settings(False, bc_weight=0.4) != folder_settings(False)

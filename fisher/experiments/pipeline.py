@@ -42,6 +42,7 @@ class PipelineConfig:
     seed: int = 0
     quick: bool = False
     bc_steps: int = 0  # MADAC's behaviour-cloning warm start (not in the paper)
+    bc_weight: float = 0.0  # MADAC's BC term in the actor's loss (not in the paper)
 
     def folder_settings(self) -> dict:
         """What decides every stage's output (:mod:`fisher.experiments.folder`)."""
@@ -147,7 +148,7 @@ def run_pipeline(cfg: PipelineConfig, out, progress: bool = True) -> dict[str, d
     say(f"[1/5] demonstrations: {cfg.n_demos} episodes of apf (sim2sim), randomised layouts", flush=True)
     _record(out / "demos.npz", make_policy("apf"), "apf", cfg, 0, cfg.n_demos)
     spec = RunSpec("pipeline", "madac", cfg.scenario, cfg.n_agents, cfg.seed, cfg.n_demos, cfg.quick,
-                   cfg.madac_episodes, cfg.bc_steps)
+                   cfg.madac_episodes, cfg.bc_steps, bc_weight=cfg.bc_weight)
     seeds = TrainConfig(scenario=cfg.scenario, n_agents=cfg.n_agents,
                         eval_episodes=1 if cfg.quick else 5).eval_seeds()
     reference = _reference(out, cfg, seeds)

@@ -54,11 +54,13 @@ class RunSpec:
     episodes: int
     bc_steps: int = 0
     reward_setting: str = "cooperative"  # what sac-ctde learns from
+    bc_weight: float = 0.0  # madac/maidac: the BC term in the actor's loss (not in the paper)
 
     @property
     def name(self) -> str:
         setting = f"_{self.reward_setting}" if self.algorithm == "sac-ctde" else ""
         base = f"{self.algorithm}{setting}_s{self.scenario}_n{self.n_agents}_seed{self.seed}"
+        base += f"_bcw{self.bc_weight:g}" if self.bc_weight else ""
         return base + (f"_demos{self.n_demos}" if self.figure == "fig7" else "")
 
 
@@ -67,15 +69,24 @@ def budget(quick: bool, episodes: int | None = None) -> int:
     return episodes or (2 if quick else 120)
 
 
-def folder_settings(quick: bool, episodes: int | None = None, bc_steps: int = 0) -> dict:
-    """What decides the runs in a stage-1 experiment folder (:mod:`fisher.experiments.folder`)."""
-    return {"quick": bool(quick), "episodes": budget(quick, episodes), "bc_steps": int(bc_steps)}
+def folder_settings(quick: bool, episodes: int | None = None, bc_steps: int = 0, bc_weight: float = 0.0) -> dict:
+    """What decides the runs in an experiment folder (:mod:`fisher.experiments.folder`)."""
+    return {"quick": bool(quick), "episodes": budget(quick, episodes), "bc_steps": int(bc_steps),
+            "bc_weight": float(bc_weight)}
+
+
+def check_bc_weight(bc_weight) -> float:
+    """The BC term's weight of madac/maidac runs: a float >= 0 (ValueError otherwise)."""
+    if isinstance(bc_weight, bool) or not isinstance(bc_weight, (int, float)) or not 0.0 <= bc_weight < 1e6:
+        raise ValueError(f"bc_weight must be a number in [0, 1e6), got {bc_weight!r}")
+    return float(bc_weight)
 
 
 def plan(figure: str, quick: bool = False, agents=None, seeds=None, episodes: int | None = None,
-         bc_steps: int = 0, algorithms=None) -> list[RunSpec]:
+         bc_steps: int = 0, algorithms=None, bc_weight: float = 0.0) -> list[RunSpec]:
     """The runs of ``figure``; ``agents``/``seeds``/``algorithms`` restrict the grid, ``episodes``
-    overrides the budget."""
+    overrides the budget; ``bc_steps``, ``bc_weight``: madac's and maidac's warm start and BC term."""
+    bc_weight = check_bc_weight(bc_weight)
     if figure not in FIGURES:
         raise ValueError(f"figure must be one of {FIGURES}, got {figure!r}")
     if episodes is not None and (isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1):
@@ -94,7 +105,9 @@ def plan(figure: str, quick: bool = False, agents=None, seeds=None, episodes: in
         if chosen is not None and not set(chosen) <= set(grid):
             raise ValueError(f"{name} must be a subset of {list(grid)} for {figure}"
                              f"{' --quick' if quick else ''}, got {sorted(chosen)}")
-    return [RunSpec(figure, a, "1", n, s, k, quick, n_episodes, bc_steps if a in ("madac", "maidac") else 0)
+    imitation = ("madac", "maidac")
+    return [RunSpec(figure, a, "1", n, s, k, quick, n_episodes, bc_steps if a in imitation else 0,
+                    bc_weight=bc_weight if a in imitation else 0.0)
             for a, n, s, k in cells if (agents is None or n in agents) and (seeds is None or s in seeds)
             and (algorithms is None or a in algorithms)]
 
@@ -102,8 +115,11 @@ def plan(figure: str, quick: bool = False, agents=None, seeds=None, episodes: in
 def _configs(spec: RunSpec):
     from fisher.learn.gail_ppo import GAILPPOConfig
     from fisher.learn.train import TrainConfig, default_learner_config
+
+    def with_bc(learner):
+        return dataclasses.replace(learner, bc_weight=spec.bc_weight) if spec.bc_weight else learner
     if not spec.quick:
-        return (default_learner_config(spec.algorithm),
+        return (with_bc(default_learner_config(spec.algorithm)),
                 TrainConfig(scenario=spec.scenario, n_agents=spec.n_agents, episodes=spec.episodes, seed=spec.seed,
                             bc_steps=spec.bc_steps, reward_setting=spec.reward_setting))
     # Quick: tiny networks and a couple of episodes, to exercise every path in seconds.
@@ -112,7 +128,7 @@ def _configs(spec: RunSpec):
         learner = dataclasses.replace(learner, ppo=dataclasses.replace(learner.ppo, rollout_steps=64, epochs=2),
                                       disc_steps_per_iteration=2, disc_batch_size=64)
     else:
-        learner = dataclasses.replace(learner, sac=dataclasses.replace(learner.sac, batch_size=32))
+        learner = with_bc(dataclasses.replace(learner, sac=dataclasses.replace(learner.sac, batch_size=32)))
     cfg = TrainConfig(scenario=spec.scenario, n_agents=spec.n_agents, episodes=spec.episodes, seed=spec.seed,
                       n_envs=2, warmup_steps=100, updates_per_step=1, eval_every=1, eval_episodes=1,
                       checkpoint_every=1, bc_steps=min(spec.bc_steps, 50), reward_setting=spec.reward_setting)
@@ -170,13 +186,13 @@ def _reference(out: Path, spec: RunSpec) -> dict:
 
 def reproduce(figure: str, out, quick: bool = False, backend: str = "local", workers: int = 1,
               address: str | None = None, agents=None, seeds=None, episodes: int | None = None, bc_steps: int = 0,
-              progress: bool = True, algorithms=None) -> list[dict]:
+              progress: bool = True, algorithms=None, bc_weight: float = 0.0) -> list[dict]:
     """Run (or continue) a reproduction in folder ``out``; writes ``NAME.csv`` and ``NAME.png``, returns the rows."""
-    specs = plan(figure, quick, agents, seeds, episodes, bc_steps, algorithms)
+    specs = plan(figure, quick, agents, seeds, episodes, bc_steps, algorithms, bc_weight)
     check_backend(backend, workers, address)
     out = Path(out)
     out.mkdir(exist_ok=True)
-    stamp_folder(out, folder_settings(quick, episodes, bc_steps))
+    stamp_folder(out, folder_settings(quick, episodes, bc_steps, bc_weight))
     (out / "runs").mkdir(exist_ok=True)
     tasks = []
     for spec in tqdm(specs, desc="demonstrations and references", disable=not progress, leave=False):

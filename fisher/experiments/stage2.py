@@ -51,7 +51,8 @@ from tqdm.auto import tqdm
 from fisher.experiments.backends import check_backend, map_runs
 from fisher.experiments.folder import stamp_folder
 from fisher.experiments.names import STAGE2
-from fisher.experiments.reproduce import FULL_DEMOS, RunSpec, _demos, _reference, folder_settings, run_one
+from fisher.experiments.reproduce import (FULL_DEMOS, RunSpec, _demos, _reference, check_bc_weight, folder_settings,
+                                          run_one)
 
 DATASET_SOURCES = {"expert": "madac", "sub-optimal": "sac-ctde"}
 TRAIN_SCENARIOS = ("1", "2", "3", "4", "5")  # stage 2's data (SPEC: scenarios 1-5)
@@ -139,6 +140,7 @@ class Plan:
     datasets: tuple[DataSpec, ...]
     offline: tuple[OfflineSpec, ...]
     evals: tuple[EvalSpec, ...]
+    bc_weight: float = 0.0  # the MADAC source runs' BC term
 
 
 def source_episodes(quick: bool) -> int:
@@ -146,9 +148,10 @@ def source_episodes(quick: bool) -> int:
     return 1 if quick else 120
 
 
-def _source(d: DataSpec, quick: bool) -> RunSpec:
-    return RunSpec("stage2", DATASET_SOURCES[d.kind], d.scenario, d.n_agents, 0, 2 if quick else FULL_DEMOS, quick,
-                   source_episodes(quick))
+def _source(d: DataSpec, quick: bool, bc_weight: float = 0.0) -> RunSpec:
+    algorithm = DATASET_SOURCES[d.kind]
+    return RunSpec("stage2", algorithm, d.scenario, d.n_agents, 0, 2 if quick else FULL_DEMOS, quick,
+                   source_episodes(quick), bc_weight=bc_weight if algorithm == "madac" else 0.0)
 
 
 def _grid(experiment: str, quick: bool, agents, seeds):
@@ -167,10 +170,12 @@ def _fisher(n: int, seed: int, quick: bool) -> OfflineSpec:
     return OfflineSpec("maigdt", tuple(DataSpec("expert", s, n) for s in scen), "4", n, seed)
 
 
-def plan(experiment: str, quick: bool = False, agents=None, seeds=None) -> Plan:
-    """The tasks of ``experiment``; ``agents``/``seeds`` restrict its grid of N and training seeds."""
+def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weight: float = 0.0) -> Plan:
+    """The tasks of ``experiment``; ``agents``/``seeds`` restrict its grid of N and training seeds;
+    ``bc_weight``: the BC term of the MADAC source runs (not in the paper; 0: the paper's MADAC)."""
     if experiment not in STAGE2:
         raise ValueError(f"experiment must be one of {STAGE2}, got {experiment!r}")
+    bc_weight = check_bc_weight(bc_weight)
     ns, ss = _grid(experiment, quick, agents, seeds)
     episodes = 1 if quick else (10 if experiment == "table3" else 5)
     experts = ("apf",) if quick else ("apf", "mpc")
@@ -200,7 +205,7 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None) -> Plan:
             if n == 2:
                 for setting in SAC_SETTINGS:
                     for s in ss:
-                        spec = RunSpec("table2", "sac-ctde", "4", 2, s, 0, quick, 1 if quick else 120,
+                        spec = RunSpec("table2", "sac-ctde", "4", 2, s, 0, quick, source_episodes(quick),
                                        reward_setting=setting)
                         sources.append(spec)
                         evals += [EvalSpec(f"SAC+CTDE ({setting})", f"run:{spec.name}", "4", 2, cond, s,
@@ -221,8 +226,8 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None) -> Plan:
                     evals.append(EvalSpec("FISHER", f"offline:{o.name}", g, n, seed=s, demo="choice",
                                           episodes=episodes))
     datasets = list(dict.fromkeys(d for o in offline for d in o.data))
-    sources = list({r.name: r for r in [_source(d, quick) for d in datasets] + sources}.values())
-    return Plan(experiment, quick, tuple(sources), tuple(datasets), tuple(offline), tuple(evals))
+    sources = list({r.name: r for r in [_source(d, quick, bc_weight) for d in datasets] + sources}.values())
+    return Plan(experiment, quick, tuple(sources), tuple(datasets), tuple(offline), tuple(evals), bc_weight)
 
 
 # --------------------------------------------------------------------------------------------------
@@ -364,14 +369,16 @@ def _phase(fn, tasks, backend, workers, address, desc, progress):
 
 
 def run_experiment(experiment: str, out, quick: bool = False, backend: str = "local", workers: int = 1,
-                   address: str | None = None, agents=None, seeds=None, progress: bool = True) -> dict:
+                   address: str | None = None, agents=None, seeds=None, progress: bool = True,
+                   bc_weight: float = 0.0) -> dict:
     """Run (or continue) a stage-2 experiment in folder ``out``; writes NAME.csv, NAME.md and NAME.png.
+    ``bc_weight``: the BC term of the MADAC runs that make the expert datasets (not in the paper).
     Returns {"offline": {run name: log rows}, "evals": {eval name: doc}, "plan": Plan}."""
-    p = plan(experiment, quick, agents, seeds)
+    p = plan(experiment, quick, agents, seeds, bc_weight)
     check_backend(backend, workers, address)
     out = Path(out)
     out.mkdir(exist_ok=True)
-    stamp_folder(out, folder_settings(quick, source_episodes(quick)))
+    stamp_folder(out, folder_settings(quick, source_episodes(quick), bc_weight=bc_weight))
     for sub in ("runs", "datasets", "evals"):
         (out / sub).mkdir(exist_ok=True)
     n_demos = 2 if quick else FULL_DEMOS
@@ -389,8 +396,8 @@ def run_experiment(experiment: str, out, quick: bool = False, backend: str = "lo
         source_tasks.append((dataclasses.asdict(s), str(out / "runs" / s.name), demos, _reference(out, s)))
     _phase(run_one, source_tasks, backend, workers, address, "source runs", progress)
     episodes = 1 if quick else 20
-    data_tasks = [(str(out / "runs" / _source(d, quick).name), DATASET_SOURCES[d.kind], dataclasses.asdict(d),
-                   str(out / "datasets" / f"{d.name}.npz"), episodes) for d in p.datasets]
+    data_tasks = [(str(out / "runs" / _source(d, quick, bc_weight).name), DATASET_SOURCES[d.kind],
+                   dataclasses.asdict(d), str(out / "datasets" / f"{d.name}.npz"), episodes) for d in p.datasets]
     _phase(collect_one, data_tasks, backend, workers, address, "datasets", progress)
     offline_tasks = []
     for o in p.offline:
