@@ -201,7 +201,11 @@ def test_losing_the_target_terminates_after_two_seconds():
 
 def test_time_limit_truncates():
     env = make_env("1", 2, sim="sim1", seed=0)
+    for what in ("max_steps", "episode_seed", "termination_reason"):  # no episode before the first reset
+        with pytest.raises(RuntimeError, match=f"TrackingEnv.{what}: no episode yet"):
+            getattr(env, what)
     env.reset()
+    assert env.max_steps == 856 and env.termination_reason == ""  # scenario 1 at dt 0.08 s
     pol = PursuitPolicy()
     pol.reset(env)
     while env.agents:

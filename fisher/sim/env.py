@@ -162,17 +162,23 @@ class TrackingEnv(ParallelEnv):
     @property
     def episode_seed(self) -> int:
         """The seed of the running episode (its layout, current and noise)."""
-        return int(self._batch.seeds[0])
+        return int(self._started("episode_seed").seeds[0])
 
     @property
     def max_steps(self) -> int:
-        """The running episode's time limit in steps."""
-        return int(self._batch.max_steps[0])
+        """The running episode's time limit in steps (it depends on the layout)."""
+        return int(self._started("max_steps").max_steps[0])
 
     @property
     def termination_reason(self) -> str:
         """Why the episode ended ("collision", "target_lost", "time_limit"), "" while running."""
-        return STATUS_NAMES[int(self._batch.status[0])]
+        return STATUS_NAMES[int(self._started("termination_reason").status[0])]
+
+    def _started(self, what: str):
+        """The batch of the episode, or RuntimeError naming ``what`` before the first reset."""
+        if not hasattr(self._batch, "status"):
+            raise RuntimeError(f"TrackingEnv.{what}: no episode yet; call reset() first")
+        return self._batch
 
     def world(self) -> WorldState:
         """The true world state now (a copy)."""
