@@ -137,6 +137,17 @@ def _check_policy(option: str, spec: str, sim: str):
     return policy
 
 
+def _check_fits(option: str, spec: str, policy, env) -> None:
+    """A learned policy must fit the env (N, observation size, action box; ``pretrained``: that
+    weights ship for the scenario and N): checked before any episode runs."""
+    check = getattr(policy, "check_env", None)
+    if check is not None:
+        try:
+            check(env)
+        except (ValueError, OSError) as e:
+            raise UsageError(f"{option} {spec!r}: {e}") from None
+
+
 def _check_env(scenario, n_agents: int, sim: str, **overrides):
     """Build the env now, so that a bad configuration is an input error."""
     from fisher.sim.env import make_env
@@ -174,6 +185,7 @@ def cmd_simulate(args) -> int:
     scenario = _check_scenario(args.scenario)
     policy = _check_policy("--policy", args.policy, args.sim)
     env = _check_env(scenario, args.agents, args.sim, randomize=args.randomize, reward_setting=args.reward_setting)
+    _check_fits("--policy", args.policy, policy, env)
     record = rollout(env, policy, seed=args.seed, progress=not args.quiet)
     _ended_badly(record)
     m = metrics(record)
@@ -254,17 +266,15 @@ def _check_learned_policy(args, scenario):
     a learned policy trained for another N or observation size is refused."""
     spec = args.policy.strip()
     if ":" not in spec and Path(spec).exists():  # a bare run folder or policy file: its own algorithm
-        from fisher.learn.policy import load_policy
+        from fisher.learn.policy import policy_algorithm
         try:
-            spec = f"{load_policy(spec).meta['algorithm']}:{spec}"
+            # "./" keeps a folder named like a keyword (pretrained) a path
+            spec = f"{policy_algorithm(spec)}:{spec if '/' in spec else './' + spec}"
         except (ValueError, OSError) as e:
             raise UsageError(f"--policy {args.policy!r}: {e}") from None
     policy = _check_policy("--policy", spec, "sim2")
     env = _check_env(scenario, args.agents, "sim2", randomize=not args.nominal)
-    meta = getattr(policy, "meta", None)
-    if meta is not None and (meta["n_agents"] != args.agents or meta["obs_dim"] != env.config.obs_dim(args.agents)):
-        raise UsageError(f"--policy {args.policy!r}: trained for N = {meta['n_agents']} AUVs (observation size "
-                         f"{meta['obs_dim']}), the env has N = {args.agents} (size {env.config.obs_dim(args.agents)})")
+    _check_fits("--policy", args.policy, policy, env)
     return spec, policy, env
 
 
@@ -304,7 +314,7 @@ def cmd_evaluate(args) -> int:
           + ", ".join(f"{ends.count(e)} {e}" for e in sorted(set(ends))))
     if out is not None:
         from fisher.sim.record import atomic_write
-        doc = {"policy": spec, "scenario": scenario.name, "n_agents": args.agents, "seeds": [seeds.start, seeds.stop],
+        doc = {"policy": spec, "scenario": scenario.name, "n_agents": args.agents, "seeds": list(seeds),
                "randomize": not args.nominal, "expert": args.expert, "normalised_reward": score,
                "random_return": ref.random, "expert_return": ref.expert, "episodes": pol_out,
                "expert_episodes": ref_out}
@@ -356,6 +366,8 @@ def cmd_compare(args) -> int:
     specs = [c.strip() for c in args.controllers]
     policies = [_check_policy("--controllers", c, "sim2") for c in specs]
     env = _check_env(scenario, args.agents, "sim2", randomize=args.randomize)
+    for spec, policy in zip(specs, policies):
+        _check_fits("--controllers", spec, policy, env)
     seeds = list(range(args.seed, args.seed + args.episodes))
     rows, firsts = {}, []
     _make_out(out)

@@ -8,6 +8,7 @@ learning stages register theirs.  ``fisher simulate``, ``compare`` and
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Callable
 
 from fisher.protocol import Policy
@@ -119,11 +120,24 @@ def _mpc(arg, sim):
     return MPCPolicy()
 
 
+def _pretrained(algorithm: str):
+    """``ALGO:pretrained``: the shipped weights (refused where none ship, or where a folder of that
+    name here makes the spec ambiguous: ``ALGO:./pretrained`` names the folder)."""
+    from fisher.learn.pretrained import PretrainedPolicy, available_pretrained
+    if Path("pretrained").exists():
+        raise ValueError(f"{algorithm}:pretrained: 'pretrained' is both the shipped weights and a path here; "
+                         f"write {algorithm}:./pretrained for the path")
+    shipped = sorted({a for a, _, _ in available_pretrained()})
+    if algorithm not in shipped:
+        raise ValueError(f"{algorithm}:pretrained: no {algorithm} weights ship with fisher (pretrained: "
+                         f"{', '.join(shipped)})")
+    return PretrainedPolicy(algorithm)
+
+
 def _learned(algorithm: str):
     def build(arg, sim):
         if arg == "pretrained":
-            from fisher.learn.pretrained import PretrainedPolicy
-            return PretrainedPolicy(algorithm)
+            return _pretrained(algorithm)
         from fisher.learn.policy import load_policy
         policy = load_policy(arg, name=f"{algorithm}:{arg}")
         if policy.meta["algorithm"] != algorithm:
@@ -135,9 +149,8 @@ def _learned(algorithm: str):
 def _transformer(algorithm: str):
     """MAIGDT (conditioned on the demonstration its file carries) or DT (at its stored target return)."""
     def build(arg, sim):
-        if algorithm == "maigdt" and arg == "pretrained":
-            from fisher.learn.pretrained import PretrainedPolicy
-            return PretrainedPolicy("maigdt")
+        if arg == "pretrained":
+            return _pretrained(algorithm)
         if algorithm == "maigdt":
             from fisher.learn.maigdt import load_maigdt_policy
             return load_maigdt_policy(arg, name=f"maigdt:{arg}")

@@ -68,6 +68,7 @@ def test_evaluate_reports_each_episode_against_the_expert_on_the_same_seeds(run_
                  "--out", str(out), "--quiet"]) == 0
     doc = json.loads(out.read_text())
     assert [e["seed"] for e in doc["episodes"]] == [11, 12] == [e["seed"] for e in doc["expert_episodes"]]
+    assert doc["seeds"] == [11, 12]
     for e in doc["episodes"]:
         assert (e["reason"] == "time_limit") == (e["steps"] == e["max_steps"])
     mean = np.mean([e["return"] for e in doc["episodes"]])

@@ -37,8 +37,10 @@ def save_checkpoint(path, arrays: dict[str, np.ndarray], meta: dict) -> Path:
     return Path(path)
 
 
-def load_checkpoint(path, kind: str, expect: dict | None = None) -> tuple[dict[str, np.ndarray], dict]:
-    """Read a checkpoint of ``kind``; every key of ``expect`` must equal the stored meta's.
+def load_checkpoint(path, kind: str | tuple[str, ...], expect: dict | None = None
+                    ) -> tuple[dict[str, np.ndarray], dict]:
+    """Read a checkpoint of ``kind`` (or of one of several kinds); every key of ``expect`` must
+    equal the stored meta's.
 
     Raises FileNotFoundError for a missing file and ValueError, naming the file,
     for anything else that is wrong.
@@ -64,8 +66,10 @@ def load_checkpoint(path, kind: str, expect: dict | None = None) -> tuple[dict[s
     if meta.get("format_version") != FORMAT_VERSION:
         raise ValueError(f"{path}: checkpoint format version {meta.get('format_version')!r}, "
                          f"this fisher reads {FORMAT_VERSION}")
-    if meta.get("kind") != kind:
-        raise ValueError(f"{path}: a {meta.get('kind')!r} checkpoint, expected {kind!r}")
+    kinds = (kind,) if isinstance(kind, str) else tuple(kind)
+    if meta.get("kind") not in kinds:
+        raise ValueError(f"{path}: a {meta.get('kind')!r} checkpoint, expected "
+                         f"{' or '.join(repr(k) for k in kinds)}")
     for key, want in (expect or {}).items():
         if meta.get(key) != want:
             raise ValueError(f"{path}: checkpoint has {key} = {meta.get(key)!r}, expected {want!r}")

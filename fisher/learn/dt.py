@@ -131,12 +131,14 @@ class DTPolicy:
         self.env = None
         self.reset(None)
 
+    def check_env(self, env) -> None:
+        """ValueError unless the env has the model's N and observation size."""
+        from fisher.learn.policy import check_fits_env
+        check_fits_env(self.name, self.model.n_agents, self.model.obs_dim, env)
+
     def reset(self, env) -> None:
-        if env is not None and (env.n_agents != self.model.n_agents
-                                or env.config.obs_dim(env.n_agents) != self.model.obs_dim):
-            raise ValueError(f"policy {self.name!r} is for N = {self.model.n_agents} AUVs with observations of "
-                             f"size {self.model.obs_dim}; the env has N = {env.n_agents}, size "
-                             f"{env.config.obs_dim(env.n_agents)}")
+        if env is not None:
+            self.check_env(env)
         self.env, self.t = env, 0
         self._R = self.target.copy()
         self._states, self._actions, self._returns = [], [], []

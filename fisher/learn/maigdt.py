@@ -302,12 +302,14 @@ class MAIGDTPolicy:
         """(N, z_dim) the z of control step t (held at the demonstration's last window past its end)."""
         return self._z[min(t, len(self._z) - 1)]
 
+    def check_env(self, env) -> None:
+        """ValueError unless the env has the model's N and observation size."""
+        from fisher.learn.policy import check_fits_env
+        check_fits_env(self.name, self.model.n_agents, self.model.obs_dim, env)
+
     def reset(self, env) -> None:
-        if env is not None and (env.n_agents != self.model.n_agents
-                                or env.config.obs_dim(env.n_agents) != self.model.obs_dim):
-            raise ValueError(f"policy {self.name!r} is for N = {self.model.n_agents} AUVs with observations of "
-                             f"size {self.model.obs_dim}; the env has N = {env.n_agents}, size "
-                             f"{env.config.obs_dim(env.n_agents)}")
+        if env is not None:
+            self.check_env(env)
         self.t = 0
         self._states: list[np.ndarray] = []  # the last K observations (E, N, D)
         self._actions: list[np.ndarray] = []  # the actions taken at those steps (E, N, 2)

@@ -29,6 +29,25 @@ def save_policy(path, actor: SquashedGaussianActor, scaler: ObservationScaler, m
     return save_checkpoint(path, arrays, dict(meta, kind="policy", action_low=low, action_high=high))
 
 
+def check_fits_env(name: str, n_agents: int, obs_dim: int, env) -> None:
+    """ValueError unless ``env`` has the N AUVs and the observation size a learned policy was made for."""
+    if env.n_agents != n_agents or env.config.obs_dim(env.n_agents) != obs_dim:
+        raise ValueError(f"policy {name!r} was trained for N = {n_agents} AUVs with observations of size {obs_dim}; "
+                         f"the env has N = {env.n_agents}, size {env.config.obs_dim(env.n_agents)}")
+
+
+def policy_algorithm(path) -> str:
+    """The algorithm (spec prefix: madac, maigdt, dt, ...) of a policy file or of a run folder's
+    ``policy.safetensors``, read from its metadata."""
+    path = Path(path)
+    if path.is_dir():
+        if not (path / POLICY_FILE).is_file():
+            raise FileNotFoundError(f"{path}: no {POLICY_FILE} in this folder (has the run finished an evaluation?)")
+        path = path / POLICY_FILE
+    _, meta = load_checkpoint(path, ("policy", "maigdt", "dt"))
+    return meta["algorithm"] if meta["kind"] == "policy" else meta["kind"]
+
+
 class LearnedPolicy:
     """N decentralised actors acting on their own observations (the mean action)."""
 
@@ -36,16 +55,16 @@ class LearnedPolicy:
         self.actor, self.scaler, self.meta, self.name = actor.eval(), scaler, meta, name
         self.n_agents, self.obs_dim = int(meta["n_agents"]), int(meta["obs_dim"])
 
-    def reset(self, env) -> None:
-        lim = env.config.limits
-        box = lim.box()
-        if env.n_agents != self.n_agents or env.config.obs_dim(env.n_agents) != self.obs_dim:
-            raise ValueError(f"policy {self.name!r} was trained for N = {self.n_agents} AUVs with observations of "
-                             f"size {self.obs_dim}; the env has N = {env.n_agents}, size "
-                             f"{env.config.obs_dim(env.n_agents)}")
+    def check_env(self, env) -> None:
+        """ValueError unless the env has the policy's N, observation size and action box."""
+        check_fits_env(self.name, self.n_agents, self.obs_dim, env)
+        box = env.config.limits.box()
         if not np.allclose(box, (self.meta["action_low"], self.meta["action_high"]), atol=1e-6):
             raise ValueError(f"policy {self.name!r} acts in the box {self.meta['action_low']} .. "
                              f"{self.meta['action_high']}, the env's is {box[0]} .. {box[1]}")
+
+    def reset(self, env) -> None:
+        self.check_env(env)
 
     @torch.no_grad()
     def act(self, obs: np.ndarray, world=None) -> np.ndarray:

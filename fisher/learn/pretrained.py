@@ -52,11 +52,18 @@ class PretrainedPolicy:
     def __init__(self, algorithm: str):
         self.algorithm, self.name, self._policy = algorithm, f"{algorithm}:pretrained", None
 
-    def reset(self, env) -> None:
+    def check_env(self, env) -> None:
+        """ValueError unless a shipped policy exists for the env's scenario and N and fits the env."""
+        self._for(env).check_env(env)
+
+    def _for(self, env):
         key = (env.scenario.name, env.n_agents)
         if self._policy is None or self._key != key:
             self._policy, self._key = pretrained(self.algorithm, *key), key
-        self._policy.reset(env)
+        return self._policy
+
+    def reset(self, env) -> None:
+        self._for(env).reset(env)
 
     def act(self, obs, world=None):
         return self._policy.act(obs, world)
