@@ -404,6 +404,8 @@ GOOD = {"name": "u", "target_path": [[0.0, 0.0], [50.0, 0.0]], "obstacles": [{"c
         ({**GOOD, "duration_s": 0}, "duration_s"),
         ({**GOOD, "obstacle": []}, "obstacle"),
         ({**GOOD, "generator": "G7"}, "generator"),
+        ({**GOOD, "name": "runs/x"}, "name"),  # it names output files
+        ({**GOOD, "name": "my layout"}, "name"),
         ([1, 2, 3], "JSON object"),
     ],
 )

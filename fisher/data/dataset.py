@@ -216,8 +216,7 @@ def check_fits(dataset: Dataset, n_agents: int, obs_dim: int, sim: str = "sim2",
 def check_held_out(dataset: Dataset, scenario: str, seeds, what: str = "dataset") -> None:
     """ValueError if an episode of ``dataset`` in ``scenario`` was recorded on one of the evaluation
     ``seeds``: a seed fixes the layout, so a learner would be evaluated on layouts it trained on."""
-    from fisher.sim.scenarios import get_scenario
-    if get_scenario(dataset.metadata["scenario"]).name != get_scenario(scenario).name:
+    if dataset.metadata["scenario"] != scenario:  # names as recorded: other layouts entirely
         return
     held = {int(s) for s in seeds}
     hits = sorted({int(rec.seed) for rec in dataset.episodes} & held)

@@ -808,6 +808,9 @@ def scenario_from_dict(d, source: str = "<dict>") -> Scenario:
             fail(required, "is required")
     if not isinstance(d["name"], str) or not d["name"].strip():
         fail("name", f"must be a non-empty string; got {_show(d['name'])}")
+    # The name goes into file names (datasets, records) and labels: no path separators or spaces.
+    if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._+-]*", d["name"]):
+        fail("name", f"may hold only letters, digits and . _ + - (it names output files); got {_show(d['name'])}")
 
     path = _points_field(d["target_path"], "target_path", fail)
     if len(path) < 2:
