@@ -91,6 +91,10 @@ def test_bad_files_are_rejected_with_a_clear_message(dataset, tmp_path):
         "meta_list": (lambda r: r.__setitem__("metadata", np.array("[1, 2]")), "JSON object"),
         "zero_steps": (_zero_steps, "0 steps"),
         "own_rewards": (lambda r: r.__setitem__("ep00001__rewards", r["ep00001__rewards"] * 0.5), "'rewards' disagree"),
+        "dt": (lambda r: r.__setitem__("metadata", np.array(json.dumps(dict(dataset.metadata, dt_s=0.5)))),
+               "dt_s = 0.08 disagrees"),
+        "obs_dtype": (lambda r: r.__setitem__("ep00000__extra__observations",
+                                              r["ep00000__extra__observations"] > 0), "finite floats"),
     }
     for name, (edit, message) in cases.items():
         p = tmp_path / f"{name}.npz"
@@ -119,6 +123,15 @@ def test_dataset_needs_observations():
         make_dataset([rec], scenario="1", expert="pursuit", randomize=False)
 
 
+def test_a_dataset_of_mismatched_records_is_refused_before_it_is_written():
+    from fisher.data.dataset import make_dataset
+    from fisher.data.rollout import rollout
+    recs = [rollout(make_env("1", n, sim="sim1"), PursuitPolicy(), seed=0, record_observations=True) for n in (2, 3)]
+    with pytest.raises(ValueError, match="same n_agents"):
+        make_dataset(recs, scenario="1", expert="pursuit", randomize=False)
+    make_dataset(recs[:1], scenario="1", expert="pursuit", randomize=False)
+
+
 def test_an_interrupted_recording_leaves_a_valid_dataset(tmp_path, monkeypatch, capsys):
     """Ctrl-C during `fisher demos` keeps the finished episodes in a loadable file; exit code 130."""
     import fisher.data.dataset as dataset_module
@@ -140,3 +153,16 @@ def test_an_interrupted_recording_leaves_a_valid_dataset(tmp_path, monkeypatch, 
     assert ds.metadata["n_episodes"] == 2 and ds.metadata["seeds"] == [0, 1]
     assert [f.name for f in out.iterdir()] == ["demos_1_n2_pursuit.npz"]  # no temporary file, no plot
     assert "2 episode(s)" in capsys.readouterr().err
+
+
+def test_a_recording_is_kept_only_if_it_is_the_one_asked_for(dataset, tmp_path):
+    from fisher.data.dataset import holds_episodes
+    path = save_dataset(dataset, tmp_path / "d.npz")
+    m = dataset.metadata
+    assert not holds_episodes(tmp_path / "none.npz", 2)
+    assert holds_episodes(path, m["n_episodes"], seeds=m["seeds"], scenario=m["scenario"],
+                          n_agents=m["n_agents"], expert=m["expert"])
+    assert not holds_episodes(path, m["n_episodes"] + 1)  # an interrupted recording
+    assert not holds_episodes(path, m["n_episodes"], seeds=[s + 10 for s in m["seeds"]])
+    assert not holds_episodes(path, m["n_episodes"], expert="someone else")
+    assert not holds_episodes(path, m["n_episodes"], n_agents=m["n_agents"] + 1)

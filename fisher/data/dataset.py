@@ -110,8 +110,12 @@ def make_dataset(records: list[EpisodeRecord], *, scenario: str, expert: str, ra
     for r in records:
         if "observations" not in r.extras:
             raise ValueError("every record needs extras['observations']: use rollout(..., record_observations=True)")
-        if r.n_agents != first.n_agents or r.sim != first.sim:
-            raise ValueError("all records of a dataset must have the same n_agents and sim")
+        if r.n_steps < 1:
+            raise ValueError(f"record of seed {r.seed}: 0 steps; a dataset episode needs at least one transition")
+        # What load_dataset checks against the metadata, refused here rather than written.
+        same = (r.n_agents, r.sim, r.dt_s, r.extras["observations"].shape[-1])
+        if same != (first.n_agents, first.sim, first.dt_s, first.extras["observations"].shape[-1]):
+            raise ValueError("all records of a dataset must have the same n_agents, sim, dt_s and observation size")
         if "rewards_all_settings" not in r.extras:
             r.extras["rewards_all_settings"] = all_setting_rewards(r)
     meta = dict(scenario=scenario, n_agents=first.n_agents, sim=first.sim, expert=expert,
@@ -185,15 +189,17 @@ def load_dataset(path) -> Dataset:
         if (rec.n_agents, rec.sim, rec.seed) != (meta["n_agents"], meta["sim"], meta["seeds"][e]):
             raise fail(f"episode {e}: n_agents, sim, seed = {rec.n_agents}, {rec.sim!r}, {rec.seed} disagree with "
                        f"the metadata ({meta['n_agents']}, {meta['sim']!r}, {meta['seeds'][e]})")
+        if not np.isclose(rec.dt_s, meta["dt_s"], rtol=0, atol=1e-12):
+            raise fail(f"episode {e}: dt_s = {rec.dt_s} disagrees with the metadata's {meta['dt_s']}")
         if not np.allclose(rec.rewards, reward_from_terms(rec.reward_terms, rec.reward_setting, rec.n_agents),
                            atol=1e-9):
             raise fail(f"episode {e}: 'rewards' disagree with the stored reward terms "
                        f"(setting {rec.reward_setting!r})")
         obs = rec.extras.get("observations")
         expect = (rec.n_steps + 1, meta["n_agents"], meta["obs_dim"])
-        if obs is None or obs.shape != expect or not np.all(np.isfinite(obs)):
-            got = None if obs is None else obs.shape
-            raise fail(f"episode {e}: extra 'observations' must be finite with shape {expect}, got {got}")
+        if obs is None or obs.dtype.kind != "f" or obs.shape != expect or not np.all(np.isfinite(obs)):
+            got = None if obs is None else f"{obs.shape} of {obs.dtype}"
+            raise fail(f"episode {e}: extra 'observations' must be finite floats of shape {expect}, got {got}")
         stored = rec.extras.get("rewards_all_settings")
         if stored is None or stored.shape != (rec.n_steps, 3, rec.n_agents):
             raise fail(f"episode {e}: extra 'rewards_all_settings' missing or of the wrong shape")
@@ -245,9 +251,17 @@ def record_dataset(env, policy, seeds, *, scenario: str, expert: str, randomize:
     return dataset
 
 
-def holds_episodes(path, episodes: int) -> bool:
-    """Whether the dataset file ``path`` exists and holds ``episodes`` episodes: a recording an
-    experiment can keep.  :func:`record_dataset` rewrites its file after every episode, so a
-    shorter file is an interrupted recording, to be made again."""
+def holds_episodes(path, episodes: int, *, seeds=None, scenario: str | None = None, n_agents: int | None = None,
+                   expert: str | None = None) -> bool:
+    """Whether the dataset file ``path`` exists and holds ``episodes`` episodes (and, where given,
+    exactly these ``seeds`` of this ``scenario``, N and ``expert``): a recording an experiment can
+    keep.  :func:`record_dataset` rewrites its file after every episode, so a shorter file is an
+    interrupted recording, and a file of other seeds or another source another recording: both
+    are to be made again."""
     path = Path(path)
-    return path.is_file() and load_dataset(path).metadata["n_episodes"] == episodes
+    if not path.is_file():
+        return False
+    m = load_dataset(path).metadata
+    wanted = {"n_episodes": episodes, "seeds": None if seeds is None else [int(s) for s in seeds],
+              "scenario": scenario, "n_agents": n_agents, "expert": expert}
+    return all(v is None or m[k] == v for k, v in wanted.items())

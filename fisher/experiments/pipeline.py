@@ -73,12 +73,12 @@ def _record(path: Path, policy, spec: str, cfg: PipelineConfig, first_seed: int,
     from fisher.data.dataset import holds_episodes, record_dataset
     from fisher.policies import one_inference_thread
     from fisher.sim.env import make_env
-    if holds_episodes(path, episodes):
+    seeds = range(first_seed, first_seed + episodes)
+    if holds_episodes(path, episodes, seeds=seeds, scenario=cfg.scenario, n_agents=cfg.n_agents, expert=spec):
         return
     one_inference_thread()
     env = make_env(cfg.scenario, cfg.n_agents, sim="sim2", randomize=True)
-    record_dataset(env, policy, range(first_seed, first_seed + episodes), scenario=cfg.scenario, expert=spec,
-                   randomize=True, path=path, progress=False)
+    record_dataset(env, policy, seeds, scenario=cfg.scenario, expert=spec, randomize=True, path=path, progress=False)
 
 
 def _reference(out: Path, cfg: PipelineConfig, seeds) -> dict:

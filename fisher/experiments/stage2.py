@@ -242,14 +242,14 @@ def collect_one(source_dir: str, algorithm: str, data_doc: dict, path: str, epis
     from fisher.sim.env import make_env
     d = DataSpec(**data_doc)
     p = Path(path)
-    if holds_episodes(p, episodes):
+    seeds, expert = range(DATASET_SEED, DATASET_SEED + episodes), f"{algorithm}:{Path(source_dir).name}"
+    if holds_episodes(p, episodes, seeds=seeds, scenario=d.scenario, n_agents=d.n_agents, expert=expert):
         return path
     from fisher.policies import one_inference_thread
     env = make_env(d.scenario, d.n_agents, sim="sim2", randomize=True)
     policy = load_policy(source_dir, name=f"{algorithm}:{source_dir}")
     one_inference_thread()
-    record_dataset(env, policy, range(DATASET_SEED, DATASET_SEED + episodes), scenario=d.scenario,
-                   expert=f"{algorithm}:{Path(source_dir).name}", randomize=True, path=p, progress=False)
+    record_dataset(env, policy, seeds, scenario=d.scenario, expert=expert, randomize=True, path=p, progress=False)
     return path
 
 
