@@ -28,11 +28,6 @@ def _batch(n, d, seed=0):
             "env_reward": torch.randn(n, B, generator=g)}
 
 
-def _rate(benchmark, key: str, per_call: float) -> None:
-    if benchmark.stats is not None:  # None under --benchmark-disable
-        benchmark.extra_info[key] = per_call / benchmark.stats.stats.mean
-
-
 @pytest.fixture(autouse=True)
 def _threads():
     before = torch.get_num_threads()
@@ -41,14 +36,14 @@ def _threads():
     torch.set_num_threads(before)
 
 
-def test_sac_update_n4_batched(benchmark):
+def test_sac_update_n4_batched(benchmark, rate):
     sac = SAC(4, 17, LOW, HIGH)
     batch = _batch(4, 17)
     benchmark.pedantic(lambda: sac.update(batch, batch["env_reward"]), rounds=200, warmup_rounds=10)
-    _rate(benchmark, "updates_per_s", 1.0)
+    rate("updates_per_s", 1.0)
 
 
-def test_sac_update_n4_as_four_separate_learners(benchmark):
+def test_sac_update_n4_as_four_separate_learners(benchmark, rate):
     sacs = [SAC(1, 17, LOW, HIGH) for _ in range(4)]
     batches = [_batch(1, 17, seed=i) for i in range(4)]
 
@@ -56,7 +51,7 @@ def test_sac_update_n4_as_four_separate_learners(benchmark):
         for s, b in zip(sacs, batches):
             s.update(b, b["env_reward"])
     benchmark.pedantic(four, rounds=100, warmup_rounds=5)
-    _rate(benchmark, "updates_per_s", 1.0)
+    rate("updates_per_s", 1.0)
 
 
 @pytest.mark.parametrize("centralised", [True, False])
@@ -68,17 +63,17 @@ def test_discriminator_update_with_gradient_penalty_n4(benchmark, centralised):
 
 
 @pytest.mark.parametrize("n", [2, 3, 4])
-def test_madac_update(benchmark, n):
+def test_madac_update(benchmark, n, rate):
     d = 4 * n + 4
     scaler = ObservationScaler(np.zeros(d), np.ones(d))
     learner = MADAC(n, d, LOW, HIGH, scaler)
     p, e = _batch(n, d + 1, 1), _batch(n, d + 1, 2)
     benchmark.pedantic(lambda: learner.update(p, e), rounds=100, warmup_rounds=5)
-    _rate(benchmark, "updates_per_s", 1.0)
+    rate("updates_per_s", 1.0)
 
 
 @pytest.mark.parametrize("n", [2, 3, 4])
-def test_training_env_step_with_actor(benchmark, n):
+def test_training_env_step_with_actor(benchmark, n, rate):
     """One batch step of 4 sim2 episodes with the actors choosing the actions (no update)."""
     env = BatchEnv("1", n, 4, config_with_overrides("sim2", {"randomize": True}), autoreset=True)
     d = env.obs_dim
@@ -88,4 +83,4 @@ def test_training_env_step_with_actor(benchmark, n):
     def step():
         state["obs"] = env.step(learner.act(state["obs"]))[0]
     benchmark.pedantic(step, rounds=500, warmup_rounds=10)
-    _rate(benchmark, "env_steps_per_s", 4)
+    rate("env_steps_per_s", 4)

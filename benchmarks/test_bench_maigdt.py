@@ -33,11 +33,6 @@ def _threads():
     torch.set_num_threads(before)
 
 
-def _rate(benchmark, key: str, per_call: float) -> None:
-    if benchmark.stats is not None:  # None under --benchmark-disable
-        benchmark.extra_info[key] = per_call / benchmark.stats.stats.mean
-
-
 def _windows(seed=0) -> TrajectoryWindows:
     rng = np.random.default_rng(seed)
 
@@ -67,21 +62,21 @@ def test_maigdt_inference_n4_one_control_step(benchmark):
         assert benchmark.stats.stats.min < 5e-3
 
 
-def test_maigdt_training_steps_batch64_k20(benchmark):
+def test_maigdt_training_steps_batch64_k20(benchmark, rate):
     torch.manual_seed(0)
     model, wins = MAIGDT(N, D, LOW, HIGH, _scaler()), _windows()
     benchmark.pedantic(lambda: model.update(wins.sample(64)), rounds=20, warmup_rounds=2)
-    _rate(benchmark, "steps_per_s", 1.0)
+    rate("steps_per_s", 1.0)
 
 
-def test_dt_training_steps_batch64_k20(benchmark):
+def test_dt_training_steps_batch64_k20(benchmark, rate):
     torch.manual_seed(0)
     model, wins = DecisionTransformer(N, D, LOW, HIGH, _scaler()), _windows()
     benchmark.pedantic(lambda: model.update(wins.sample(64)), rounds=20, warmup_rounds=2)
-    _rate(benchmark, "steps_per_s", 1.0)
+    rate("steps_per_s", 1.0)
 
 
-def test_window_sampling_batch64(benchmark):
+def test_window_sampling_batch64(benchmark, rate):
     wins = _windows()
     benchmark.pedantic(lambda: wins.sample(64), rounds=100, warmup_rounds=5)
-    _rate(benchmark, "batches_per_s", 1.0)
+    rate("batches_per_s", 1.0)

@@ -23,11 +23,6 @@ N, D, E = 2, 12, 4  # N = 2 AUVs in sim2: observation size 4N + 2 N_o = 12
 T = PPOConfig().rollout_steps
 
 
-def _rate(benchmark, key: str, per_call: float) -> None:
-    if benchmark.stats is not None:  # None under --benchmark-disable
-        benchmark.extra_info[key] = per_call / benchmark.stats.stats.mean
-
-
 @pytest.fixture(autouse=True)
 def _threads():
     before = torch.get_num_threads()
@@ -49,14 +44,14 @@ def _rollout(obs_dim: int, seed: int = 0) -> RolloutBuffer:
     return buf
 
 
-def test_ppo_update_n2(benchmark):
+def test_ppo_update_n2(benchmark, rate):
     ppo = PPO(N, D + 1, LOW, HIGH)
     roll = _rollout(D + 1)
     benchmark.pedantic(lambda: ppo.update(roll), rounds=3, warmup_rounds=1)
-    _rate(benchmark, "rollout_samples_per_s", T * E)
+    rate("rollout_samples_per_s", T * E)
 
 
-def test_gail_ppo_update_n2(benchmark):
+def test_gail_ppo_update_n2(benchmark, rate):
     learner = GAILPPO(N, D, LOW, HIGH, ObservationScaler(np.zeros(D), np.ones(D)))
     rng = np.random.default_rng(0)
     expert = ReplayBuffer(5000, N, D, LOW, HIGH)
@@ -64,10 +59,10 @@ def test_gail_ppo_update_n2(benchmark):
                np.zeros((5000, N)), np.zeros(5000, bool))
     roll = _rollout(D)
     benchmark.pedantic(lambda: learner.update(roll, expert), rounds=3, warmup_rounds=1)
-    _rate(benchmark, "rollout_samples_per_s", T * E)
+    rate("rollout_samples_per_s", T * E)
 
 
-def test_gail_ppo_collect_env_step_n2(benchmark):
+def test_gail_ppo_collect_env_step_n2(benchmark, rate):
     """One batch step of 4 sim2 episodes while collecting: explore, env step, store in the rollout."""
     env = BatchEnv("1", N, E, config_with_overrides("sim2", {"randomize": True}), autoreset=True)
     learner = GAILPPO(N, env.obs_dim, LOW, HIGH, ObservationScaler(np.zeros(env.obs_dim), np.ones(env.obs_dim)))
@@ -83,4 +78,4 @@ def test_gail_ppo_collect_env_step_n2(benchmark):
                  next_obs=info["final_obs"], **extras)
         state["obs"] = obs
     benchmark.pedantic(step, rounds=500, warmup_rounds=10)
-    _rate(benchmark, "env_steps_per_s", E)
+    rate("env_steps_per_s", E)
