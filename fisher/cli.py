@@ -169,6 +169,16 @@ def _make_out(out: Path) -> Path:
     return out
 
 
+def _report_kept(path: Path, mtime_before: int | None) -> None:
+    """After a stopped recording: what its file holds (only if this run wrote it)."""
+    from fisher.data.dataset import load_dataset
+    if path.exists() and path.stat().st_mtime_ns != mtime_before:
+        kept = load_dataset(path).metadata["n_episodes"]
+        print(f"stopped: {path} holds the {kept} episode(s) finished before", file=sys.stderr)
+    elif mtime_before is not None:
+        print(f"stopped before the first episode ended: {path} is still the earlier file", file=sys.stderr)
+
+
 def _ended_badly(record) -> None:
     if record.termination_reason == "numerical_divergence":
         raise RunError(f"seed {record.seed}: the simulation diverged at step {record.n_steps}; dt_s is too long for "
@@ -225,7 +235,7 @@ def cmd_scenarios(args) -> int:
 
 
 def cmd_demos(args) -> int:
-    from fisher.data.dataset import load_dataset, record_dataset
+    from fisher.data.dataset import record_dataset
     from fisher.eval.plots import plot_trajectories
 
     out = _check_out(args.out)
@@ -242,17 +252,14 @@ def cmd_demos(args) -> int:
     seeds = range(args.seed, args.seed + args.episodes)
     name = f"demos_{scenario.name}_n{args.agents}_{_file_label(spec)}.npz"
     _make_out(out)
+    before = (out / name).stat().st_mtime_ns if (out / name).exists() else None
     try:
         # The file is rewritten after every episode: an interrupt keeps the episodes done.
-        ds = record_dataset(env, policy, seeds, scenario=scenario.name, expert=spec,
-                            randomize=not args.nominal, path=out / name, progress=not args.quiet)
-    except KeyboardInterrupt:
-        if (out / name).exists():
-            kept = load_dataset(out / name).metadata["n_episodes"]
-            print(f"interrupted: {out / name} holds the {kept} episode(s) finished", file=sys.stderr)
+        ds = record_dataset(env, policy, seeds, scenario=scenario.name, expert=spec, randomize=not args.nominal,
+                            path=out / name, progress=not args.quiet, check=_ended_badly)
+    except (KeyboardInterrupt, RunError):
+        _report_kept(out / name, before)
         raise
-    for r in ds.episodes:
-        _ended_badly(r)
     plot_trajectories(ds.episodes, labels=[f"seed {r.seed}" for r in ds.episodes], path=out / (name[:-4] + ".png"))
     ends = [r.termination_reason for r in ds.episodes]
     print(f"wrote {out / name}: {len(ds.episodes)} episodes, "
@@ -325,7 +332,7 @@ def cmd_evaluate(args) -> int:
 
 
 def cmd_collect(args) -> int:
-    from fisher.data.dataset import load_dataset, record_dataset
+    from fisher.data.dataset import record_dataset
 
     out = Path(args.out)
     if out.suffix != ".npz":
@@ -340,14 +347,10 @@ def cmd_collect(args) -> int:
     try:
         # Rewritten after every episode, as fisher demos: an interrupt keeps the episodes done.
         ds = record_dataset(env, policy, seeds, scenario=scenario.name, expert=spec, randomize=not args.nominal,
-                            path=out, progress=not args.quiet)
-    except KeyboardInterrupt:
-        if out.exists():
-            print(f"interrupted: {out} holds the {load_dataset(out).metadata['n_episodes']} episode(s) finished",
-                  file=sys.stderr)
+                            path=out, progress=not args.quiet, check=_ended_badly)
+    except (KeyboardInterrupt, RunError):
+        _report_kept(out, None)
         raise
-    for r in ds.episodes:
-        _ended_badly(r)
     ends = [r.termination_reason for r in ds.episodes]
     print(f"wrote {out}: {len(ds.episodes)} episodes of {spec} (deterministic actions), "
           f"{sum(r.n_steps for r in ds.episodes)} steps; endings: "

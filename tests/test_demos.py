@@ -152,7 +152,30 @@ def test_an_interrupted_recording_leaves_a_valid_dataset(tmp_path, monkeypatch, 
     ds = load_dataset(out / "demos_1_n2_pursuit.npz")
     assert ds.metadata["n_episodes"] == 2 and ds.metadata["seeds"] == [0, 1]
     assert [f.name for f in out.iterdir()] == ["demos_1_n2_pursuit.npz"]  # no temporary file, no plot
-    assert "2 episode(s)" in capsys.readouterr().err
+    assert "holds the 2 episode(s)" in capsys.readouterr().err
+
+
+def test_a_diverged_episode_stops_the_recording_and_stays_out_of_the_file(tmp_path, monkeypatch, capsys):
+    import fisher.data.dataset as dataset_module
+    from fisher.cli import main
+    real_rollout, calls = dataset_module.rollout, []
+
+    def diverging_rollout(*args, **kwargs):
+        rec = real_rollout(*args, **kwargs)
+        calls.append(1)
+        if len(calls) == 2:
+            rec.termination_reason = "numerical_divergence"
+        return rec
+
+    monkeypatch.setattr(dataset_module, "rollout", diverging_rollout)
+    out = tmp_path / "demos"
+    code = main(["demos", "--scenario", "1", "--agents", "2", "--episodes", "4", "--expert", "pursuit",
+                 "--nominal", "--out", str(out), "--quiet"])
+    assert code == 1 and len(calls) == 2  # stopped at once, not after every seed
+    ds = load_dataset(out / "demos_1_n2_pursuit.npz")
+    assert ds.metadata["seeds"] == [0]  # the diverged episode is not in it
+    err = capsys.readouterr().err
+    assert "diverged" in err and "holds the 1 episode(s)" in err
 
 
 def test_a_recording_is_kept_only_if_it_is_the_one_asked_for(dataset, tmp_path):

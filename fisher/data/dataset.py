@@ -232,17 +232,23 @@ def check_held_out(dataset: Dataset, scenario: str, seeds, what: str = "dataset"
 
 
 def record_dataset(env, policy, seeds, *, scenario: str, expert: str, randomize: bool,
-                   path=None, progress: bool = True) -> Dataset:
+                   path=None, progress: bool = True, check=None) -> Dataset:
     """Roll ``policy`` out once per seed in ``env`` and collect a Dataset.
 
     The same recorder serves the experts (APF through sim2sim, MPC) and learned
     policies.  With ``path``, the dataset of the episodes finished so far is
     written there (atomically) after each episode, so an interrupt or a crash
     leaves a valid, loadable file (or none, before the first episode ends).
+    ``check(record)``, if given, sees each episode before it is kept: what it
+    raises stops the recording with that episode left out (e.g. a diverged
+    simulation, which is no demonstration).
     """
     records, dataset = [], None
     for seed in tqdm(list(seeds), desc=f"{expert} episodes", disable=not progress):
-        records.append(rollout(env, policy, seed=int(seed), record_observations=True))
+        rec = rollout(env, policy, seed=int(seed), record_observations=True)
+        if check is not None:
+            check(rec)
+        records.append(rec)
         dataset = make_dataset(records, scenario=scenario, expert=expert, randomize=randomize)
         if path is not None:
             save_dataset(dataset, path)
