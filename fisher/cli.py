@@ -639,13 +639,13 @@ def _reproduce_stage2(args) -> int:
     from fisher.experiments.stage2 import plan, run_experiment, source_episodes
 
     out = _check_out(args.out)
-    stage1_only = [opt for opt, v in (("--algorithms", args.algorithms), ("--episodes", args.episodes),
-                                      ("--bc-steps", args.bc_steps or None)) if v is not None]
+    stage1_only = [opt for opt, v in (("--episodes", args.episodes), ("--bc-steps", args.bc_steps or None))
+                   if v is not None]
     if stage1_only:
         raise UsageError(f"{', '.join(stage1_only)}: options of fig6/fig7 only; {args.figure} takes --quick, "
-                         "--agents, --seeds, --bc-weight, --backend, --workers, --address")
+                         "--agents, --seeds, --algorithms, --bc-weight, --backend, --workers, --address")
     try:
-        p = plan(args.figure, args.quick, args.agents, args.seeds, args.bc_weight)
+        p = plan(args.figure, args.quick, args.agents, args.seeds, args.bc_weight, args.algorithms)
         check_backend(args.backend, args.workers, args.address)
         check_folder(out, folder_settings(args.quick, source_episodes(args.quick), bc_weight=args.bc_weight))
     except ValueError as e:
@@ -656,7 +656,7 @@ def _reproduce_stage2(args) -> int:
           + f"; under {out} (an interrupted experiment continues where it stopped)")
     _make_out(out)
     run_experiment(args.figure, out, args.quick, args.backend, args.workers, args.address, args.agents, args.seeds,
-                   progress=not args.quiet, bc_weight=args.bc_weight)
+                   progress=not args.quiet, bc_weight=args.bc_weight, algorithms=args.algorithms)
     print((out / f"{args.figure}.md").read_text())
     print(f"wrote {out / (args.figure + '.csv')}, {out / (args.figure + '.md')}, {out / (args.figure + '.png')}")
     return EXIT_OK

@@ -43,6 +43,24 @@ def test_full_plans_hold_the_papers_grids():
         plan("fig6")
 
 
+def test_algorithms_pick_a_subset_of_the_learners_and_keep_the_experts():
+    full = plan("table2", agents=[2], seeds=[0])
+    baselines = plan("table2", agents=[2], seeds=[0], algorithms=["sac-ctde"])
+    # Only the SAC+CTDE source runs: no MADAC sources, no datasets, no offline runs.
+    assert {s.algorithm for s in baselines.sources} == {"sac-ctde"}
+    assert {s.name for s in baselines.sources} < {s.name for s in full.sources}
+    assert not baselines.datasets and not baselines.offline
+    assert {e.label for e in baselines.evals} == {"APF", "MPC"} | {f"SAC+CTDE ({k})" for k in
+                                                                    ("cooperative", "mixed", "split")}
+    fisher_only = plan("table2", agents=[2], seeds=[0], algorithms=["maigdt"])
+    assert {e.label for e in fisher_only.evals} == {"APF", "MPC", "FISHER"}
+    assert {s.algorithm for s in fisher_only.sources} == {"madac"} and fisher_only.offline
+    assert {o.algorithm for o in plan("fig8", algorithms=["cql"]).offline} == {"cql"}
+    for bad in (["gail-ppo"], [], ["sac-ctde", "cql"]):
+        with pytest.raises(ValueError, match="algorithms must be a non-empty subset of"):
+            plan("table2", algorithms=bad)
+
+
 def test_obstacle_chart_is_in_the_targets_start_frame():
     obstacles = np.array([[10.0, 20.0, 5.0]])
     chart = obstacle_chart(obstacles, target_pos=[10.0, 0.0], target_vel=[0.0, 1.2])  # heading +y

@@ -56,6 +56,8 @@ from fisher.experiments.reproduce import (FULL_DEMOS, RunSpec, _demos, _referenc
 
 DATASET_SOURCES = {"expert": "madac", "sub-optimal": "sac-ctde"}
 TRAIN_SCENARIOS = ("1", "2", "3", "4", "5")  # stage 2's data (SPEC: scenarios 1-5)
+# The learners of each experiment's rows (``--algorithms`` picks a subset; FISHER's stage 2 is maigdt).
+LEARNERS = {"fig8": ("maigdt", "cql"), "fig9": ("maigdt",), "table2": ("sac-ctde", "maigdt"), "table3": ("maigdt",)}
 CONDITIONS = ("nominal", "ekf", "current-2x")  # table2: nominal, EKF target, twice the default current
 DATASET_SEED, EVAL_SEED = 300_000, 400_000
 SAC_SETTINGS = ("cooperative", "mixed", "split")
@@ -170,26 +172,33 @@ def _fisher(n: int, seed: int, quick: bool) -> OfflineSpec:
     return OfflineSpec("maigdt", tuple(DataSpec("expert", s, n) for s in scen), "4", n, seed)
 
 
-def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weight: float = 0.0) -> Plan:
-    """The tasks of ``experiment``; ``agents``/``seeds`` restrict its grid of N and training seeds;
+def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weight: float = 0.0,
+         algorithms=None) -> Plan:
+    """The tasks of ``experiment``; ``agents``/``seeds`` restrict its grid of N and training seeds,
+    ``algorithms`` its learners (a subset of ``LEARNERS[experiment]``; the experts' rows stay);
     ``bc_weight``: the BC term of the MADAC source runs (not in the paper; 0: the paper's MADAC)."""
     if experiment not in STAGE2:
         raise ValueError(f"experiment must be one of {STAGE2}, got {experiment!r}")
     bc_weight = check_bc_weight(bc_weight)
     ns, ss = _grid(experiment, quick, agents, seeds)
+    learners = LEARNERS[experiment]
+    if algorithms is not None and (not algorithms or not set(algorithms) <= set(learners)):
+        raise ValueError(f"algorithms must be a non-empty subset of {list(learners)} for {experiment}, "
+                         f"got {sorted(algorithms)}")
+    learners = [a for a in learners if algorithms is None or a in algorithms]
     episodes = 1 if quick else (10 if experiment == "table3" else 5)
     experts = ("apf",) if quick else ("apf", "mpc")
     sources, offline, evals = [], [], []
     if experiment == "fig8":
         for n in ns:
             for kind in DATASET_SOURCES:
-                for algo in ("maigdt", "cql"):
+                for algo in learners:
                     offline += [OfflineSpec(algo, (DataSpec(kind, "1", n),), "1", n, s) for s in ss]
         # The trajectory figure: seed ss[0] of each learner on the expert data.
         evals = [EvalSpec(f"{o.algorithm.upper()} ({o.data[0].kind})", f"offline:{o.name}", "1", o.n_agents,
                           seed=o.seed, episodes=1) for o in offline if o.seed == ss[0]]
     elif experiment == "fig9":
-        for n in ns:
+        for n in ns:  # (learners is ("maigdt",): the filter is only checked)
             data = (DataSpec("expert", "2-cw", n), DataSpec("expert", "2-ccw", n))
             for s in ss:
                 o = OfflineSpec("maigdt", data, "2-cw", n, s)
@@ -202,7 +211,7 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
         for n in ns:
             for cond in conditions:
                 evals += [EvalSpec(e.upper(), e, "4", n, cond, episodes=episodes) for e in experts]
-            if n == 2:
+            if n == 2 and "sac-ctde" in learners:
                 for setting in SAC_SETTINGS:
                     for s in ss:
                         spec = RunSpec("table2", "sac-ctde", "4", 2, s, 0, quick, source_episodes(quick),
@@ -210,7 +219,7 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
                         sources.append(spec)
                         evals += [EvalSpec(f"SAC+CTDE ({setting})", f"run:{spec.name}", "4", 2, cond, s,
                                            episodes=episodes) for cond in conditions]
-            for s in ss:
+            for s in (ss if "maigdt" in learners else ()):
                 o = _fisher(n, s, quick)
                 offline.append(o)
                 evals += [EvalSpec("FISHER", f"offline:{o.name}", "4", n, cond, s, demo="4", episodes=episodes)
@@ -370,11 +379,11 @@ def _phase(fn, tasks, backend, workers, address, desc, progress):
 
 def run_experiment(experiment: str, out, quick: bool = False, backend: str = "local", workers: int = 1,
                    address: str | None = None, agents=None, seeds=None, progress: bool = True,
-                   bc_weight: float = 0.0) -> dict:
+                   bc_weight: float = 0.0, algorithms=None) -> dict:
     """Run (or continue) a stage-2 experiment in folder ``out``; writes NAME.csv, NAME.md and NAME.png.
     ``bc_weight``: the BC term of the MADAC runs that make the expert datasets (not in the paper).
     Returns {"offline": {run name: log rows}, "evals": {eval name: doc}, "plan": Plan}."""
-    p = plan(experiment, quick, agents, seeds, bc_weight)
+    p = plan(experiment, quick, agents, seeds, bc_weight, algorithms)
     check_backend(backend, workers, address)
     out = Path(out)
     out.mkdir(exist_ok=True)
