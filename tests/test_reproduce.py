@@ -79,3 +79,22 @@ def test_the_ray_backend_gives_the_local_backends_csv(quick_fig7, tmp_path):
         (ray_out / name).symlink_to(src, target_is_directory=src.is_dir())
     reproduce("fig7", ray_out, quick=True, backend="ray", progress=False)
     assert _read(ray_out / "fig7.csv") == _read(out / "fig7.csv")
+
+
+def test_an_interrupted_demonstrations_file_is_recorded_again(tmp_path):
+    """record_dataset leaves a valid file of the episodes done so far; an experiment must not
+    train on it as if it were the whole recording."""
+    from fisher.data.dataset import load_dataset, record_dataset
+    from fisher.experiments.reproduce import _demos
+    from fisher.policies import make_policy
+    from fisher.sim.env import make_env
+    full = tmp_path / "demos" / "demos_1_n2_apf_2.npz"
+    full.parent.mkdir()
+    record_dataset(make_env("1", 2, sim="sim2", randomize=True), make_policy("apf"), [0], scenario="1",
+                   expert="apf", randomize=True, path=full, progress=False)  # stopped after 1 of 2
+    assert _demos(tmp_path, "1", 2, 2, 2) == full
+    assert load_dataset(full).metadata["seeds"] == [0, 1]
+    part = _demos(tmp_path, "1", 2, 1, 2)
+    assert load_dataset(part).metadata["seeds"] == [0]
+    stamp = full.stat().st_mtime_ns
+    assert _demos(tmp_path, "1", 2, 2, 2) == full and full.stat().st_mtime_ns == stamp  # complete: kept

@@ -116,6 +116,11 @@ def test_quick_tables_have_every_row_and_condition(quick_stage2):
     assert len(set(fisher.values())) == 3
     text = (out / "table2.md").read_text()
     assert "Target from the EKF" in text and "Twice the default current" in text and "| 2 | FISHER |" in text
+    # The experts read the true state: their EKF row is their nominal one, not evaluated again.
+    apf = {r["condition"]: r for r in t2 if r["label"] == "APF"}
+    assert apf["ekf"]["evaluated_in"] == "nominal" and apf["nominal"]["evaluated_in"] == "nominal"
+    assert apf["ekf"]["min_distance_mean"] == apf["nominal"]["min_distance_mean"]
+    assert not list((out / "evals").glob("apf_*_ekf_*.json"))
     t3 = _read(out / "table3.csv")
     assert {(r["scenario"], r["label"]) for r in t3} == {(g, lab) for g in ("G1", "G2") for lab in ("APF", "FISHER")}
     chosen = {r["scenario"]: r["demonstrations"] for r in t3 if r["label"] == "FISHER"}
@@ -149,6 +154,20 @@ def test_rerunning_reads_everything_back(quick_stage2):
     run_experiment("table2", out, quick=True, progress=False)
     assert [p.stat().st_mtime_ns for p in ckpts] == stamps
     assert _read(out / "table2.csv") == before
+
+
+def test_a_call_for_part_of_the_grid_writes_the_whole_table_done_so_far(quick_stage2):
+    out, _ = quick_stage2
+    before = _read(out / "table2.csv")
+    result = run_experiment("table2", out, quick=True, progress=False, algorithms=["sac-ctde"])
+    assert not result["plan"].offline  # this call's own tasks: no FISHER
+    assert _read(out / "table2.csv") == before  # the table still has FISHER's rows, done before
+
+
+def test_mpc_is_evaluated_without_the_real_time_deadline(tmp_path):
+    from fisher.experiments.stage2 import EvalSpec, _build_policy
+    policy = _build_policy(EvalSpec("MPC", "mpc", "4", 2), tmp_path)
+    assert policy.config.solve_time_fraction is None
 
 
 def test_cli_refuses_stage1_options_and_bad_grids(tmp_path, capsys):

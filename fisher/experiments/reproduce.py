@@ -139,31 +139,38 @@ def run_one(spec_doc: dict, run_dir: str, demos_path: str | None, reference: dic
     """Train (or resume, or read back) one run; returns its evaluation rows with the spec's fields."""
     from fisher.learn.evaluate import NormalisedReward
     from fisher.learn.train import train_to_end
+    from fisher.experiments.locks import task_lock
     spec = RunSpec(**spec_doc)
     learner, cfg = _configs(spec)
-    rows = train_to_end(learner, cfg, demos_path, run_dir, NormalisedReward(**reference))
+    with task_lock(run_dir):
+        rows = train_to_end(learner, cfg, demos_path, run_dir, NormalisedReward(**reference))
     keep = {k: getattr(spec, k) for k in ("figure", "algorithm", "scenario", "n_agents", "seed", "n_demos")}
     return [dict(keep, **{k: r[k] for k in CSV_FIELDS if k in r}) for r in rows]
 
 
 def _demos(out: Path, scenario: str, n_agents: int, n_demos: int, total: int) -> Path:
-    """The demonstrations file with the first ``n_demos`` of ``total`` APF episodes (made if missing)."""
-    from fisher.data.dataset import load_dataset, make_dataset, record_dataset, save_dataset
+    """The demonstrations file with the first ``n_demos`` of ``total`` APF episodes (seeds 0, 1, ...;
+    made if missing or incomplete: an interrupted recording leaves a valid file of fewer episodes)."""
+    from fisher.data.dataset import holds_episodes, load_dataset, make_dataset, record_dataset, save_dataset
+    from fisher.experiments.locks import task_lock
     from fisher.policies import make_policy
     from fisher.sim.env import make_env
     folder = out / "demos"
     folder.mkdir(parents=True, exist_ok=True)
     full = folder / f"demos_{scenario}_n{n_agents}_apf_{total}.npz"
-    if not full.is_file():
-        env = make_env(scenario, n_agents, sim="sim2", randomize=True)
-        record_dataset(env, make_policy("apf"), range(total), scenario=scenario, expert="apf", randomize=True,
-                       path=full, progress=False)
-    if n_demos == total:
-        return full
     part = folder / f"demos_{scenario}_n{n_agents}_apf_{total}_first{n_demos}.npz"
-    if not part.is_file():
-        ds = load_dataset(full)
-        save_dataset(make_dataset(ds.episodes[:n_demos], scenario=scenario, expert="apf", randomize=True), part)
+    which = {"scenario": scenario, "n_agents": n_agents, "expert": "apf"}
+    with task_lock(full):
+        if not holds_episodes(full, total, seeds=range(total), **which):
+            env = make_env(scenario, n_agents, sim="sim2", randomize=True)
+            record_dataset(env, make_policy("apf"), range(total), scenario=scenario, expert="apf", randomize=True,
+                           path=full, progress=False)
+            part.unlink(missing_ok=True)  # cut from an older recording
+        if n_demos == total:
+            return full
+        if not holds_episodes(part, n_demos, seeds=range(n_demos), **which):
+            ds = load_dataset(full)
+            save_dataset(make_dataset(ds.episodes[:n_demos], scenario=scenario, expert="apf", randomize=True), part)
     return part
 
 
@@ -174,13 +181,16 @@ def _reference(out: Path, spec: RunSpec) -> dict:
     from fisher.sim.record import atomic_write
     _, cfg = _configs(spec)
     key = f"scenario {spec.scenario}, N = {spec.n_agents}, seeds {cfg.eval_seed}+{cfg.eval_episodes}"
+    from fisher.experiments.locks import task_lock
     path = out / "references.json"
-    refs = json.loads(path.read_text()) if path.is_file() else {}
-    if key not in refs:
-        ref = measure_reference(make_policy("apf"), spec.scenario, spec.n_agents, cfg.env_config(), cfg.eval_seeds())
-        refs[key] = dataclasses.asdict(ref)
-        with atomic_write(path) as f:
-            f.write((json.dumps(refs, indent=2) + "\n").encode())
+    with task_lock(path):  # read, measure, write: another process's new keys are not lost
+        refs = json.loads(path.read_text()) if path.is_file() else {}
+        if key not in refs:
+            ref = measure_reference(make_policy("apf"), spec.scenario, spec.n_agents, cfg.env_config(),
+                                    cfg.eval_seeds())
+            refs[key] = dataclasses.asdict(ref)
+            with atomic_write(path) as f:
+                f.write((json.dumps(refs, indent=2) + "\n").encode())
     return refs[key]
 
 

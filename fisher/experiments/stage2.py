@@ -59,6 +59,8 @@ TRAIN_SCENARIOS = ("1", "2", "3", "4", "5")  # stage 2's data (SPEC: scenarios 1
 # The learners of each experiment's rows (``--algorithms`` picks a subset; FISHER's stage 2 is maigdt).
 LEARNERS = {"fig8": ("maigdt", "cql"), "fig9": ("maigdt",), "table2": ("sac-ctde", "maigdt"), "table3": ("maigdt",)}
 CONDITIONS = ("nominal", "ekf", "current-2x")  # table2: nominal, EKF target, twice the default current
+# APF and MPC read the true world state, so the EKF changes nothing of theirs: their EKF row is the nominal one.
+EXPERT_CONDITIONS = ("nominal", "current-2x")
 DATASET_SEED, EVAL_SEED = 300_000, 400_000
 SAC_SETTINGS = ("cooperative", "mixed", "split")
 
@@ -209,7 +211,7 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
     elif experiment == "table2":
         conditions = CONDITIONS
         for n in ns:
-            for cond in conditions:
+            for cond in EXPERT_CONDITIONS:
                 evals += [EvalSpec(e.upper(), e, "4", n, cond, episodes=episodes) for e in experts]
             if n == 2 and "sac-ctde" in learners:
                 for setting in SAC_SETTINGS:
@@ -252,13 +254,16 @@ def collect_one(source_dir: str, algorithm: str, data_doc: dict, path: str, epis
     d = DataSpec(**data_doc)
     p = Path(path)
     seeds, expert = range(DATASET_SEED, DATASET_SEED + episodes), f"{algorithm}:{Path(source_dir).name}"
-    if holds_episodes(p, episodes, seeds=seeds, scenario=d.scenario, n_agents=d.n_agents, expert=expert):
-        return path
-    from fisher.policies import one_inference_thread
-    env = make_env(d.scenario, d.n_agents, sim="sim2", randomize=True)
-    policy = load_policy(source_dir, name=f"{algorithm}:{source_dir}")
-    one_inference_thread()
-    record_dataset(env, policy, seeds, scenario=d.scenario, expert=expert, randomize=True, path=p, progress=False)
+    from fisher.experiments.locks import task_lock
+    with task_lock(p):
+        if holds_episodes(p, episodes, seeds=seeds, scenario=d.scenario, n_agents=d.n_agents, expert=expert):
+            return path
+        from fisher.policies import one_inference_thread
+        env = make_env(d.scenario, d.n_agents, sim="sim2", randomize=True)
+        policy = load_policy(source_dir, name=f"{algorithm}:{source_dir}")
+        one_inference_thread()
+        record_dataset(env, policy, seeds, scenario=d.scenario, expert=expert, randomize=True, path=p,
+                       progress=False)
     return path
 
 
@@ -286,9 +291,11 @@ def offline_one(spec_doc: dict, quick: bool, run_dir: str, dataset_paths: list[s
     """Train (or resume, or read back) one offline run; returns its log rows."""
     from fisher.learn.evaluate import NormalisedReward
     from fisher.learn.offline import train_offline_to_end
+    from fisher.experiments.locks import task_lock
     spec = OfflineSpec(**dict(spec_doc, data=tuple(DataSpec(**d) for d in spec_doc["data"])))
     learner, cfg = _offline_configs(spec, quick, demo_path)
-    return train_offline_to_end(learner, cfg, dataset_paths, run_dir, NormalisedReward(**reference))
+    with task_lock(run_dir):
+        return train_offline_to_end(learner, cfg, dataset_paths, run_dir, NormalisedReward(**reference))
 
 
 def winding_rad(record) -> float:
@@ -303,7 +310,12 @@ def winding_rad(record) -> float:
 def _build_policy(spec: EvalSpec, out: Path):
     from fisher.policies import make_policy
     kind, _, name = spec.policy.partition(":")
-    if kind in ("apf", "mpc"):
+    if kind == "mpc":
+        # Iteration limits only: with the real-time deadline a row would measure the machine's load
+        # (solves cut short when other jobs share the cores), and it is cached for good.
+        from fisher.experts.mpc import MPCConfig, MPCPolicy
+        return MPCPolicy(MPCConfig(solve_time_fraction=None))
+    if kind == "apf":
         return make_policy(kind)
     run = out / "runs" / name
     if kind == "run":
@@ -334,17 +346,24 @@ def _demo_file(out: Path, scenario: str, n_agents: int) -> Path:
 
 def evaluate_one(spec_doc: dict, out_dir: str) -> dict:
     """The six metrics of every episode of one :class:`EvalSpec` (cached in OUT/evals/NAME.json)."""
-    from fisher.data.rollout import rollout
-    from fisher.eval.metrics import metrics
-    from fisher.sim.env import make_env
-    from fisher.sim.record import atomic_write
+    from fisher.experiments.locks import task_lock
     spec = EvalSpec(**spec_doc)
     out = Path(out_dir)
     folder = out / "evals"
     folder.mkdir(exist_ok=True)
     path = folder / f"{spec.name}.json"
-    if path.is_file():
-        return json.loads(path.read_text())
+    with task_lock(path):
+        if path.is_file():
+            return json.loads(path.read_text())
+        return _evaluate(spec, out, path)
+
+
+def _evaluate(spec: EvalSpec, out: Path, path: Path) -> dict:
+    from fisher.data.rollout import rollout
+    from fisher.eval.metrics import metrics
+    from fisher.sim.env import make_env
+    from fisher.sim.record import atomic_write
+    folder = path.parent
     env = make_env(spec.scenario, spec.n_agents, sim="sim2", **condition_overrides(spec.condition))
     from fisher.policies import one_inference_thread
     policy = _build_policy(spec, out)
@@ -421,8 +440,27 @@ def run_experiment(experiment: str, out, quick: bool = False, backend: str = "lo
     result = {"plan": p, "offline": {o.name: rows for o, rows in zip(p.offline, logs)},
               "evals": {e.name: doc for e, doc in zip(p.evals, docs)}}
     from fisher.experiments import stage2_outputs
-    stage2_outputs.write(experiment, out, result, quick)
+    stage2_outputs.write(experiment, out, completed(out, plan(experiment, quick, bc_weight=bc_weight), result),
+                         quick)
     return result
+
+
+def completed(out: Path, full: Plan, result: dict) -> dict:
+    """What the outputs show: every task of the ``full`` plan that is done in ``out`` (by this call,
+    in ``result``, or earlier or by another process sharing the folder), so that a call for part
+    of the grid (``--agents``, ``--seeds``, ``--algorithms``) writes the whole table done so far."""
+    from fisher.learn.offline import finished_rows
+    offline, evals = dict(result["offline"]), dict(result["evals"])
+    for o in full.offline:
+        if o.name not in offline and (rows := finished_rows(out / "runs" / o.name)) is not None:
+            offline[o.name] = rows
+    for e in full.evals:
+        path = out / "evals" / f"{e.name}.json"
+        if e.name not in evals and path.is_file():
+            evals[e.name] = json.loads(path.read_text())
+    shown = dataclasses.replace(full, offline=tuple(o for o in full.offline if o.name in offline),
+                                evals=tuple(e for e in full.evals if e.name in evals))
+    return {"plan": shown, "offline": offline, "evals": evals}
 
 
 def mean_std(values) -> tuple[float, float]:

@@ -178,6 +178,8 @@ def _fig9(out: Path, result: dict, quick: bool) -> None:
             d_min = metrics(demo)["min_distance_mean"]
             fisher = [docs[e.name] for e in p.evals if (e.n_agents, e.scenario, e.label) == (n, task, "FISHER")]
             apf = [docs[e.name] for e in p.evals if (e.n_agents, e.scenario, e.label) == (n, task, "APF")]
+            if not fisher:  # not evaluated yet (a part of the grid is done)
+                continue
             per_seed = [_mean_std(ep["min_distance_mean"] for ep in d["episodes"])[0] for d in fisher]
             same = [np.sign(ep["winding_rad"]) == d_side for d in fisher for ep in d["episodes"]]
             f_mean, f_std = _mean_std(per_seed)
@@ -204,6 +206,10 @@ def _fig9(out: Path, result: dict, quick: bool) -> None:
 def _table2(out: Path, result: dict, quick: bool) -> None:
     p, docs = result["plan"], result["evals"]
     rows = controller_rows([docs[e.name] for e in p.evals], ("condition", "n_agents", "label"))
+    for r in rows:
+        r["evaluated_in"] = r["condition"]
+    if any(r["condition"] == "ekf" for r in rows):  # the experts' EKF rows: their nominal ones (true state)
+        rows += [dict(r, condition="ekf") for r in rows if r["seeds"] == 0 and r["condition"] == "nominal"]
     write_csv([dict(r, experiment="table2", scenario="4") for r in rows], out / "table2.csv")
     parts = [f"# Table II: scenario 4{_note(quick)}\n"]
     titles = {"nominal": "Nominal", "ekf": "Target from the EKF (robustness, beyond the paper)",
@@ -212,7 +218,13 @@ def _table2(out: Path, result: dict, quick: bool) -> None:
         sel = sorted((r for r in rows if r["condition"] == cond), key=lambda r: r["n_agents"])
         parts += [f"## {titles[cond]}\n", metrics_markdown(sel, ("n_agents", "label")), ""]
     parts.append("Learners: mean +- std over training seeds of each seed's episode mean; experts: over episodes. "
-                 "APF and MPC read the true world state, so the EKF condition changes only the learners' inputs.")
+                 "APF and MPC read the true world state, so the EKF condition changes only the learners' inputs: "
+                 "the experts' rows there are their nominal ones. MPC runs with iteration limits only (no "
+                 "real-time deadline), so its rows do not depend on the machine's load. FISHER's seeds are "
+                 "MAIGDT's training seeds on datasets from one MADAC run (seed 0) per scenario; SAC+CTDE's are "
+                 "whole online runs. The metrics are over the steps each episode ran: rows whose full "
+                 "episodes are fewer than their episodes include episodes that ended early (collision or "
+                 "target lost).")
     _write_text(out / "table2.md", "\n".join(parts) + "\n")
     panels = []
     for n in sorted({e.n_agents for e in p.evals}):

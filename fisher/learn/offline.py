@@ -325,8 +325,21 @@ def train_offline_to_end(learner_cfg, cfg: OfflineConfig, dataset_paths, out, re
         _, meta = load_checkpoint(out / CHECKPOINT_FILE, CHECKPOINT_KIND)
         # Through the config classes, so fields added since the run was made read as their defaults.
         check_same_config(config_to_json(*config_from_json(meta["config"])), config_to_json(learner_cfg, cfg), out)
-        if meta["counters"]["steps"] >= meta["config"]["offline"]["steps"]:
+        if _finished(meta):
             return meta["rows"]
         return train_offline(None, None, None, out, resume=True, progress=progress)
     clear_unstarted_run(out)
     return train_offline(learner_cfg, cfg, dataset_paths, out, reference=reference, progress=progress)
+
+
+def _finished(meta: dict) -> bool:
+    return meta["counters"]["steps"] >= meta["config"]["offline"]["steps"]
+
+
+def finished_rows(out) -> list[dict] | None:
+    """The log rows of the finished offline run in folder ``out``, or None (no run, or unfinished)."""
+    path = Path(out) / CHECKPOINT_FILE
+    if not path.is_file():
+        return None
+    _, meta = load_checkpoint(path, CHECKPOINT_KIND)
+    return meta["rows"] if _finished(meta) else None
