@@ -200,7 +200,7 @@ def reproduce(figure: str, out, quick: bool = False, backend: str = "local", wor
     """Run (or continue) a reproduction in folder ``out``; writes ``NAME.csv`` and ``NAME.png``, returns the rows."""
     specs = plan(figure, quick, agents, seeds, episodes, bc_steps, algorithms, bc_weight)
     check_backend(backend, workers, address)
-    out = Path(out)
+    out = Path(out).resolve()  # the paths stored in run configs do not depend on how OUT was typed
     out.mkdir(exist_ok=True)
     stamp_folder(out, folder_settings(quick, episodes, bc_steps, bc_weight))
     (out / "runs").mkdir(exist_ok=True)

@@ -404,7 +404,7 @@ def run_experiment(experiment: str, out, quick: bool = False, backend: str = "lo
     Returns {"offline": {run name: log rows}, "evals": {eval name: doc}, "plan": Plan}."""
     p = plan(experiment, quick, agents, seeds, bc_weight, algorithms)
     check_backend(backend, workers, address)
-    out = Path(out)
+    out = Path(out).resolve()  # the paths stored in run configs do not depend on how OUT was typed
     out.mkdir(exist_ok=True)
     stamp_folder(out, folder_settings(quick, source_episodes(quick), bc_weight=bc_weight))
     for sub in ("runs", "datasets", "evals"):
