@@ -30,8 +30,8 @@ def test_pretrained_spec_picks_the_envs_scenario_and_n():
     env = make_env("1", 2, sim="sim2", seed=0)
     rec = rollout(env, policy, seed=0)
     assert rec.n_steps > 10 and rec.controller == "madac:pretrained"
-    with pytest.raises(ValueError, match="no pretrained madac policy for scenario '5'"):
-        policy.reset(make_env("5", 2, sim="sim2", seed=0))
+    with pytest.raises(ValueError, match="no pretrained madac policy for scenario 'G1'"):  # none ships for G1
+        policy.reset(make_env("G1", 2, sim="sim2", seed=0))
 
 
 def test_the_command_line_runs_learned_policies_on_one_torch_thread():
