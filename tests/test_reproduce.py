@@ -98,3 +98,16 @@ def test_an_interrupted_demonstrations_file_is_recorded_again(tmp_path):
     assert load_dataset(part).metadata["seeds"] == [0]
     stamp = full.stat().st_mtime_ns
     assert _demos(tmp_path, "1", 2, 2, 2) == full and full.stat().st_mtime_ns == stamp  # complete: kept
+
+
+def test_the_outputs_show_every_finished_run_of_the_grid(quick_fig7):
+    # A call for part of the grid writes the figure of all runs finished in the folder, by any call;
+    # a run of other settings in a grid folder is never shown as the grid's.
+    from fisher.experiments.reproduce import finished_elsewhere
+    out, rows = quick_fig7
+    names = [s.name for s in plan("fig7", quick=True)]
+    both = finished_elsewhere(out, "fig7", True, None, 0, 0.0, done=set())
+    assert sorted(map(repr, both)) == sorted(map(repr, rows))
+    one = finished_elsewhere(out, "fig7", True, None, 0, 0.0, done={names[0]})
+    assert {r["n_demos"] for r in one} == {1} and len(one) == sum(r["n_demos"] == 1 for r in rows)
+    assert finished_elsewhere(out, "fig7", True, 3, 0, 0.0, done=set()) == []  # another budget: not these runs

@@ -217,9 +217,26 @@ def reproduce(figure: str, out, quick: bool = False, backend: str = "local", wor
         results[k] = rows
         bar.update(1)
     bar.close()
-    rows = [r for res in results for r in res]
+    rows = [r for res in results for r in res] + finished_elsewhere(out, figure, quick, episodes, bc_steps, bc_weight,
+                                                                    {s.name for s in specs})
     write_csv(rows, out / f"{figure}.csv")
     plot(figure, rows, out / f"{figure}.png", quick)
+    return rows
+
+
+def finished_elsewhere(out: Path, figure: str, quick: bool, episodes, bc_steps: int, bc_weight: float,
+                       done: set[str]) -> list[dict]:
+    """The rows of the finished runs of the figure's full grid that are not in ``done``: a call for
+    part of the grid (``--agents``, ``--seeds``, ``--algorithms``), or one sharing the folder with
+    another process, writes the figure of every run finished so far."""
+    from fisher.learn.train import finished_rows
+    rows = []
+    for spec in plan(figure, quick, None, None, episodes, bc_steps, None, bc_weight):
+        if spec.name in done:
+            continue
+        if (found := finished_rows(out / "runs" / spec.name, *_configs(spec))) is not None:
+            keep = {k: getattr(spec, k) for k in ("figure", "algorithm", "scenario", "n_agents", "seed", "n_demos")}
+            rows += [dict(keep, **{k: r[k] for k in CSV_FIELDS if k in r}) for r in found]
     return rows
 
 
@@ -274,9 +291,9 @@ def plot(figure: str, rows: list[dict], path: Path, quick: bool = False) -> None
         ax.axhline(0.0, color="0.7", ls=":", lw=1)
         ax.set_title(titles[n])
         ax.set_xlabel("training episodes")
-        ax.set_ylabel("normalised reward (expert 1, random 0)")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8, loc="lower right")
+    axes[0].set_ylabel("normalised reward (expert 1, random 0)")
     fig.suptitle(f"{figure}: scenario 1{' (quick profile)' if quick else ''}; mean +- std over seeds", y=1.04)
     with atomic_write(path) as f:
         fig.savefig(f, format="png", dpi=120, bbox_inches="tight")

@@ -48,8 +48,8 @@ from fisher.learn.madac import MADAC, MADACConfig
 from fisher.learn.names import ALGORITHMS
 from fisher.learn.ppo import PPOConfig
 from fisher.learn.policy import POLICY_FILE, save_policy
-from fisher.learn.runfiles import (check_run_seed, check_same_config, clear_unstarted_run, file_digest, from_dict,
-                                   plot_curve, training_env_seed, write_json, write_log)
+from fisher.learn.runfiles import (check_run_seed, check_same_config, clear_unstarted_run, config_differences,
+                                   file_digest, from_dict, plot_curve, training_env_seed, write_json, write_log)
 from fisher.learn.sac import SACConfig
 from fisher.learn.sac_ctde import SACCTDE, SACCTDEConfig
 from fisher.sim.batch import BatchEnv
@@ -444,6 +444,19 @@ def train(learner_cfg: LearnerConfig | None, cfg: TrainConfig | None, demos_path
         t0 = time.perf_counter()  # evaluation and checkpoints are not training time
     bar.close()
     return run.rows
+
+
+def finished_rows(out, learner_cfg: LearnerConfig, cfg: TrainConfig) -> list[dict] | None:
+    """The log rows of the finished run of these configs in folder ``out``, or None (no run,
+    unfinished, or a run of other configs)."""
+    path = Path(out) / CHECKPOINT_FILE
+    if not path.is_file():
+        return None
+    _, meta = load_checkpoint(path, CHECKPOINT_KIND)
+    # Through the config classes, as train_to_end compares them.
+    if config_differences(config_to_json(*config_from_json(meta["config"])), config_to_json(learner_cfg, cfg)):
+        return None
+    return meta["rows"] if meta["counters"]["episodes"] >= meta["config"]["train"]["episodes"] else None
 
 
 def train_to_end(learner_cfg: LearnerConfig, cfg: TrainConfig, demos_path, out, reference: NormalisedReward,
