@@ -6,7 +6,7 @@ import pytest
 
 from fisher.cli import main
 from fisher.experiments.backends import check_backend
-from fisher.experiments.reproduce import plan, reproduce
+from fisher.experiments.reproduce import _configs, plan, reproduce
 
 
 def test_the_full_grids_are_the_papers():
@@ -16,7 +16,12 @@ def test_the_full_grids_are_the_papers():
     assert len(fig6) == 27 and all(s.episodes == 120 and s.n_demos == 10 and s.scenario == "1" for s in fig6)
     fig7 = plan("fig7")
     assert [(s.algorithm, s.n_agents, s.n_demos) for s in fig7] == [("madac", 4, k) for k in (10, 4, 2, 1)]
-    assert len({s.name for s in fig6 + fig7}) == 31  # every run has its own folder
+    assert len({s.name for s in fig6}) == 27 and len({s.name for s in fig7}) == 4  # every run has its own folder
+    # ... except fig7's run on all 10 demonstrations, which is fig6's MADAC run of N = 4, seed 0 (a shared
+    # OUT folder trains it once); the others are named for their demonstrations.
+    assert [s.name for s in fig7] == ["madac_s1_n4_seed0"] + [f"madac_s1_n4_seed0_demos{k}" for k in (4, 2, 1)]
+    assert fig7[0].name in {s.name for s in fig6} and _configs(fig7[0]) == _configs(
+        next(s for s in fig6 if s.name == fig7[0].name))
     assert {s.n_agents for s in plan("fig6", agents=[2, 4], seeds=[0])} == {2, 4}
     with pytest.raises(ValueError, match="agents must be a subset"):
         plan("fig6", agents=[5])

@@ -61,7 +61,14 @@ class RunSpec:
         setting = f"_{self.reward_setting}" if self.algorithm == "sac-ctde" else ""
         base = f"{self.algorithm}{setting}_s{self.scenario}_n{self.n_agents}_seed{self.seed}"
         base += f"_bcw{self.bc_weight:g}" if self.bc_weight else ""
-        return base + (f"_demos{self.n_demos}" if self.figure == "fig7" else "")
+        # A run on all the demonstrations has the same name in every figure, so fig7's 10-demonstration
+        # run is fig6's MADAC run of the same N and seed when both share an OUT folder.
+        return base + (f"_demos{self.n_demos}" if self.n_demos and self.n_demos != full_demos(self.quick) else "")
+
+
+def full_demos(quick: bool) -> int:
+    """Demonstrations per scenario of a run on all of them: Table I's 10 (quick: 2)."""
+    return 2 if quick else FULL_DEMOS
 
 
 def budget(quick: bool, episodes: int | None = None) -> int:
@@ -94,7 +101,7 @@ def plan(figure: str, quick: bool = False, agents=None, seeds=None, episodes: in
     n_episodes = budget(quick, episodes)
     if figure == "fig6":
         grid_n, grid_s = ((2,), (0, 1)) if quick else ((2, 3, 4), (0, 1, 2))
-        cells = [(a, n, s, (2 if quick else FULL_DEMOS)) for n in grid_n for a in ("madac", "maidac", "gail-ppo")
+        cells = [(a, n, s, full_demos(quick)) for n in grid_n for a in ("madac", "maidac", "gail-ppo")
                  for s in grid_s]
     else:
         grid_n, grid_s = ((2,), (0,)) if quick else ((4,), (0,))

@@ -51,7 +51,7 @@ from tqdm.auto import tqdm
 from fisher.experiments.backends import check_backend, map_runs
 from fisher.experiments.folder import stamp_folder
 from fisher.experiments.names import STAGE2
-from fisher.experiments.reproduce import (FULL_DEMOS, RunSpec, _demos, _reference, check_bc_weight, folder_settings,
+from fisher.experiments.reproduce import (RunSpec, _demos, _reference, check_bc_weight, folder_settings, full_demos,
                                           run_one)
 
 DATASET_SOURCES = {"expert": "madac", "sub-optimal": "sac-ctde"}
@@ -154,7 +154,7 @@ def source_episodes(quick: bool) -> int:
 
 def _source(d: DataSpec, quick: bool, bc_weight: float = 0.0) -> RunSpec:
     algorithm = DATASET_SOURCES[d.kind]
-    return RunSpec("stage2", algorithm, d.scenario, d.n_agents, 0, 2 if quick else FULL_DEMOS, quick,
+    return RunSpec("stage2", algorithm, d.scenario, d.n_agents, 0, full_demos(quick), quick,
                    source_episodes(quick), bc_weight=bc_weight if algorithm == "madac" else 0.0)
 
 
@@ -409,7 +409,7 @@ def run_experiment(experiment: str, out, quick: bool = False, backend: str = "lo
     stamp_folder(out, folder_settings(quick, source_episodes(quick), bc_weight=bc_weight))
     for sub in ("runs", "datasets", "evals"):
         (out / sub).mkdir(exist_ok=True)
-    n_demos = 2 if quick else FULL_DEMOS
+    n_demos = full_demos(quick)
     # Shared inputs, made here before any task: demonstrations (training MADAC, conditioning MAIGDT,
     # the choice library) and the normalised reward's references.
     needed = {(s.scenario, s.n_agents) for s in p.sources if s.algorithm == "madac"}
