@@ -607,6 +607,9 @@ def cmd_reproduce(args) -> int:
 
     if args.figure in STAGE2:
         return _reproduce_stage2(args)
+    if args.steps is not None:
+        raise UsageError(f"--steps: an option of the stage-2 experiments (fig8, fig9, table2, table3); {args.figure}'s "
+                         "budget is --episodes")
     out = _check_out(args.out)
     try:
         specs = plan(args.figure, args.quick, args.agents, args.seeds, args.episodes, args.bc_steps, args.algorithms,
@@ -635,19 +638,18 @@ def cmd_reproduce(args) -> int:
 def _reproduce_stage2(args) -> int:
     from fisher.experiments.backends import check_backend
     from fisher.experiments.folder import check_folder
-    from fisher.experiments.reproduce import folder_settings
-    from fisher.experiments.stage2 import plan, run_experiment, source_episodes
+    from fisher.experiments.stage2 import plan, run_experiment
 
     out = _check_out(args.out)
     stage1_only = [opt for opt, v in (("--episodes", args.episodes), ("--bc-steps", args.bc_steps or None))
                    if v is not None]
     if stage1_only:
         raise UsageError(f"{', '.join(stage1_only)}: options of fig6/fig7 only; {args.figure} takes --quick, "
-                         "--agents, --seeds, --algorithms, --bc-weight, --backend, --workers, --address")
+                         "--agents, --seeds, --algorithms, --bc-weight, --steps, --backend, --workers, --address")
     try:
-        p = plan(args.figure, args.quick, args.agents, args.seeds, args.bc_weight, args.algorithms)
+        p = plan(args.figure, args.quick, args.agents, args.seeds, args.bc_weight, args.algorithms, args.steps)
         check_backend(args.backend, args.workers, args.address)
-        check_folder(out, folder_settings(args.quick, source_episodes(args.quick), bc_weight=args.bc_weight))
+        check_folder(out, p.folder_settings())
     except ValueError as e:
         raise UsageError(f"{e}") from None
     print(f"{args.figure}: {len(p.sources)} source runs, {len(p.datasets)} datasets, {len(p.offline)} offline runs, "
@@ -656,7 +658,7 @@ def _reproduce_stage2(args) -> int:
           + f"; under {out} (an interrupted experiment continues where it stopped)")
     _make_out(out)
     run_experiment(args.figure, out, args.quick, args.backend, args.workers, args.address, args.agents, args.seeds,
-                   progress=not args.quiet, bc_weight=args.bc_weight, algorithms=args.algorithms)
+                   progress=not args.quiet, bc_weight=args.bc_weight, algorithms=args.algorithms, steps=args.steps)
     print((out / f"{args.figure}.md").read_text())
     print(f"wrote {out / (args.figure + '.csv')}, {out / (args.figure + '.md')}, {out / (args.figure + '.png')}")
     return EXIT_OK
@@ -829,6 +831,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--seeds", type=_int_list("--seeds"), help="only these training seeds of the grid, e.g. 0,1")
     r.add_argument("--episodes", type=_int_in("--episodes", 1, 100001), help="training episodes per run "
                                                                               "(default: 120; quick: 2)")
+    r.add_argument("--steps", type=_int_in("--steps", 1, 10 ** 8),
+                   help="stage 2: gradient steps of every offline run (default: 20000; quick: 40)")
     r.add_argument("--bc-steps", type=_int_in("--bc-steps", 0, 10 ** 7), default=0,
                    help="behaviour-cloning warm start for madac/maidac (not in the paper; default 0)")
     r.add_argument("--bc-weight", type=_float_in("--bc-weight", 0.0, 1e6), default=0.0,

@@ -177,3 +177,24 @@ def test_cli_refuses_stage1_options_and_bad_grids(tmp_path, capsys):
         assert main(["reproduce", "table2", "--out", str(out), *argv]) == 2
         assert message in capsys.readouterr().err
         assert not out.exists()
+
+
+def test_the_offline_budget_is_an_option_stamped_on_the_folder(tmp_path, capsys):
+    from fisher.experiments.folder import stamp_folder
+    from fisher.experiments.stage2 import _offline_configs
+    p = plan("table2", steps=500)
+    assert p.steps == 500 and plan("table2").steps == 20_000 and plan("table2", quick=True).steps == 40
+    o = p.offline[0]
+    assert _offline_configs(o, False, None, p.steps)[1].steps == 500
+    # The default is not stamped (folders made before the option continue); another budget is.
+    assert "offline_steps" not in plan("table2").folder_settings()
+    assert p.folder_settings()["offline_steps"] == 500
+    with pytest.raises(ValueError, match="steps must be an integer"):
+        plan("table2", steps=0)
+    out = tmp_path / "t2"
+    out.mkdir()
+    stamp_folder(out, plan("table2").folder_settings())
+    assert main(["reproduce", "table2", "--out", str(out), "--steps", "500"]) == 2  # refused before any work
+    assert "offline_steps" in capsys.readouterr().err and sorted(p.name for p in out.iterdir()) == ["experiment.json"]
+    assert main(["reproduce", "fig6", "--out", str(tmp_path / "f6"), "--steps", "500"]) == 2
+    assert "--steps: an option of the stage-2" in capsys.readouterr().err and not (tmp_path / "f6").exists()

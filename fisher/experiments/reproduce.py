@@ -76,10 +76,15 @@ def budget(quick: bool, episodes: int | None = None) -> int:
     return episodes or (2 if quick else 120)
 
 
-def folder_settings(quick: bool, episodes: int | None = None, bc_steps: int = 0, bc_weight: float = 0.0) -> dict:
-    """What decides the runs in an experiment folder (:mod:`fisher.experiments.folder`)."""
-    return {"quick": bool(quick), "episodes": budget(quick, episodes), "bc_steps": int(bc_steps),
-            "bc_weight": float(bc_weight)}
+def folder_settings(quick: bool, episodes: int | None = None, bc_steps: int = 0, bc_weight: float = 0.0,
+                    offline_steps: int | None = None) -> dict:
+    """What decides the runs in an experiment folder (:mod:`fisher.experiments.folder`);
+    ``offline_steps``: a stage-2 budget other than the default (None: the default, not stamped)."""
+    settings = {"quick": bool(quick), "episodes": budget(quick, episodes), "bc_steps": int(bc_steps),
+                "bc_weight": float(bc_weight)}
+    if offline_steps is not None:
+        settings["offline_steps"] = int(offline_steps)
+    return settings
 
 
 def check_bc_weight(bc_weight) -> float:

@@ -145,6 +145,18 @@ class Plan:
     offline: tuple[OfflineSpec, ...]
     evals: tuple[EvalSpec, ...]
     bc_weight: float = 0.0  # the MADAC source runs' BC term
+    steps: int = 20_000  # gradient steps of every offline run
+
+    def folder_settings(self) -> dict:
+        """The experiment folder's stamp (:mod:`fisher.experiments.folder`)."""
+        steps = None if self.steps == offline_steps(self.quick) else self.steps  # the default is not stamped
+        return folder_settings(self.quick, source_episodes(self.quick), bc_weight=self.bc_weight,
+                               offline_steps=steps)
+
+
+def offline_steps(quick: bool, steps: int | None = None) -> int:
+    """Gradient steps of every offline run: ``steps``, or 40 (quick) or 20000."""
+    return steps or (40 if quick else 20_000)
 
 
 def source_episodes(quick: bool) -> int:
@@ -175,12 +187,15 @@ def _fisher(n: int, seed: int, quick: bool) -> OfflineSpec:
 
 
 def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weight: float = 0.0,
-         algorithms=None) -> Plan:
+         algorithms=None, steps: int | None = None) -> Plan:
     """The tasks of ``experiment``; ``agents``/``seeds`` restrict its grid of N and training seeds,
     ``algorithms`` its learners (a subset of ``LEARNERS[experiment]``; the experts' rows stay);
-    ``bc_weight``: the BC term of the MADAC source runs (not in the paper; 0: the paper's MADAC)."""
+    ``bc_weight``: the BC term of the MADAC source runs (not in the paper; 0: the paper's MADAC);
+    ``steps``: gradient steps of the offline runs (default 20000; quick: 40)."""
     if experiment not in STAGE2:
         raise ValueError(f"experiment must be one of {STAGE2}, got {experiment!r}")
+    if steps is not None and (isinstance(steps, bool) or not isinstance(steps, int) or not 1 <= steps <= 10 ** 8):
+        raise ValueError(f"steps must be an integer in [1, 1e8], got {steps!r}")
     bc_weight = check_bc_weight(bc_weight)
     ns, ss = _grid(experiment, quick, agents, seeds)
     learners = LEARNERS[experiment]
@@ -238,7 +253,8 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
                                           episodes=episodes))
     datasets = list(dict.fromkeys(d for o in offline for d in o.data))
     sources = list({r.name: r for r in [_source(d, quick, bc_weight) for d in datasets] + sources}.values())
-    return Plan(experiment, quick, tuple(sources), tuple(datasets), tuple(offline), tuple(evals), bc_weight)
+    return Plan(experiment, quick, tuple(sources), tuple(datasets), tuple(offline), tuple(evals), bc_weight,
+                offline_steps(quick, steps))
 
 
 # --------------------------------------------------------------------------------------------------
@@ -267,7 +283,7 @@ def collect_one(source_dir: str, algorithm: str, data_doc: dict, path: str, epis
     return path
 
 
-def _offline_configs(spec: OfflineSpec, quick: bool, demo_path: str | None):
+def _offline_configs(spec: OfflineSpec, quick: bool, demo_path: str | None, steps: int | None = None):
     from fisher.learn.cql import CQLConfig
     from fisher.learn.maigdt import MAIGDTConfig, MAIGDTOfflineConfig
     from fisher.learn.offline import OfflineConfig
@@ -280,20 +296,20 @@ def _offline_configs(spec: OfflineSpec, quick: bool, demo_path: str | None):
     else:
         raise ValueError(f"offline algorithm must be maigdt or cql here, got {spec.algorithm!r}")
     every = 20 if quick else 1000
-    cfg = OfflineConfig(scenario=spec.scenario, n_agents=spec.n_agents, steps=40 if quick else 20_000,
+    cfg = OfflineConfig(scenario=spec.scenario, n_agents=spec.n_agents, steps=offline_steps(quick, steps),
                         seed=spec.seed, eval_every=every, checkpoint_every=every if quick else 5000,
                         eval_episodes=1 if quick else 5)
     return learner, cfg
 
 
 def offline_one(spec_doc: dict, quick: bool, run_dir: str, dataset_paths: list[str], demo_path: str | None,
-                reference: dict) -> list[dict]:
+                reference: dict, steps: int | None = None) -> list[dict]:
     """Train (or resume, or read back) one offline run; returns its log rows."""
     from fisher.learn.evaluate import NormalisedReward
     from fisher.learn.offline import train_offline_to_end
     from fisher.experiments.locks import task_lock
     spec = OfflineSpec(**dict(spec_doc, data=tuple(DataSpec(**d) for d in spec_doc["data"])))
-    learner, cfg = _offline_configs(spec, quick, demo_path)
+    learner, cfg = _offline_configs(spec, quick, demo_path, steps)
     with task_lock(run_dir):
         return train_offline_to_end(learner, cfg, dataset_paths, run_dir, NormalisedReward(**reference))
 
@@ -398,15 +414,16 @@ def _phase(fn, tasks, backend, workers, address, desc, progress):
 
 def run_experiment(experiment: str, out, quick: bool = False, backend: str = "local", workers: int = 1,
                    address: str | None = None, agents=None, seeds=None, progress: bool = True,
-                   bc_weight: float = 0.0, algorithms=None) -> dict:
+                   bc_weight: float = 0.0, algorithms=None, steps: int | None = None) -> dict:
     """Run (or continue) a stage-2 experiment in folder ``out``; writes NAME.csv, NAME.md and NAME.png.
-    ``bc_weight``: the BC term of the MADAC runs that make the expert datasets (not in the paper).
+    ``bc_weight``: the BC term of the MADAC runs that make the expert datasets (not in the paper);
+    ``steps``: gradient steps of the offline runs (default 20000; quick: 40).
     Returns {"offline": {run name: log rows}, "evals": {eval name: doc}, "plan": Plan}."""
-    p = plan(experiment, quick, agents, seeds, bc_weight, algorithms)
+    p = plan(experiment, quick, agents, seeds, bc_weight, algorithms, steps)
     check_backend(backend, workers, address)
     out = Path(out).resolve()  # the paths stored in run configs do not depend on how OUT was typed
     out.mkdir(exist_ok=True)
-    stamp_folder(out, folder_settings(quick, source_episodes(quick), bc_weight=bc_weight))
+    stamp_folder(out, p.folder_settings())
     for sub in ("runs", "datasets", "evals"):
         (out / sub).mkdir(exist_ok=True)
     n_demos = full_demos(quick)
@@ -433,14 +450,15 @@ def run_experiment(experiment: str, out, quick: bool = False, backend: str = "lo
         demo = str(_demo_file(out, o.scenario, o.n_agents)) if o.algorithm == "maigdt" else None
         paths = [str(out / "datasets" / f"{d.name}.npz") for d in o.data]
         offline_tasks.append((dataclasses.asdict(o), quick, str(out / "runs" / o.name), paths, demo,
-                              _reference(out, ref_spec)))
+                              _reference(out, ref_spec), p.steps))
     logs = _phase(offline_one, offline_tasks, backend, workers, address, "offline runs", progress)
     docs = _phase(evaluate_one, [(dataclasses.asdict(e), str(out)) for e in p.evals], backend, workers, address,
                   "evaluations", progress)
     result = {"plan": p, "offline": {o.name: rows for o, rows in zip(p.offline, logs)},
               "evals": {e.name: doc for e, doc in zip(p.evals, docs)}}
     from fisher.experiments import stage2_outputs
-    stage2_outputs.write(experiment, out, completed(out, plan(experiment, quick, bc_weight=bc_weight), result),
+    stage2_outputs.write(experiment, out, completed(out, plan(experiment, quick, bc_weight=bc_weight, steps=steps),
+                                                    result),
                          quick)
     return result
 
