@@ -52,6 +52,13 @@ def test_quick_reproduction_writes_every_run_and_continues_without_retraining(qu
         ("madac", "2", "0", "2"), ("madac", "2", "0", "1")}
     assert len(table) == len(rows) and all(float(r["episode"]) >= 1 for r in table)
     assert (out / "fig7.png").stat().st_size > 10_000
+    # fig7.md: one row per (algorithm, N, demonstrations), its final value the mean of the runs' last rows.
+    md = [line for line in (out / "fig7.md").read_text().splitlines() if line.startswith("| MADAC")]
+    assert [line.split("|")[3].strip() for line in md] == ["2", "1"]
+    for line in md:
+        k = int(line.split("|")[3])
+        last = max((r for r in rows if r["n_demos"] == k), key=lambda r: r["episode"])
+        assert line.split("|")[6].strip() == f"{last['normalised_reward']:.2f} +- 0.00"
     ckpts = sorted((out / "runs").glob("*/checkpoint.safetensors"))
     assert len(ckpts) == 2
     stamps = [p.stat().st_mtime_ns for p in ckpts]

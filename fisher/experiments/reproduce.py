@@ -232,6 +232,7 @@ def reproduce(figure: str, out, quick: bool = False, backend: str = "local", wor
     rows = [r for res in results for r in res] + finished_elsewhere(out, figure, quick, episodes, bc_steps, bc_weight,
                                                                     {s.name for s in specs})
     write_csv(rows, out / f"{figure}.csv")
+    write_summary(figure, rows, out / f"{figure}.md")
     plot(figure, rows, out / f"{figure}.png", quick)
     return rows
 
@@ -250,6 +251,40 @@ def finished_elsewhere(out: Path, figure: str, quick: bool, episodes, bc_steps: 
             keep = {k: getattr(spec, k) for k in ("figure", "algorithm", "scenario", "n_agents", "seed", "n_demos")}
             rows += [dict(keep, **{k: r[k] for k in CSV_FIELDS if k in r}) for r in found]
     return rows
+
+
+def summary(rows: list[dict]) -> list[dict]:
+    """Per (algorithm, N, demonstrations): the seeds run, their normalised reward at the last
+    evaluation (mean, std over seeds), the mean over each run's evaluations, and the wall clock."""
+    runs: dict[tuple, dict[int, list[dict]]] = {}
+    for r in rows:
+        runs.setdefault((r["algorithm"], r["n_agents"], r["n_demos"]), {}).setdefault(r["seed"], []).append(r)
+    out = []
+    order = list(ALGORITHM_LABELS)
+    for (algorithm, n, k), by_seed in sorted(runs.items(), key=lambda kv: (kv[0][1], order.index(kv[0][0]), -kv[0][2])):
+        last = [max(rs, key=lambda r: r["episode"]) for rs in by_seed.values()]
+        final = np.array([float(r["normalised_reward"]) for r in last])
+        mean_curve = np.array([np.mean([float(r["normalised_reward"]) for r in rs]) for rs in by_seed.values()])
+        out.append({"algorithm": algorithm, "n_agents": n, "n_demos": k, "seeds": sorted(by_seed),
+                    "episodes": [int(r["episode"]) for r in last], "final_mean": float(final.mean()),
+                    "final_std": float(final.std()), "curve_mean": float(mean_curve.mean()),
+                    "wall_s": float(sum(float(r["wall_s"]) for r in last))})
+    return out
+
+
+def write_summary(figure: str, rows: list[dict], path: Path) -> None:
+    """``NAME.md``: which runs were made and where each curve ends (mean +- std over seeds)."""
+    from fisher.sim.record import atomic_write
+    lines = [f"# {figure}: the runs in this folder", "",
+             "Normalised reward (expert 1, random 0) on the training evaluations; std over seeds (ddof 0).", "",
+             "| algorithm | N | demonstrations | seeds | last episode | final | mean over the curve | training s |",
+             "|---|---|---|---|---|---|---|---|"]
+    for s in summary(rows):
+        lines.append(f"| {ALGORITHM_LABELS.get(s['algorithm'], s['algorithm'])} | {s['n_agents']} | {s['n_demos']} | "
+                     f"{', '.join(map(str, s['seeds']))} | {', '.join(map(str, s['episodes']))} | "
+                     f"{s['final_mean']:.2f} +- {s['final_std']:.2f} | {s['curve_mean']:.2f} | {s['wall_s']:.0f} |")
+    with atomic_write(path) as f:
+        f.write(("\n".join(lines) + "\n").encode())
 
 
 def write_csv(rows: list[dict], path: Path) -> None:
