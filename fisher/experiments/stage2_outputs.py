@@ -108,7 +108,7 @@ def _note(quick: bool) -> str:
 
 
 def _fig8(out: Path, result: dict, quick: bool) -> None:
-    from fisher.experiments.reproduce import curves
+    from fisher.experiments.stage1_outputs import curves
     from fisher.sim.record import atomic_write
     from fisher.sim.render import new_figure
     p = result["plan"]
