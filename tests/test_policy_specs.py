@@ -20,8 +20,8 @@ def test_a_policy_that_does_not_fit_the_env_is_refused_before_any_output(tmp_pat
           "--out", str(tmp_path / "c")], "N = 2 AUVs"),
         (["simulate", "--policy", f"madac:{n2}", "--agents", "4", "--sim", "sim2", "--out", str(tmp_path / "s")],
          "N = 2 AUVs"),
-        (["compare", "--controllers", "pursuit,madac:pretrained", "--scenario", "4", "--episodes", "1",
-          "--out", str(tmp_path / "p")], "no pretrained madac policy for scenario '4'"),
+        (["compare", "--controllers", "pursuit,madac:pretrained", "--scenario", "G1", "--episodes", "1",
+          "--out", str(tmp_path / "p")], "no pretrained madac policy for scenario 'G1'"),  # none ships for G1
         (["evaluate", "--policy", "maigdt:pretrained", "--scenario", "3", "--episodes", "1"],
          "no pretrained maigdt policy for scenario '3'"),
         (["compare", "--controllers", "gail-ppo:pretrained", "--episodes", "1", "--out", str(tmp_path / "g")],
