@@ -631,7 +631,7 @@ def cmd_reproduce(args) -> int:
     print("final normalised reward per run (algorithm, N, demonstrations, seed):")
     for (a, n, k, seed), values in sorted(finals.items()):
         print(f"  {a:9s} N={n} demos={k:2d} seed {seed}: {values[-1]:6.2f}")
-    print(f"wrote {out / (args.figure + '.csv')}, {out / (args.figure + '.png')}")
+    print(f"wrote {out / (args.figure + '.csv')}, {out / (args.figure + '.md')}, {out / (args.figure + '.png')}")
     return EXIT_OK
 
 

@@ -198,3 +198,28 @@ def test_the_offline_budget_is_an_option_stamped_on_the_folder(tmp_path, capsys)
     assert "offline_steps" in capsys.readouterr().err and sorted(p.name for p in out.iterdir()) == ["experiment.json"]
     assert main(["reproduce", "fig6", "--out", str(tmp_path / "f6"), "--steps", "500"]) == 2
     assert "--steps: an option of the stage-2" in capsys.readouterr().err and not (tmp_path / "f6").exists()
+
+
+def test_run_experiment_hands_its_offline_budget_to_every_offline_task(tmp_path, monkeypatch):
+    # The phases are replaced by a recorder: what matters is what each offline task is given.
+    from fisher.experiments import stage2, stage2_outputs
+    calls = {}
+
+    def fake_demos(out, scenario, n, k, total):
+        path = out / "demos" / f"demos_{scenario}_n{n}_apf_{total}.npz"
+        path.parent.mkdir(exist_ok=True)
+        path.touch()
+        return path
+
+    def record(fn, tasks, *args):
+        calls[fn.__name__] = tasks
+        return [[] if fn.__name__ == "offline_one" else None for _ in tasks]
+    monkeypatch.setattr(stage2, "_demos", fake_demos)
+    monkeypatch.setattr(stage2, "_reference", lambda out, spec: {})
+    monkeypatch.setattr(stage2, "_phase", record)
+    monkeypatch.setattr(stage2, "completed", lambda out, full, result: result)
+    monkeypatch.setattr(stage2_outputs, "write", lambda *a, **k: None)
+    run_experiment("fig8", tmp_path / "f8", quick=True, progress=False, steps=60)
+    offline = calls["offline_one"]
+    assert offline and all(task[-1] == 60 for task in offline)
+    assert '"offline_steps": 60' in (tmp_path / "f8" / "experiment.json").read_text()

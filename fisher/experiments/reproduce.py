@@ -207,7 +207,8 @@ def _reference(out: Path, spec: RunSpec) -> dict:
 def reproduce(figure: str, out, quick: bool = False, backend: str = "local", workers: int = 1,
               address: str | None = None, agents=None, seeds=None, episodes: int | None = None, bc_steps: int = 0,
               progress: bool = True, algorithms=None, bc_weight: float = 0.0) -> list[dict]:
-    """Run (or continue) a reproduction in folder ``out``; writes ``NAME.csv`` and ``NAME.png``, returns the rows."""
+    """Run (or continue) a reproduction in folder ``out``; writes ``NAME.csv``, ``NAME.md`` and ``NAME.png``
+    and returns their rows: this call's runs and every other finished run of the figure's grid in ``out``."""
     specs = plan(figure, quick, agents, seeds, episodes, bc_steps, algorithms, bc_weight)
     check_backend(backend, workers, address)
     out = Path(out).resolve()  # the paths stored in run configs do not depend on how OUT was typed
