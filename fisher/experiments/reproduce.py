@@ -154,6 +154,11 @@ def run_one(spec_doc: dict, run_dir: str, demos_path: str | None, reference: dic
     learner, cfg = _configs(spec)
     with task_lock(run_dir):
         rows = train_to_end(learner, cfg, demos_path, run_dir, NormalisedReward(**reference))
+    return _csv_rows(spec, rows)
+
+
+def _csv_rows(spec: RunSpec, rows: list[dict]) -> list[dict]:
+    """A run's log rows as rows of the figure's CSV: the spec's fields, then the log's."""
     keep = {k: getattr(spec, k) for k in ("figure", "algorithm", "scenario", "n_agents", "seed", "n_demos")}
     return [dict(keep, **{k: r[k] for k in CSV_FIELDS if k in r}) for r in rows]
 
@@ -246,6 +251,5 @@ def finished_elsewhere(out: Path, figure: str, quick: bool, episodes, bc_steps: 
         if spec.name in done:
             continue
         if (found := finished_rows(out / "runs" / spec.name, *_configs(spec))) is not None:
-            keep = {k: getattr(spec, k) for k in ("figure", "algorithm", "scenario", "n_agents", "seed", "n_demos")}
-            rows += [dict(keep, **{k: r[k] for k in CSV_FIELDS if k in r}) for r in found]
+            rows += _csv_rows(spec, found)
     return rows

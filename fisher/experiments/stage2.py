@@ -62,6 +62,7 @@ CONDITIONS = ("nominal", "ekf", "current-2x")  # table2: nominal, EKF target, tw
 # APF and MPC read the true world state, so the EKF changes nothing of theirs: their EKF row is the nominal one.
 EXPERT_CONDITIONS = ("nominal", "current-2x")
 DATASET_SEED, EVAL_SEED = 300_000, 400_000
+OFFLINE_STEPS = 20_000  # gradient steps of an offline run (the paper gives none; --steps changes it)
 SAC_SETTINGS = ("cooperative", "mixed", "split")
 
 
@@ -145,7 +146,7 @@ class Plan:
     offline: tuple[OfflineSpec, ...]
     evals: tuple[EvalSpec, ...]
     bc_weight: float = 0.0  # the MADAC source runs' BC term
-    steps: int = 20_000  # gradient steps of every offline run
+    steps: int = OFFLINE_STEPS  # gradient steps of every offline run
 
     def folder_settings(self) -> dict:
         """The experiment folder's stamp (:mod:`fisher.experiments.folder`)."""
@@ -156,7 +157,7 @@ class Plan:
 
 def offline_steps(quick: bool, steps: int | None = None) -> int:
     """Gradient steps of every offline run: ``steps``, or 40 (quick) or 20000."""
-    return steps or (40 if quick else 20_000)
+    return steps or (40 if quick else OFFLINE_STEPS)
 
 
 def source_episodes(quick: bool) -> int:

@@ -456,7 +456,11 @@ def finished_rows(out, learner_cfg: LearnerConfig, cfg: TrainConfig) -> list[dic
     # Through the config classes, as train_to_end compares them.
     if config_differences(config_to_json(*config_from_json(meta["config"])), config_to_json(learner_cfg, cfg)):
         return None
-    return meta["rows"] if meta["counters"]["episodes"] >= meta["config"]["train"]["episodes"] else None
+    return meta["rows"] if _finished(meta) else None
+
+
+def _finished(meta: dict) -> bool:
+    return meta["counters"]["episodes"] >= meta["config"]["train"]["episodes"]
 
 
 def train_to_end(learner_cfg: LearnerConfig, cfg: TrainConfig, demos_path, out, reference: NormalisedReward,
@@ -470,7 +474,7 @@ def train_to_end(learner_cfg: LearnerConfig, cfg: TrainConfig, demos_path, out, 
         _, meta = load_checkpoint(out / CHECKPOINT_FILE, CHECKPOINT_KIND)
         # Through the config classes, so fields added since the run was made read as their defaults.
         check_same_config(config_to_json(*config_from_json(meta["config"])), config_to_json(learner_cfg, cfg), out)
-        if meta["counters"]["episodes"] >= meta["config"]["train"]["episodes"]:
+        if _finished(meta):
             return meta["rows"]
         return train(None, None, demos_path, out, resume=True, progress=progress)
     clear_unstarted_run(out)
