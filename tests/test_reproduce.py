@@ -123,3 +123,16 @@ def test_the_outputs_show_every_finished_run_of_the_grid(quick_fig7):
     one = finished_elsewhere(out, "fig7", True, None, 0, 0.0, done={names[0]})
     assert {r["n_demos"] for r in one} == {1} and len(one) == sum(r["n_demos"] == 1 for r in rows)
     assert finished_elsewhere(out, "fig7", True, 3, 0, 0.0, done=set()) == []  # another budget: not these runs
+
+
+def test_a_call_for_part_of_the_grid_writes_the_runs_another_call_finished(tmp_path):
+    # Two calls, one seed each, into one folder: the second call's CSV, figure table and return
+    # hold both seeds' runs, though it trained only one of them.
+    first = reproduce("fig6", tmp_path, quick=True, progress=False, seeds=[0], algorithms=["gail-ppo"])
+    assert {r["seed"] for r in first} == {0}
+    second = reproduce("fig6", tmp_path, quick=True, progress=False, seeds=[1], algorithms=["gail-ppo"])
+    assert {r["seed"] for r in second} == {0, 1}
+    assert [r for r in second if r["seed"] == 0] == first  # read back as the first call wrote them
+    assert {(r["algorithm"], r["seed"]) for r in _read(tmp_path / "fig6.csv")} == {("gail-ppo", "0"), ("gail-ppo", "1")}
+    md = [line for line in (tmp_path / "fig6.md").read_text().splitlines() if line.startswith("| GAIL+PPO")]
+    assert len(md) == 1 and md[0].split("|")[4].strip() == "0, 1"
