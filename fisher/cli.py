@@ -6,6 +6,7 @@
     fisher collect --policy RUN --scenario 1 --agents 2 --episodes 10 --out FILE.npz
     fisher evaluate --policy RUN --scenario 1 --agents 2 --episodes 20 [--seed 200000] [--out FILE.json]
     fisher reproduce fig6 --out DIR [--quick] [--backend local --workers 2 | --backend ray [--address ADDR]]
+    fisher reproduce datasets --out DIR [--agents 3,4] [--algorithms madac|sac-ctde]
     fisher pipeline --scenario 1 --agents 2 --out RUN [--quick]
     fisher compare --scenario 4 --agents 2 --controllers apf,mpc,pursuit --episodes 5 --seed 0 --out DIR
     fisher train madac --scenario 1 --agents 2 --demos DATASET --episodes 120 --seed 0 --out RUN
@@ -815,7 +816,8 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--quiet", action="store_true")
     t.set_defaults(func=cmd_train)
     r = sub.add_parser("reproduce", help="run one of the paper's experiments (fig6, fig7, fig8, fig9, table2, "
-                                         "table3): runs, CSV, table and figure")
+                                         "table3) or build stage 2's datasets (datasets): runs, CSV, table and "
+                                         "figure")
     r.add_argument("figure", choices=REPRODUCIBLE)
     r.add_argument("--out", required=True, help="experiment folder (runs/, demos/, NAME.csv, NAME.png); "
                                                 "an existing one is continued")

@@ -61,6 +61,22 @@ def test_algorithms_pick_a_subset_of_the_learners_and_keep_the_experts():
             plan("table2", algorithms=bad)
 
 
+def test_the_datasets_plan_is_both_kinds_over_scenarios_1_to_5_and_every_n():
+    p = plan("datasets")
+    assert {(d.kind, d.scenario, d.n_agents) for d in p.datasets} == {
+        (k, s, n) for k in ("expert", "sub-optimal") for s in TRAIN_SCENARIOS for n in (2, 3, 4)}
+    assert not p.offline and not p.evals
+    assert {(s.algorithm, s.scenario, s.n_agents, s.seed) for s in p.sources} == {
+        (a, s, n, 0) for a in ("madac", "sac-ctde") for s in TRAIN_SCENARIOS for n in (2, 3, 4)}
+    # The sources are the other experiments' own: table2's FISHER data, fig8's sub-optimal data.
+    assert {s.name for s in plan("table2", algorithms=["maigdt"]).sources} < {s.name for s in p.sources}
+    assert {s.name for s in plan("fig8").sources} < {s.name for s in p.sources}
+    assert {d.kind for d in plan("datasets", algorithms=["sac-ctde"], agents=[3]).datasets} == {"sub-optimal"}
+    for bad in ({"seeds": [0]}, {"steps": 100}):
+        with pytest.raises(ValueError, match="takes neither seeds nor steps"):
+            plan("datasets", **bad)
+
+
 def test_obstacle_chart_is_in_the_targets_start_frame():
     obstacles = np.array([[10.0, 20.0, 5.0]])
     chart = obstacle_chart(obstacles, target_pos=[10.0, 0.0], target_vel=[0.0, 1.2])  # heading +y
@@ -95,7 +111,7 @@ def quick_stage2(tmp_path_factory):
     """All four quick profiles in one folder, as a user sharing OUT would run them."""
     out = tmp_path_factory.mktemp("stage2")
     results = {name: run_experiment(name, out, quick=True, progress=False)
-               for name in ("table2", "table3", "fig9", "fig8")}
+               for name in ("table2", "table3", "fig9", "fig8", "datasets")}
     return out, results
 
 
@@ -144,6 +160,21 @@ def test_quick_figures_have_their_curves_and_sides(quick_stage2):
     demo_side = {r["task"]: float(r["demonstration_winding_rad"]) for r in f9}
     assert demo_side["2-cw"] < 0 < demo_side["2-ccw"]
     assert (out / "fig8_trajectories.png").is_file()
+
+
+def test_quick_datasets_table_lists_every_dataset_with_its_source(quick_stage2):
+    out, _ = quick_stage2
+    rows = _read(out / "datasets.csv")
+    assert {(r["kind"], r["scenario"], r["n_agents"]) for r in rows} == {
+        (k, s, "2") for k in ("expert", "sub-optimal") for s in ("1", "4")}
+    for r in rows:
+        ds = load_dataset(out / "datasets" / r["file"])
+        assert ds.metadata["expert"] == f"{'madac' if r['kind'] == 'expert' else 'sac-ctde'}:{r['source']}"
+        assert int(r["episodes"]) == len(ds.episodes) and int(r["steps"]) == sum(e.n_steps for e in ds.episodes)
+        assert int(r["full"]) == sum(e.termination_reason == "time_limit" for e in ds.episodes)
+        assert float(r["min_distance_mean"]) > 0
+    assert (out / "datasets.png").stat().st_size > 10_000
+    assert "| 2 | sub-optimal | 4 | `sac-ctde_cooperative_s4_n2_seed0` |" in (out / "datasets.md").read_text()
 
 
 def test_rerunning_reads_everything_back(quick_stage2):

@@ -1,5 +1,5 @@
 """Names of the experiments of ``fisher reproduce``, importable without torch."""
 
 FIGURES = ("fig6", "fig7")  # stage 1: training curves (fisher.experiments.reproduce)
-STAGE2 = ("fig8", "fig9", "table2", "table3")  # stage 2 (fisher.experiments.stage2)
+STAGE2 = ("fig8", "fig9", "table2", "table3", "datasets")  # stage 2 (fisher.experiments.stage2)
 EXPERIMENTS = FIGURES + STAGE2

@@ -16,6 +16,9 @@
 - table3: the table2 FISHER models in G1 and G2 (N = 2, 3, 4), 10 randomised
   evaluations each, conditioned on the demonstration of scenarios 1-5 that
   :mod:`fisher.learn.demo_choice` picks for each new layout.
+- datasets: the "expert" and "sub-optimal" datasets of scenarios 1-5 for
+  N = 2, 3, 4 (their source runs and episodes, no learner); run in the folder
+  of the other experiments it makes theirs too.
 
 An experiment is four phases of independent tasks, run on a backend of
 :mod:`fisher.experiments.backends`; each task's output is a file, so an
@@ -57,7 +60,8 @@ from fisher.experiments.reproduce import (RunSpec, _demos, _reference, check_bc_
 DATASET_SOURCES = {"expert": "madac", "sub-optimal": "sac-ctde"}
 TRAIN_SCENARIOS = ("1", "2", "3", "4", "5")  # stage 2's data (SPEC: scenarios 1-5)
 # The learners of each experiment's rows (``--algorithms`` picks a subset; FISHER's stage 2 is maigdt).
-LEARNERS = {"fig8": ("maigdt", "cql"), "fig9": ("maigdt",), "table2": ("sac-ctde", "maigdt"), "table3": ("maigdt",)}
+LEARNERS = {"fig8": ("maigdt", "cql"), "fig9": ("maigdt",), "table2": ("sac-ctde", "maigdt"), "table3": ("maigdt",),
+            "datasets": tuple(DATASET_SOURCES.values())}  # datasets: the source algorithms of its kinds
 CONDITIONS = ("nominal", "ekf", "current-2x")  # table2: nominal, EKF target, twice the default current
 # APF and MPC read the true world state, so the EKF changes nothing of theirs: their EKF row is the nominal one.
 EXPERT_CONDITIONS = ("nominal", "current-2x")
@@ -172,7 +176,7 @@ def _source(d: DataSpec, quick: bool, bc_weight: float = 0.0) -> RunSpec:
 
 
 def _grid(experiment: str, quick: bool, agents, seeds):
-    full_n = {"fig8": (2, 3, 4), "fig9": (2, 4), "table2": (2, 3, 4), "table3": (2, 3, 4)}[experiment]
+    full_n = (2, 4) if experiment == "fig9" else (2, 3, 4)
     grid_n, grid_s = ((2,), (0,)) if quick else (full_n, (0, 1, 2))
     for name, chosen, grid in (("agents", agents, grid_n), ("seeds", seeds, grid_s)):
         if chosen is not None and not set(chosen) <= set(grid):
@@ -183,8 +187,12 @@ def _grid(experiment: str, quick: bool, agents, seeds):
 
 def _fisher(n: int, seed: int, quick: bool) -> OfflineSpec:
     """FISHER's stage 2 for tables II and III: MAIGDT on the expert datasets of scenarios 1-5."""
-    scen = ("1", "4") if quick else TRAIN_SCENARIOS
-    return OfflineSpec("maigdt", tuple(DataSpec("expert", s, n) for s in scen), "4", n, seed)
+    return OfflineSpec("maigdt", tuple(DataSpec("expert", s, n) for s in _train_scenarios(quick)), "4", n, seed)
+
+
+def _train_scenarios(quick: bool) -> tuple[str, ...]:
+    """The scenarios of stage 2's data (quick: two of them)."""
+    return ("1", "4") if quick else TRAIN_SCENARIOS
 
 
 def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weight: float = 0.0,
@@ -198,6 +206,9 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
     if steps is not None and (isinstance(steps, bool) or not isinstance(steps, int) or not 1 <= steps <= 10 ** 8):
         raise ValueError(f"steps must be an integer in [1, 1e8], got {steps!r}")
     bc_weight = check_bc_weight(bc_weight)
+    if experiment == "datasets" and (seeds is not None or steps is not None):
+        raise ValueError("datasets: its source runs are seed 0 and it trains no offline learner, so it takes "
+                         f"neither seeds nor steps (got seeds {seeds!r}, steps {steps!r})")
     ns, ss = _grid(experiment, quick, agents, seeds)
     learners = LEARNERS[experiment]
     if algorithms is not None and (not algorithms or not set(algorithms) <= set(learners)):
@@ -206,8 +217,11 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
     learners = [a for a in learners if algorithms is None or a in algorithms]
     episodes = 1 if quick else (10 if experiment == "table3" else 5)
     experts = ("apf",) if quick else ("apf", "mpc")
-    sources, offline, evals = [], [], []
-    if experiment == "fig8":
+    sources, offline, evals, datasets = [], [], [], []
+    if experiment == "datasets":
+        kinds = [kind for kind, source in DATASET_SOURCES.items() if source in learners]
+        datasets = [DataSpec(kind, s, n) for n in ns for kind in kinds for s in _train_scenarios(quick)]
+    elif experiment == "fig8":
         for n in ns:
             for kind in DATASET_SOURCES:
                 for algo in learners:
@@ -252,7 +266,7 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
                         offline.append(o)
                     evals.append(EvalSpec("FISHER", f"offline:{o.name}", g, n, seed=s, demo="choice",
                                           episodes=episodes))
-    datasets = list(dict.fromkeys(d for o in offline for d in o.data))
+    datasets = list(dict.fromkeys(datasets + [d for o in offline for d in o.data]))
     sources = list({r.name: r for r in [_source(d, quick, bc_weight) for d in datasets] + sources}.values())
     return Plan(experiment, quick, tuple(sources), tuple(datasets), tuple(offline), tuple(evals), bc_weight,
                 offline_steps(quick, steps))

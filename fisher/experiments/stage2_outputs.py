@@ -100,7 +100,8 @@ def _trajectory_figure(panels: list[tuple[str, list, list[str]]], path: Path, ti
 
 
 def write(experiment: str, out: Path, result: dict, quick: bool) -> None:
-    {"fig8": _fig8, "fig9": _fig9, "table2": _table2, "table3": _table3}[experiment](out, result, quick)
+    {"fig8": _fig8, "fig9": _fig9, "table2": _table2, "table3": _table3,
+     "datasets": _datasets}[experiment](out, result, quick)
 
 
 def _note(quick: bool) -> str:
@@ -258,3 +259,79 @@ def _table3(out: Path, result: dict, quick: bool) -> None:
             es = [e for e in p.evals if (e.scenario, e.n_agents) == (g, n) and e.seed in (None, 0)]
             panels.append((f"{g}, N = {n}", [_first_record(out, e.name) for e in es], [e.label for e in es]))
     _trajectory_figure(panels, out / "table3.png", f"table3: first evaluation episode (layouts vary){_note(quick)}")
+
+
+def _last_normalised_reward(run: Path) -> float:
+    """The last training evaluation of an online run folder (nan where it has none yet)."""
+    import csv
+    try:
+        with open(run / "log.csv") as f:
+            rows = list(csv.DictReader(f))
+    except FileNotFoundError:
+        return math.nan
+    return float(rows[-1]["normalised_reward"]) if rows else math.nan
+
+
+DATASET_KEYS = ("min_distance_mean", "consistency_mean", "danger_time_s")
+
+
+def _datasets(out: Path, result: dict, quick: bool) -> None:
+    from fisher.data.dataset import load_dataset
+    from fisher.eval.metrics import metrics
+    from fisher.experiments.stage2 import _source
+    from fisher.sim.record import atomic_write
+    from fisher.sim.render import new_figure
+    p = result["plan"]
+    rows = []
+    for d in p.datasets:
+        path = out / "datasets" / f"{d.name}.npz"
+        if not path.is_file():  # not collected yet (a part of the grid is done)
+            continue
+        episodes = load_dataset(path).episodes
+        per_episode = [metrics(rec) for rec in episodes]
+        source = _source(d, quick, p.bc_weight).name
+        row = dict(experiment="datasets", kind=d.kind, scenario=d.scenario, n_agents=d.n_agents, file=path.name,
+                   source=source, source_final_normalised_reward=_last_normalised_reward(out / "runs" / source),
+                   episodes=len(episodes), full=sum(r.termination_reason == "time_limit" for r in episodes),
+                   steps=sum(r.n_steps for r in episodes))
+        for key in DATASET_KEYS:
+            row[key], row[key + "_sd"] = _mean_std(m[key] for m in per_episode)
+        rows.append(row)
+    if not rows:
+        return
+    write_csv(rows, out / "datasets.csv")
+    head = ["N", "dataset", "scenario", "source run", "source's last training evaluation", "full episodes",
+            "steps"] + [METRIC_HEADERS[k] for k in DATASET_KEYS]
+    table = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in sorted(rows, key=lambda r: (r["n_agents"], r["kind"], r["scenario"])):
+        table.append(f"| {r['n_agents']} | {r['kind']} | {r['scenario']} | `{r['source']}` | "
+                     f"{r['source_final_normalised_reward']:.2f} | {r['full']}/{r['episodes']} | {r['steps']} | "
+                     + " | ".join(_fmt(r[k], r[k + '_sd']) for k in DATASET_KEYS) + " |")
+    _write_text(out / "datasets.md", f"# Stage 2's datasets{_note(quick)}\n\n" + "\n".join(table)
+                + "\n\nEach dataset: episodes of its source policy with deterministic actions on randomised layouts "
+                  "(seeds from 300000), recorded as they ran (an episode that ended early stays in). Metrics: mean "
+                  "+- std over the episodes, each over the steps it ran. Expert: MADAC on the APF demonstrations; "
+                  "sub-optimal: SAC+CTDE on the cooperative reward.\n")
+    ns = sorted({r["n_agents"] for r in rows})
+    fig = new_figure(figsize=(4.6 * len(ns), 3.6))
+    axes = fig.subplots(1, len(ns), squeeze=False)[0]
+    for ax, n in zip(axes, ns):
+        scen = sorted({r["scenario"] for r in rows if r["n_agents"] == n})
+        for j, kind in enumerate(("expert", "sub-optimal")):
+            sel = {r["scenario"]: r for r in rows if (r["n_agents"], r["kind"]) == (n, kind)}
+            x = [i + (j - 0.5) * 0.38 for i, s in enumerate(scen) if s in sel]
+            got = [sel[s] for s in scen if s in sel]
+            if not got:
+                continue
+            ax.bar(x, [r["min_distance_mean"] for r in got], 0.36, yerr=[r["min_distance_mean_sd"] for r in got],
+                   color="C0" if kind == "expert" else "C1", alpha=0.8, capsize=2, label=kind)
+            for xi, r in zip(x, got):
+                ax.annotate(f"{r['full']}/{r['episodes']}", (xi, 0.3), ha="center", fontsize=6, color="white")
+        ax.set_xticks(range(len(scen)), [f"scenario {s}" for s in scen], fontsize=7)
+        ax.set_ylabel("E(min-distance) /m (bars: full / all episodes)")
+        ax.set_title(f"N = {n}")
+        ax.grid(axis="y", alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.suptitle(f"Stage 2's datasets{_note(quick)}", y=1.04)
+    with atomic_write(out / "datasets.png") as f:
+        fig.savefig(f, format="png", dpi=120, bbox_inches="tight")
