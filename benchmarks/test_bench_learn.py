@@ -20,6 +20,7 @@ import pytest
 import torch
 
 from fisher.learn.buffers import ObservationScaler
+from fisher.learn.cql import CQL
 from fisher.learn.discriminator import Discriminator, DiscriminatorConfig
 from fisher.learn.madac import MADAC
 from fisher.learn.sac import SAC
@@ -109,6 +110,16 @@ def test_batched_speedup_goal_n4(benchmark):
     ratios = {k: timing[k] / timing["batched"] for k in ("sac1", "textbook")}
     benchmark.extra_info.update({f"speedup_vs_{k}": v for k, v in ratios.items()})
     assert min(ratios.values()) >= 2.5, f"batched speed-up {ratios} below the 2.5x goal"
+
+
+@pytest.mark.parametrize("n", [2, 4])
+def test_cql_update(benchmark, n, rate):
+    # CQL's update: SAC's plus the conservative term, whose critic passes score 3 x 10 sampled
+    # actions per state (uniform, policy at s, policy at s'): it sets fig8's CQL run time.
+    cql = CQL(n, 4 * n + 4, LOW, HIGH)
+    batch = _batch(n, 4 * n + 4)
+    benchmark.pedantic(lambda: cql.update(batch, batch["env_reward"]), rounds=30, warmup_rounds=3)
+    rate("updates_per_s", 1.0)
 
 
 @pytest.mark.parametrize("centralised", [True, False])
