@@ -606,6 +606,8 @@ def cmd_reproduce(args) -> int:
     from fisher.experiments.folder import check_folder
     from fisher.experiments.reproduce import folder_settings, plan, reproduce
 
+    if args.report:
+        return _report(args)
     if args.figure in STAGE2:
         return _reproduce_stage2(args)
     if args.steps is not None:
@@ -632,6 +634,44 @@ def cmd_reproduce(args) -> int:
     print("final normalised reward per run (algorithm, N, demonstrations, seed):")
     for (a, n, k, seed), values in sorted(finals.items()):
         print(f"  {a:9s} N={n} demos={k:2d} seed {seed}: {values[-1]:6.2f}")
+    print(f"wrote {out / (args.figure + '.csv')}, {out / (args.figure + '.md')}, {out / (args.figure + '.png')}")
+    return EXIT_OK
+
+
+def _report(args) -> int:
+    """fisher reproduce NAME --out DIR --report: the outputs of what is finished in DIR, no work."""
+    from fisher.experiments.folder import STAMP_FILE, check_folder
+    out = Path(args.out)
+    if not (out / STAMP_FILE).is_file():
+        raise UsageError(f"--out {args.out!r}: not an experiment folder (no {STAMP_FILE}); --report reads a folder "
+                         "that fisher reproduce made")
+    unread = [opt for opt, v in (("--agents", args.agents), ("--seeds", args.seeds), ("--algorithms", args.algorithms),
+                                 ("--address", args.address)) if v is not None]
+    unread += (["--backend"] if args.backend != "local" else []) + (["--workers"] if args.workers != 1 else [])
+    if unread:
+        raise UsageError(f"{', '.join(unread)}: not read with --report, which writes the outputs of every finished "
+                         "run of the whole grid")
+    stage2 = args.figure in STAGE2
+    wrong = [opt for opt, v in ((("--episodes", args.episodes), ("--bc-steps", args.bc_steps or None)) if stage2
+                                else (("--steps", args.steps),)) if v is not None]
+    if wrong:
+        raise UsageError(f"{', '.join(wrong)}: not an option of {args.figure}")
+    try:
+        if stage2:
+            from fisher.experiments.stage2 import plan, report_experiment
+            settings = plan(args.figure, args.quick, bc_weight=args.bc_weight, steps=args.steps).folder_settings()
+            check_folder(out, settings)
+            done = report_experiment(args.figure, out, args.quick, args.bc_weight, args.steps) is not None
+        else:
+            from fisher.experiments.reproduce import folder_settings, report
+            check_folder(out, folder_settings(args.quick, args.episodes, args.bc_steps, args.bc_weight))
+            done = bool(report(args.figure, out, args.quick, args.episodes, args.bc_steps, args.bc_weight))
+    except ValueError as e:
+        raise UsageError(f"{e}") from None
+    if not done:
+        print(f"{args.figure}: nothing finished in {out} yet; nothing written")
+        return EXIT_OK
+    print((out / f"{args.figure}.md").read_text())
     print(f"wrote {out / (args.figure + '.csv')}, {out / (args.figure + '.md')}, {out / (args.figure + '.png')}")
     return EXIT_OK
 
@@ -840,6 +880,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--bc-weight", type=_float_in("--bc-weight", 0.0, 1e6), default=0.0,
                    help="the BC term in madac/maidac's actor loss (fisher train --bc-weight; stage 2: the MADAC runs "
                         "that make the expert datasets; not in the paper; default 0)")
+    r.add_argument("--report", action="store_true",
+                   help="only write NAME.csv/.md/.png from the runs and evaluations finished in OUT (an experiment "
+                        "folder, perhaps still being run by another process); trains nothing")
     r.add_argument("--quiet", action="store_true")
     r.set_defaults(func=cmd_reproduce)
     q = sub.add_parser("pipeline", help="FISHER end to end: demos -> MADAC -> offline dataset -> MAIGDT -> evaluation")

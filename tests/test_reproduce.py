@@ -6,7 +6,8 @@ import pytest
 
 from fisher.cli import main
 from fisher.experiments.backends import check_backend
-from fisher.experiments.reproduce import _configs, plan, reproduce
+from fisher.experiments.folder import stamp_folder
+from fisher.experiments.reproduce import _configs, folder_settings, plan, reproduce
 
 
 def test_the_full_grids_are_the_papers():
@@ -136,3 +137,30 @@ def test_a_call_for_part_of_the_grid_writes_the_runs_another_call_finished(tmp_p
     assert {(r["algorithm"], r["seed"]) for r in _read(tmp_path / "fig6.csv")} == {("gail-ppo", "0"), ("gail-ppo", "1")}
     md = [line for line in (tmp_path / "fig6.md").read_text().splitlines() if line.startswith("| GAIL+PPO")]
     assert len(md) == 1 and md[0].split("|")[4].strip() == "0, 1"
+
+
+def test_report_writes_the_outputs_of_the_finished_runs_and_trains_nothing(quick_fig7, tmp_path, capsys):
+    from fisher.experiments.reproduce import report
+    out, rows = quick_fig7
+    table = _read(out / "fig7.csv")
+    ckpts = sorted((out / "runs").glob("*/checkpoint.safetensors"))
+    stamps = [p.stat().st_mtime_ns for p in ckpts]
+    for name in ("fig7.csv", "fig7.md", "fig7.png"):
+        (out / name).unlink()
+    assert main(["reproduce", "fig7", "--out", str(out), "--quick", "--report"]) == 0
+    assert _read(out / "fig7.csv") == table and (out / "fig7.png").is_file() and (out / "fig7.md").is_file()
+    assert [p.stat().st_mtime_ns for p in ckpts] == stamps
+    assert "| MADAC |" in capsys.readouterr().out
+    # An experiment folder with nothing finished: nothing written.
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    stamp_folder(empty, folder_settings(True))
+    assert report("fig7", empty, quick=True) == [] and sorted(p.name for p in empty.iterdir()) == ["experiment.json"]
+    # Refused before any work: no experiment folder, a part of the grid, other settings.
+    for argv, message in ((["--out", str(tmp_path / "none")], "not an experiment folder"),
+                          (["--out", str(out), "--quick", "--agents", "2"], "--agents: not read with --report"),
+                          (["--out", str(out), "--quick", "--steps", "5"], "--steps: not an option of fig7"),
+                          (["--out", str(out)], "holds an experiment of other settings")):
+        assert main(["reproduce", "fig7", "--report", *argv]) == 2
+        assert message in capsys.readouterr().err
+    assert not (tmp_path / "none").exists()

@@ -177,6 +177,25 @@ def test_quick_datasets_table_lists_every_dataset_with_its_source(quick_stage2):
     assert "| 2 | sub-optimal | 4 | `sac-ctde_cooperative_s4_n2_seed0` |" in (out / "datasets.md").read_text()
 
 
+def test_report_rewrites_the_tables_from_the_finished_tasks_alone(quick_stage2, tmp_path):
+    from fisher.experiments.folder import stamp_folder
+    from fisher.experiments.stage2 import report_experiment
+    out, _ = quick_stage2
+    evals = sorted((out / "evals").glob("*.json"))
+    stamps = [p.stat().st_mtime_ns for p in evals]
+    for name in ("table2", "fig8", "datasets"):
+        before = _read(out / f"{name}.csv")
+        (out / f"{name}.csv").unlink()
+        assert report_experiment(name, out, quick=True) is not None
+        assert _read(out / f"{name}.csv") == before
+    assert [p.stat().st_mtime_ns for p in evals] == stamps  # nothing evaluated again
+    fresh = tmp_path / "fresh"
+    fresh.mkdir()
+    stamp_folder(fresh, plan("fig8", quick=True).folder_settings())
+    assert report_experiment("fig8", fresh, quick=True) is None  # nothing done: nothing written
+    assert sorted(p.name for p in fresh.iterdir()) == ["experiment.json"]
+
+
 def test_rerunning_reads_everything_back(quick_stage2):
     out, _ = quick_stage2
     ckpts = sorted((out / "runs").glob("*/checkpoint.safetensors")) + sorted((out / "evals").glob("*.json"))

@@ -240,6 +240,20 @@ def reproduce(figure: str, out, quick: bool = False, backend: str = "local", wor
     return rows
 
 
+def report(figure: str, out, quick: bool = False, episodes: int | None = None, bc_steps: int = 0,
+           bc_weight: float = 0.0) -> list[dict]:
+    """Write ``NAME.csv``, ``NAME.md`` and ``NAME.png`` from the runs of the figure's grid finished in
+    ``out`` (an experiment folder of these settings) and return their rows; trains nothing, and
+    writes nothing where no run has finished."""
+    plan(figure, quick, episodes=episodes, bc_steps=bc_steps, bc_weight=bc_weight)  # the arguments' checks
+    out = Path(out).resolve()
+    rows = finished_elsewhere(out, figure, quick, episodes, bc_steps, bc_weight, done=set())
+    if rows:
+        from fisher.experiments import stage1_outputs
+        stage1_outputs.write(figure, out, rows, quick)
+    return rows
+
+
 def finished_elsewhere(out: Path, figure: str, quick: bool, episodes, bc_steps: int, bc_weight: float,
                        done: set[str]) -> list[dict]:
     """The rows of the finished runs of the figure's full grid that are not in ``done``: a call for

@@ -478,6 +478,25 @@ def run_experiment(experiment: str, out, quick: bool = False, backend: str = "lo
     return result
 
 
+def report_experiment(experiment: str, out, quick: bool = False, bc_weight: float = 0.0,
+                      steps: int | None = None) -> dict | None:
+    """Write NAME.csv, NAME.md and NAME.png from the tasks of ``experiment`` done in ``out`` and return
+    what they show (as :func:`completed`); trains and evaluates nothing, and writes nothing (None)
+    where nothing the outputs show is done yet."""
+    full = plan(experiment, quick, bc_weight=bc_weight, steps=steps)
+    out = Path(out).resolve()
+    shown = completed(out, full, {"offline": {}, "evals": {}})
+    p = shown["plan"]
+    done = {"fig8": bool(p.offline), "fig9": any(e.label == "FISHER" for e in p.evals),
+            "datasets": any((out / "datasets" / f"{d.name}.npz").is_file() for d in p.datasets)
+            }.get(experiment, bool(p.evals))  # what each writer needs at least
+    if not done:
+        return None
+    from fisher.experiments import stage2_outputs
+    stage2_outputs.write(experiment, out, shown, quick)
+    return shown
+
+
 def completed(out: Path, full: Plan, result: dict) -> dict:
     """What the outputs show: every task of the ``full`` plan that is done in ``out`` (by this call,
     in ``result``, or earlier or by another process sharing the folder), so that a call for part
