@@ -656,18 +656,17 @@ def _report(args) -> int:
                                 else (("--steps", args.steps),)) if v is not None]
     if wrong:
         raise UsageError(f"{', '.join(wrong)}: not an option of {args.figure}")
-    try:
-        if stage2:
-            from fisher.experiments.stage2 import plan, report_experiment
-            settings = plan(args.figure, args.quick, bc_weight=args.bc_weight, steps=args.steps).folder_settings()
-            check_folder(out, settings)
-            done = report_experiment(args.figure, out, args.quick, args.bc_weight, args.steps) is not None
-        else:
-            from fisher.experiments.reproduce import folder_settings, report
-            check_folder(out, folder_settings(args.quick, args.episodes, args.bc_steps, args.bc_weight))
-            done = bool(report(args.figure, out, args.quick, args.episodes, args.bc_steps, args.bc_weight))
+    from fisher.experiments.reproduce import folder_settings, report
+    from fisher.experiments.stage2 import plan, report_experiment
+    try:  # the inputs' checks; a failure while writing is not the user's input
+        check_folder(out, plan(args.figure, args.quick, bc_weight=args.bc_weight, steps=args.steps).folder_settings()
+                     if stage2 else folder_settings(args.quick, args.episodes, args.bc_steps, args.bc_weight))
     except ValueError as e:
         raise UsageError(f"{e}") from None
+    if stage2:
+        done = report_experiment(args.figure, out, args.quick, args.bc_weight, args.steps) is not None
+    else:
+        done = bool(report(args.figure, out, args.quick, args.episodes, args.bc_steps, args.bc_weight))
     if not done:
         print(f"{args.figure}: nothing finished in {out} yet; nothing written")
         return EXIT_OK
@@ -685,8 +684,10 @@ def _reproduce_stage2(args) -> int:
     stage1_only = [opt for opt, v in (("--episodes", args.episodes), ("--bc-steps", args.bc_steps or None))
                    if v is not None]
     if stage1_only:
+        takes = "--agents, --algorithms, --bc-weight" if args.figure == "datasets" else \
+            "--agents, --seeds, --algorithms, --bc-weight, --steps"
         raise UsageError(f"{', '.join(stage1_only)}: options of fig6/fig7 only; {args.figure} takes --quick, "
-                         "--agents, --seeds, --algorithms, --bc-weight, --steps, --backend, --workers, --address")
+                         f"{takes}, --backend, --workers, --address")
     try:
         p = plan(args.figure, args.quick, args.agents, args.seeds, args.bc_weight, args.algorithms, args.steps)
         check_backend(args.backend, args.workers, args.address)
@@ -859,8 +860,8 @@ def build_parser() -> argparse.ArgumentParser:
                                          "table3) or build stage 2's datasets (datasets): runs, CSV, table and "
                                          "figure")
     r.add_argument("figure", choices=REPRODUCIBLE)
-    r.add_argument("--out", required=True, help="experiment folder (runs/, demos/, NAME.csv, NAME.png); "
-                                                "an existing one is continued")
+    r.add_argument("--out", required=True, help="experiment folder (runs/, demos/, datasets/, evals/, NAME.csv, "
+                                                "NAME.md, NAME.png); an existing one is continued")
     r.add_argument("--quick", action="store_true", help="tiny networks, a couple of episodes (a smoke test)")
     r.add_argument("--backend", choices=("local", "ray"), default="local",
                    help="local processes (default) or Ray tasks (pip install -e '.[ray]')")
@@ -870,19 +871,21 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--agents", type=_int_list("--agents"), help="only these N of the figure's grid, e.g. 2,4")
     r.add_argument("--algorithms", type=lambda v: [a.strip() for a in v.split(",") if a.strip()],
                    help="only these algorithms of the grid, e.g. maidac,gail-ppo")
-    r.add_argument("--seeds", type=_int_list("--seeds"), help="only these training seeds of the grid, e.g. 0,1")
+    r.add_argument("--seeds", type=_int_list("--seeds"),
+                   help="only these training seeds of the grid, e.g. 0,1 (not datasets: its source runs are seed 0)")
     r.add_argument("--episodes", type=_int_in("--episodes", 1, 100001), help="training episodes per run "
                                                                               "(default: 120; quick: 2)")
     r.add_argument("--steps", type=_int_in("--steps", 1, 10 ** 8),
-                   help="stage 2: gradient steps of every offline run (default: 20000; quick: 40)")
+                   help="stage 2: gradient steps of every offline run (default: 20000; quick: 40; datasets "
+                        "trains none and only takes the folder's value)")
     r.add_argument("--bc-steps", type=_int_in("--bc-steps", 0, 10 ** 7), default=0,
                    help="behaviour-cloning warm start for madac/maidac (not in the paper; default 0)")
     r.add_argument("--bc-weight", type=_float_in("--bc-weight", 0.0, 1e6), default=0.0,
                    help="the BC term in madac/maidac's actor loss (fisher train --bc-weight; stage 2: the MADAC runs "
                         "that make the expert datasets; not in the paper; default 0)")
     r.add_argument("--report", action="store_true",
-                   help="only write NAME.csv/.md/.png from the runs and evaluations finished in OUT (an experiment "
-                        "folder, perhaps still being run by another process); trains nothing")
+                   help="only write NAME.csv/.md/.png from what is finished in OUT (runs, evaluations, datasets) of "
+                        "an experiment folder, perhaps still being run by another process; trains nothing")
     r.add_argument("--quiet", action="store_true")
     r.set_defaults(func=cmd_reproduce)
     q = sub.add_parser("pipeline", help="FISHER end to end: demos -> MADAC -> offline dataset -> MAIGDT -> evaluation")

@@ -1,4 +1,4 @@
-"""fisher reproduce fig8|fig9|table2|table3: the task grid, the demonstration choice rule, and the
+"""fisher reproduce fig8|fig9|table2|table3|datasets: the task grid, the demonstration choice rule, and the
 quick profiles end to end in one shared folder (their outputs, and continuing without redoing)."""
 import csv
 import math
@@ -72,9 +72,10 @@ def test_the_datasets_plan_is_both_kinds_over_scenarios_1_to_5_and_every_n():
     assert {s.name for s in plan("table2", algorithms=["maigdt"]).sources} < {s.name for s in p.sources}
     assert {s.name for s in plan("fig8").sources} < {s.name for s in p.sources}
     assert {d.kind for d in plan("datasets", algorithms=["sac-ctde"], agents=[3]).datasets} == {"sub-optimal"}
-    for bad in ({"seeds": [0]}, {"steps": 100}):
-        with pytest.raises(ValueError, match="takes neither seeds nor steps"):
-            plan("datasets", **bad)
+    with pytest.raises(ValueError, match="seeds \\(--seeds\\): datasets takes none"):
+        plan("datasets", seeds=[0])
+    # It runs in a folder made with another offline budget (the datasets do not depend on it).
+    assert plan("datasets", steps=500).folder_settings() == plan("table2", steps=500).folder_settings()
 
 
 def test_obstacle_chart_is_in_the_targets_start_frame():
@@ -108,7 +109,7 @@ def test_the_demonstrated_side_is_the_sign_of_the_winding(tmp_path):
 
 @pytest.fixture(scope="module")
 def quick_stage2(tmp_path_factory):
-    """All four quick profiles in one folder, as a user sharing OUT would run them."""
+    """All five quick profiles in one folder, as a user sharing OUT would run them."""
     out = tmp_path_factory.mktemp("stage2")
     results = {name: run_experiment(name, out, quick=True, progress=False)
                for name in ("table2", "table3", "fig9", "fig8", "datasets")}
@@ -194,6 +195,22 @@ def test_report_rewrites_the_tables_from_the_finished_tasks_alone(quick_stage2, 
     stamp_folder(fresh, plan("fig8", quick=True).folder_settings())
     assert report_experiment("fig8", fresh, quick=True) is None  # nothing done: nothing written
     assert sorted(p.name for p in fresh.iterdir()) == ["experiment.json"]
+
+
+def test_report_leaves_out_what_is_not_done(quick_stage2, tmp_path):
+    # A copy of the folder with G2's evaluations gone and one dataset file from another recording.
+    import shutil
+    from fisher.experiments.stage2 import report_experiment
+    out = tmp_path / "copy"
+    shutil.copytree(quick_stage2[0], out)
+    for p in (out / "evals").glob("*_sG2_*"):
+        p.unlink()
+    shutil.copy(out / "datasets" / "expert_s4_n2.npz", out / "datasets" / "expert_s1_n2.npz")
+    assert report_experiment("table3", out, quick=True) is not None  # no G2 panel to draw: left out
+    assert {r["scenario"] for r in _read(out / "table3.csv")} == {"G1"}
+    assert report_experiment("datasets", out, quick=True) is not None
+    listed = {(r["kind"], r["scenario"]) for r in _read(out / "datasets.csv")}
+    assert ("expert", "1") not in listed and ("expert", "4") in listed and ("sub-optimal", "1") in listed
 
 
 def test_rerunning_reads_everything_back(quick_stage2):

@@ -1,4 +1,4 @@
-"""The paper's stage-2 experiments as commands: ``fisher reproduce fig8|fig9|table2|table3``.
+"""The paper's stage-2 experiments as commands: ``fisher reproduce fig8|fig9|table2|table3|datasets``.
 
 - fig8: MAIGDT vs CQL in scenario 1 for N = 2, 3, 4, each trained on the
   "expert" (MADAC) and on the "sub-optimal" (SAC+CTDE) dataset of scenario 1;
@@ -38,7 +38,7 @@ interrupted experiment continues where it stopped, and experiments sharing an
 
 Outputs: ``OUT/NAME.csv``, ``OUT/NAME.md`` (the table, laid out like the
 paper's), ``OUT/NAME.png`` (fig8's curves; the tables' and fig9's
-trajectories).  ``--quick`` shrinks every budget (tiny networks, one or two
+trajectories; the datasets' E(min-distance) per scenario).  ``--quick`` shrinks every budget (tiny networks, one or two
 episodes per stage, APF as the only expert) to exercise every path.
 """
 from __future__ import annotations
@@ -164,6 +164,21 @@ def offline_steps(quick: bool, steps: int | None = None) -> int:
     return steps or (40 if quick else OFFLINE_STEPS)
 
 
+def dataset_episodes(quick: bool) -> int:
+    """Episodes of every dataset (quick: 1)."""
+    return 1 if quick else 20
+
+
+def dataset_done(out: Path, d: DataSpec, quick: bool, bc_weight: float) -> bool:
+    """Whether OUT/datasets holds all of ``d``'s episodes from its source run (not a recording in
+    progress or cut short: :func:`collect_one` rewrites the file after every episode)."""
+    from fisher.data.dataset import holds_episodes
+    n = dataset_episodes(quick)
+    return holds_episodes(out / "datasets" / f"{d.name}.npz", n, seeds=range(DATASET_SEED, DATASET_SEED + n),
+                          scenario=d.scenario, n_agents=d.n_agents,
+                          expert=f"{DATASET_SOURCES[d.kind]}:{_source(d, quick, bc_weight).name}")
+
+
 def source_episodes(quick: bool) -> int:
     """Training episodes of a stage-1 source run (the paper's 120; quick: 1)."""
     return 1 if quick else 120
@@ -206,9 +221,8 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
     if steps is not None and (isinstance(steps, bool) or not isinstance(steps, int) or not 1 <= steps <= 10 ** 8):
         raise ValueError(f"steps must be an integer in [1, 1e8], got {steps!r}")
     bc_weight = check_bc_weight(bc_weight)
-    if experiment == "datasets" and (seeds is not None or steps is not None):
-        raise ValueError("datasets: its source runs are seed 0 and it trains no offline learner, so it takes "
-                         f"neither seeds nor steps (got seeds {seeds!r}, steps {steps!r})")
+    if experiment == "datasets" and seeds is not None:
+        raise ValueError(f"seeds (--seeds): datasets takes none, its source runs are seed 0; got {seeds!r}")
     ns, ss = _grid(experiment, quick, agents, seeds)
     learners = LEARNERS[experiment]
     if algorithms is not None and (not algorithms or not set(algorithms) <= set(learners)):
@@ -455,7 +469,7 @@ def run_experiment(experiment: str, out, quick: bool = False, backend: str = "lo
         demos = str(_demo_file(out, s.scenario, s.n_agents)) if s.algorithm == "madac" else None
         source_tasks.append((dataclasses.asdict(s), str(out / "runs" / s.name), demos, _reference(out, s)))
     _phase(run_one, source_tasks, backend, workers, address, "source runs", progress)
-    episodes = 1 if quick else 20
+    episodes = dataset_episodes(quick)
     data_tasks = [(str(out / "runs" / _source(d, quick, bc_weight).name), DATASET_SOURCES[d.kind],
                    dataclasses.asdict(d), str(out / "datasets" / f"{d.name}.npz"), episodes) for d in p.datasets]
     _phase(collect_one, data_tasks, backend, workers, address, "datasets", progress)
@@ -488,7 +502,7 @@ def report_experiment(experiment: str, out, quick: bool = False, bc_weight: floa
     shown = completed(out, full, {"offline": {}, "evals": {}})
     p = shown["plan"]
     done = {"fig8": bool(p.offline), "fig9": any(e.label == "FISHER" for e in p.evals),
-            "datasets": any((out / "datasets" / f"{d.name}.npz").is_file() for d in p.datasets)
+            "datasets": any(dataset_done(out, d, quick, bc_weight) for d in p.datasets)
             }.get(experiment, bool(p.evals))  # what each writer needs at least
     if not done:
         return None

@@ -81,10 +81,14 @@ def _first_record(out: Path, name: str):
 
 
 def _trajectory_figure(panels: list[tuple[str, list, list[str]]], path: Path, title: str) -> None:
-    """One panel per (title, records, labels)."""
+    """One panel per (title, records, labels); a panel with no record yet (its evaluations not done:
+    a part of the grid) is left out, and with none at all no figure is written."""
     from fisher.eval.plots import plot_trajectories
     from fisher.sim.record import atomic_write
     from fisher.sim.render import new_figure
+    panels = [panel for panel in panels if panel[1]]
+    if not panels:
+        return
     cols = min(len(panels), 3)
     rows = int(math.ceil(len(panels) / cols))
     fig = new_figure(figsize=(5.0 * cols, 4.6 * rows))
@@ -261,37 +265,29 @@ def _table3(out: Path, result: dict, quick: bool) -> None:
     _trajectory_figure(panels, out / "table3.png", f"table3: first evaluation episode (layouts vary){_note(quick)}")
 
 
-def _last_normalised_reward(run: Path) -> float:
-    """The last training evaluation of an online run folder (nan where it has none yet)."""
-    import csv
-    try:
-        with open(run / "log.csv") as f:
-            rows = list(csv.DictReader(f))
-    except FileNotFoundError:
-        return math.nan
-    return float(rows[-1]["normalised_reward"]) if rows else math.nan
-
-
 DATASET_KEYS = ("min_distance_mean", "consistency_mean", "danger_time_s")
 
 
 def _datasets(out: Path, result: dict, quick: bool) -> None:
     from fisher.data.dataset import load_dataset
     from fisher.eval.metrics import metrics
-    from fisher.experiments.stage2 import _source
+    from fisher.experiments.reproduce import _configs
+    from fisher.experiments.stage2 import DATASET_SEED, _source, dataset_done
+    from fisher.learn.train import finished_rows
     from fisher.sim.record import atomic_write
     from fisher.sim.render import new_figure
     p = result["plan"]
     rows = []
     for d in p.datasets:
-        path = out / "datasets" / f"{d.name}.npz"
-        if not path.is_file():  # not collected yet (a part of the grid is done)
+        if not dataset_done(out, d, quick, p.bc_weight):  # not (fully) collected yet
             continue
+        path = out / "datasets" / f"{d.name}.npz"
         episodes = load_dataset(path).episodes
         per_episode = [metrics(rec) for rec in episodes]
-        source = _source(d, quick, p.bc_weight).name
+        spec = _source(d, quick, p.bc_weight)
+        log = finished_rows(out / "runs" / spec.name, *_configs(spec))
         row = dict(experiment="datasets", kind=d.kind, scenario=d.scenario, n_agents=d.n_agents, file=path.name,
-                   source=source, source_final_normalised_reward=_last_normalised_reward(out / "runs" / source),
+                   source=spec.name, source_final_normalised_reward=log[-1]["normalised_reward"] if log else math.nan,
                    episodes=len(episodes), full=sum(r.termination_reason == "time_limit" for r in episodes),
                    steps=sum(r.n_steps for r in episodes))
         for key in DATASET_KEYS:
@@ -309,9 +305,9 @@ def _datasets(out: Path, result: dict, quick: bool) -> None:
                      + " | ".join(_fmt(r[k], r[k + '_sd']) for k in DATASET_KEYS) + " |")
     _write_text(out / "datasets.md", f"# Stage 2's datasets{_note(quick)}\n\n" + "\n".join(table)
                 + "\n\nEach dataset: episodes of its source policy with deterministic actions on randomised layouts "
-                  "(seeds from 300000), recorded as they ran (an episode that ended early stays in). Metrics: mean "
-                  "+- std over the episodes, each over the steps it ran. Expert: MADAC on the APF demonstrations; "
-                  "sub-optimal: SAC+CTDE on the cooperative reward.\n")
+                  f"(seeds from {DATASET_SEED}), recorded as they ran (an episode that ended early stays in). "
+                  "Metrics: mean +- std over the episodes, each over the steps it ran. Expert: MADAC on the APF "
+                  "demonstrations; sub-optimal: SAC+CTDE on the cooperative reward.\n")
     ns = sorted({r["n_agents"] for r in rows})
     fig = new_figure(figsize=(4.6 * len(ns), 3.6))
     axes = fig.subplots(1, len(ns), squeeze=False)[0]
