@@ -264,10 +264,17 @@ def holds_episodes(path, episodes: int, *, seeds=None, scenario: str | None = No
     keep.  :func:`record_dataset` rewrites its file after every episode, so a shorter file is an
     interrupted recording, and a file of other seeds or another source another recording: both
     are to be made again."""
+    return complete_dataset(path, episodes, seeds=seeds, scenario=scenario, n_agents=n_agents,
+                            expert=expert) is not None
+
+
+def complete_dataset(path, episodes: int, *, seeds=None, scenario: str | None = None, n_agents: int | None = None,
+                     expert: str | None = None) -> "Dataset | None":
+    """The dataset in ``path`` where it is one :func:`holds_episodes` keeps, else None (read once)."""
     path = Path(path)
     if not path.is_file():
-        return False
-    m = load_dataset(path).metadata
+        return None
+    ds = load_dataset(path)
     wanted = {"n_episodes": episodes, "seeds": None if seeds is None else [int(s) for s in seeds],
               "scenario": scenario, "n_agents": n_agents, "expert": expert}
-    return all(v is None or m[k] == v for k, v in wanted.items())
+    return ds if all(v is None or ds.metadata[k] == v for k, v in wanted.items()) else None

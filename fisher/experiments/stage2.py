@@ -169,14 +169,19 @@ def dataset_episodes(quick: bool) -> int:
     return 1 if quick else 20
 
 
-def dataset_done(out: Path, d: DataSpec, quick: bool, bc_weight: float) -> bool:
-    """Whether OUT/datasets holds all of ``d``'s episodes from its source run (not a recording in
-    progress or cut short: :func:`collect_one` rewrites the file after every episode)."""
-    from fisher.data.dataset import holds_episodes
-    n = dataset_episodes(quick)
-    return holds_episodes(out / "datasets" / f"{d.name}.npz", n, seeds=range(DATASET_SEED, DATASET_SEED + n),
-                          scenario=d.scenario, n_agents=d.n_agents,
-                          expert=f"{DATASET_SOURCES[d.kind]}:{_source(d, quick, bc_weight).name}")
+def finished_dataset(out: Path, d: DataSpec, quick: bool, bc_weight: float):
+    """``d``'s dataset in OUT/datasets where it holds all its episodes from its source run, else None
+    (a recording in progress or cut short: :func:`collect_one` rewrites the file after every episode)."""
+    from fisher.data.dataset import complete_dataset
+    source = _source(d, quick, bc_weight)
+    return complete_dataset(out / "datasets" / f"{d.name}.npz", **_dataset_identity(
+        d, dataset_episodes(quick), f"{source.algorithm}:{source.name}"))
+
+
+def _dataset_identity(d: DataSpec, episodes: int, expert: str) -> dict:
+    """What a complete dataset of ``d`` holds (:func:`fisher.data.dataset.holds_episodes`'s arguments)."""
+    return dict(episodes=episodes, seeds=range(DATASET_SEED, DATASET_SEED + episodes), scenario=d.scenario,
+                n_agents=d.n_agents, expert=expert)
 
 
 def source_episodes(quick: bool) -> int:
@@ -298,10 +303,11 @@ def collect_one(source_dir: str, algorithm: str, data_doc: dict, path: str, epis
     from fisher.sim.env import make_env
     d = DataSpec(**data_doc)
     p = Path(path)
-    seeds, expert = range(DATASET_SEED, DATASET_SEED + episodes), f"{algorithm}:{Path(source_dir).name}"
+    which = _dataset_identity(d, episodes, f"{algorithm}:{Path(source_dir).name}")
+    seeds, expert = which["seeds"], which["expert"]
     from fisher.experiments.locks import task_lock
     with task_lock(p):
-        if holds_episodes(p, episodes, seeds=seeds, scenario=d.scenario, n_agents=d.n_agents, expert=expert):
+        if holds_episodes(p, **which):
             return path
         from fisher.policies import one_inference_thread
         env = make_env(d.scenario, d.n_agents, sim="sim2", randomize=True)
@@ -502,7 +508,7 @@ def report_experiment(experiment: str, out, quick: bool = False, bc_weight: floa
     shown = completed(out, full, {"offline": {}, "evals": {}})
     p = shown["plan"]
     done = {"fig8": bool(p.offline), "fig9": any(e.label == "FISHER" for e in p.evals),
-            "datasets": any(dataset_done(out, d, quick, bc_weight) for d in p.datasets)
+            "datasets": any(finished_dataset(out, d, quick, bc_weight) is not None for d in p.datasets)
             }.get(experiment, bool(p.evals))  # what each writer needs at least
     if not done:
         return None

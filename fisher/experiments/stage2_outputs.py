@@ -269,20 +269,20 @@ DATASET_KEYS = ("min_distance_mean", "consistency_mean", "danger_time_s")
 
 
 def _datasets(out: Path, result: dict, quick: bool) -> None:
-    from fisher.data.dataset import load_dataset
     from fisher.eval.metrics import metrics
     from fisher.experiments.reproduce import _configs
-    from fisher.experiments.stage2 import DATASET_SEED, _source, dataset_done
+    from fisher.experiments.stage2 import DATASET_SEED, _source, finished_dataset
     from fisher.learn.train import finished_rows
     from fisher.sim.record import atomic_write
     from fisher.sim.render import new_figure
     p = result["plan"]
     rows = []
     for d in p.datasets:
-        if not dataset_done(out, d, quick, p.bc_weight):  # not (fully) collected yet
+        ds = finished_dataset(out, d, quick, p.bc_weight)
+        if ds is None:  # not (fully) collected yet
             continue
         path = out / "datasets" / f"{d.name}.npz"
-        episodes = load_dataset(path).episodes
+        episodes = ds.episodes
         per_episode = [metrics(rec) for rec in episodes]
         spec = _source(d, quick, p.bc_weight)
         log = finished_rows(out / "runs" / spec.name, *_configs(spec))
