@@ -253,3 +253,35 @@ def test_policy_refuses_an_env_of_another_size():
     with pytest.raises(ValueError, match="N = 2"):
         pol.reset(make_env("1", 3, sim="sim2"))
     assert isinstance(EpisodeRecord, type)
+
+
+def test_history_weight_adds_the_earlier_positions_and_only_them():
+    """loss = MSE at the current step + w x MSE over the valid earlier positions (hand-computed from
+    the policy's outputs); padding never counts; action_mse is the current step's alone."""
+    import dataclasses
+    wins = TrajectoryWindows(_fake_dataset([12, 3]), context=5, seed=0)
+    batch = {k: torch.from_numpy(np.stack([wins.window(e, i, t)[k] for e, i, t in
+                                           ((0, 0, 8), (0, 1, 2), (1, 0, 0), (1, 1, 2))]))
+             for k in wins.window(0, 0, 0)}
+    plain = _model()
+    weighted = _model(config=dataclasses.replace(SMALL, history_weight=0.5))
+    weighted.load_state_dict(plain.state_dict())
+    with torch.no_grad():
+        z = plain.encode(batch["hindsight"], batch["hindsight_mask"], batch["agent"])
+        pred = plain.normalise_action(plain.policy(z, batch["states"], batch["actions"], batch["agent"]))
+        err = ((pred - plain.normalise_action(batch["actions"])) ** 2).mean(-1).numpy()  # (4, 5)
+        lengths = batch["length"].numpy()
+        current = np.mean([err[b, L - 1] for b, L in enumerate(lengths)])
+        earlier = [err[b, j] for b, L in enumerate(lengths) for j in range(L - 1)]  # 4 + 2 + 0 + 2 positions
+        assert len(earlier) == 8
+        t0, t1 = plain.loss_terms(batch), weighted.loss_terms(batch)
+    assert t0["loss"].item() == pytest.approx(current, rel=1e-5)
+    assert t1["action_mse"].item() == pytest.approx(current, rel=1e-5)
+    assert t1["loss"].item() == pytest.approx(current + 0.5 * np.mean(earlier), rel=1e-5)
+    # A padded action is no label: changing it leaves the loss alone.
+    padded = dict(batch, actions=batch["actions"].clone())
+    padded["actions"][2, 3] += 0.7  # window (1, 0, 0) has one valid position
+    with torch.no_grad():
+        assert weighted.loss_terms(padded)["loss"].item() == pytest.approx(t1["loss"].item(), rel=1e-6)
+    with pytest.raises(ValueError, match="history_weight"):
+        MAIGDTConfig(history_weight=-0.1)

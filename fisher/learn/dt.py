@@ -115,6 +115,10 @@ class DecisionTransformer(_ScaledInputs):
         m = batch["mask"].to(err.dtype)
         return (err * m).sum() / m.sum()
 
+    def loss_terms(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        loss = self.loss(batch)
+        return {"loss": loss, "action_mse": loss}
+
 
 class DTPolicy:
     """The DT policy of N AUVs with a target return (per AUV, in reward units) (the policy protocol).

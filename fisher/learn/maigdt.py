@@ -62,7 +62,12 @@ KIND = "maigdt"
 class MAIGDTConfig:
     """The GDT reference's defaults (SPEC.md): K = 20, 3 layers, 1 head, 128-dim embeddings,
     z of 16 dims, dropout 0.1, AdamW lr 1e-4 and weight decay 1e-4, batch 64, gradient clip
-    0.25 (on the global norm).  Policy and encoder have the same sizes."""
+    0.25 (on the global norm).  Policy and encoder have the same sizes.
+
+    ``history_weight`` (not in the paper; 0 trains the current step only): the weight of an
+    auxiliary MSE on the window's earlier positions, each predicted from the window's z_t (the
+    future of t, not of that position) and its own shorter history.  Execution never reads those
+    outputs; the term only gives the shared weights up to K times more action labels per window."""
 
     context: int = CONTEXT_K
     layers: int = 3
@@ -74,6 +79,7 @@ class MAIGDTConfig:
     weight_decay: float = 1e-4
     batch_size: int = 64
     grad_clip: float = 0.25
+    history_weight: float = 0.0
 
     def __post_init__(self):
         checks = [("context", self.context >= 1, ">= 1"), ("layers", self.layers >= 1, ">= 1"),
@@ -81,7 +87,8 @@ class MAIGDTConfig:
                   ("embed", self.embed >= 1 and self.embed % self.heads == 0, ">= 1 and a multiple of heads"),
                   ("z_dim", self.z_dim >= 1, ">= 1"), ("dropout", 0.0 <= self.dropout < 1.0, "in [0, 1)"),
                   ("lr", self.lr > 0, "> 0"), ("weight_decay", self.weight_decay >= 0, ">= 0"),
-                  ("batch_size", self.batch_size >= 1, ">= 1"), ("grad_clip", self.grad_clip > 0, "> 0")]
+                  ("batch_size", self.batch_size >= 1, ">= 1"), ("grad_clip", self.grad_clip > 0, "> 0"),
+                  ("history_weight", self.history_weight >= 0, ">= 0")]
         for name, ok, allowed in checks:
             if not ok:
                 raise ValueError(f"MAIGDTConfig.{name} must be {allowed}, got {getattr(self, name)!r}")
@@ -118,19 +125,20 @@ class _ScaledInputs(nn.Module):
     def scaler(self) -> ObservationScaler:
         return ObservationScaler(self.obs_mean.cpu().numpy(), self.obs_std.cpu().numpy())
 
-    # Training steps shared by the sequence models (MAIGDT, DT): each defines ``loss(batch)``,
+    # Training steps shared by the sequence models (MAIGDT, DT): each defines ``loss_terms(batch)``
+    # (the minimised ``loss``, the logged ``action_mse``), ``loss(batch)``,
     # ``opt`` (AdamW), ``config.grad_clip`` and an ``updates`` counter.
     def update(self, batch: dict[str, torch.Tensor]) -> dict[str, float]:
         """One AdamW step on a :meth:`~fisher.learn.buffers.TrajectoryWindows.sample` batch (MAIGDT: Phi and
         the policy together); returns action_mse and grad_norm."""
         self.train()
-        loss = self.loss(batch)
+        terms = self.loss_terms(batch)
         self.opt.zero_grad(set_to_none=True)
-        loss.backward()
+        terms["loss"].backward()
         norm = nn.utils.clip_grad_norm_(self.parameters(), self.config.grad_clip)
         self.opt.step()
         self.updates += 1
-        return {"action_mse": loss.item(), "grad_norm": float(norm)}
+        return {"action_mse": terms["action_mse"].item(), "grad_norm": float(norm)}
 
     @torch.no_grad()
     def evaluate_loss(self, batch: dict[str, torch.Tensor]) -> float:
@@ -225,11 +233,26 @@ class MAIGDT(_ScaledInputs):
         pred = self.policy(z, batch["states"], batch["actions"], batch["agent"])
         return pred[torch.arange(len(pred)), batch["length"] - 1]
 
-    def loss(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
-        """Action MSE at the current step, in normalised units (the box mapped to [-1, 1]^2)."""
-        target = batch["actions"][torch.arange(len(batch["length"])), batch["length"] - 1]
-        return F.mse_loss(self.normalise_action(self.predict(batch)), self.normalise_action(target))
+    def loss_terms(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        """``action_mse``: the MSE at the current step, in normalised units (the box mapped to
+        [-1, 1]^2); ``loss``: it plus ``history_weight`` times the MSE at the earlier positions."""
+        B = len(batch["length"])
+        rows, cur = torch.arange(B), batch["length"] - 1
+        z = self.encode(batch["hindsight"], batch["hindsight_mask"], batch["agent"])
+        pred = self.normalise_action(self.policy(z, batch["states"], batch["actions"], batch["agent"]))
+        target = self.normalise_action(batch["actions"])
+        current = F.mse_loss(pred[rows, cur], target[rows, cur])
+        if self.config.history_weight == 0.0:
+            return {"loss": current, "action_mse": current}
+        j = torch.arange(pred.shape[1], device=pred.device)
+        earlier = (j[None] < cur[:, None]).to(pred.dtype)  # (B, L): the valid positions before the current one
+        err = ((pred - target) ** 2).mean(dim=-1)
+        history = (err * earlier).sum() / earlier.sum().clamp(min=1.0)
+        return {"loss": current + self.config.history_weight * history, "action_mse": current}
 
+    def loss(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
+        """The action MSE at the current step (the output execution reads), in normalised units."""
+        return self.loss_terms(batch)["action_mse"]
 
 
 # --------------------------------------------------------------------------------------------------
