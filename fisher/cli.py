@@ -427,7 +427,7 @@ def _check_train_options(args) -> None:
     known = set(_TRAIN_COMMON).union(*TRAIN_OPTIONS.values())
     given = sorted((d for d in known if getattr(args, d) not in (None, False)), key=_flag)
     if args.resume:
-        data = [d for d in ("demos", "dataset") if d in TRAIN_OPTIONS[args.algorithm]]  # the run's data, moved
+        data = [d for d in ("demos", "dataset", "demo") if d in TRAIN_OPTIONS[args.algorithm]]  # its files, moved
         extra = [d for d in given if d not in data]
         if extra:
             raise UsageError(f"{', '.join(map(_flag, extra))}: a resumed run keeps the settings it was started with "
@@ -541,7 +541,10 @@ def cmd_train_offline(args) -> int:
         run, meta = _check_resume(args, offline.CHECKPOINT_FILE, offline.resume_info)
         done, total = meta["counters"]["steps"], meta["config"]["offline"]["steps"]
         print(f"resuming {run}: {done} of {total} gradient steps done")
-        rows = offline.train_offline(None, None, args.dataset, run, resume=True, progress=not args.quiet)
+        moved = None  # --demo on resume: the new place of the run's demonstration file
+        if args.algorithm == "maigdt" and args.demo:
+            moved = dataclasses.replace(offline.config_from_json(meta["config"])[0], demo=args.demo)
+        rows = offline.train_offline(moved, None, args.dataset, run, resume=True, progress=not args.quiet)
         return _report_offline(rows, run)
     if not args.out or not args.dataset:
         raise UsageError(f"a new {args.algorithm} run needs --dataset FILE (one or more) and --out RUN "

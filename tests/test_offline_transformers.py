@@ -192,3 +192,52 @@ def test_batched_evaluation_actor_acts_as_the_policy_does_in_one_env(algorithm, 
     assert len(taken) >= rec.n_steps > 30
     np.testing.assert_allclose(batched[:, 0], rec.actions, atol=1e-4)
     np.testing.assert_allclose(batched[:, 1], rec.actions, atol=1e-4)
+
+
+def test_a_moved_maigdt_run_goes_on_from_its_files_new_places(datasets, tmp_path, monkeypatch):
+    """An interrupted run moved with its data (an experiment folder copied elsewhere): the stored
+    absolute paths are gone, the files' new places are given, and the run ends as it would have."""
+    import shutil
+    from fisher.learn.offline import train_offline_to_end
+    home = tmp_path / "a"
+    (home / "data").mkdir(parents=True)
+    for p in datasets:
+        shutil.copy(p, home / "data" / p.name)
+
+    def at(root):  # the learner config and the dataset list of a home folder
+        return (MAIGDTOfflineConfig(MAIGDTConfig(z_dim=4, **TINY), demo=str(root / "data" / "b.npz")),
+                [root / "data" / "a.npz"])
+    learner, files = at(home)
+    cfg = _cfg()
+    full = train_offline(learner, cfg, files, tmp_path / "full", reference=REFERENCE, progress=False)
+
+    real_save = offline_module.save_checkpoint
+
+    def save_then_interrupt(*args, **kwargs):
+        real_save(*args, **kwargs)
+        raise KeyboardInterrupt
+    monkeypatch.setattr(offline_module, "save_checkpoint", save_then_interrupt)
+    with pytest.raises(KeyboardInterrupt):
+        train_offline(learner, cfg, files, home / "run", reference=REFERENCE, progress=False)
+    monkeypatch.setattr(offline_module, "save_checkpoint", real_save)
+    moved = tmp_path / "b"
+    shutil.move(home, moved)
+    # Not told where the files went: a clear error naming the missing dataset.
+    with pytest.raises(ValueError, match="a.npz.*not there"):
+        train_offline(None, None, None, moved / "run", resume=True, progress=False)
+    # What an experiment asks: the same settings with the files at their new places.
+    learner_b, files_b = at(moved)
+    rows = train_offline_to_end(learner_b, cfg, files_b, moved / "run", REFERENCE)
+    assert _comparable(rows) == _comparable(full)
+    _, meta = load_checkpoint(moved / "run" / "checkpoint.safetensors", offline_module.CHECKPOINT_KIND)
+    assert meta["config"]["learner"]["demo"] == str(moved / "data" / "b.npz")  # where the file is now
+    assert meta["datasets"][0]["path"] == str((moved / "data" / "a.npz").resolve())
+    # Asked again once finished, from yet another place: read back, not retrained, not refused.
+    shutil.move(moved, tmp_path / "c")
+    learner_c, files_c = at(tmp_path / "c")
+    assert _comparable(train_offline_to_end(learner_c, cfg, files_c, tmp_path / "c" / "run", REFERENCE)) == \
+        _comparable(full)
+    # Other settings in the same folder are still refused.
+    other = MAIGDTOfflineConfig(MAIGDTConfig(z_dim=8, **TINY), demo=learner_c.demo)
+    with pytest.raises(ValueError, match="other settings"):
+        train_offline_to_end(other, cfg, files_c, tmp_path / "c" / "run", REFERENCE)

@@ -44,6 +44,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 import torch
@@ -438,6 +439,7 @@ class MAIGDTOfflineConfig:
     evaluation episodes (a ``fisher demos`` dataset of the evaluation scenario); None: the first
     episode of the first training dataset of the evaluation scenario (:func:`conditioning_demonstration`)."""
 
+    FILES: ClassVar[tuple[str, ...]] = ("demo",)  # fields that locate a file: not settings (offline.file_fields)
     model: MAIGDTConfig = dataclasses.field(default_factory=MAIGDTConfig)
     demo: str | None = None
 

@@ -141,6 +141,28 @@ def config_from_json(doc: dict):
     return from_dict(LEARNERS[algorithm][0], doc["learner"]), OfflineConfig(**doc["offline"])
 
 
+def file_fields(learner_cfg) -> tuple[str, ...]:
+    """The fields of a learner config that locate an input file (MAIGDT's ``demo``): where a file
+    is, not how the run learns, so a run folder moved with its files still matches its config."""
+    return tuple(getattr(type(learner_cfg), "FILES", ()))
+
+
+def settings_json(learner_cfg, cfg: OfflineConfig) -> dict:
+    """:func:`config_to_json` with each file location replaced by whether it is given: what must
+    agree between a run folder and a wish to continue it (the files are checked by content)."""
+    doc = config_to_json(learner_cfg, cfg)
+    for name in file_fields(learner_cfg):
+        doc["learner"][name] = None if doc["learner"][name] is None else "<a file>"
+    return doc
+
+
+def _without_sources(summary):
+    """A learner's summary without its "source" entries (file names), for comparing what was taken."""
+    if isinstance(summary, dict):
+        return {k: _without_sources(v) for k, v in summary.items() if k != "source"}
+    return summary
+
+
 def check_datasets(datasets: list[Dataset], cfg: OfflineConfig, names=None) -> None:
     """ValueError unless every dataset fits the run: sim2, N AUVs and the observation size of the
     evaluation env (scenarios may differ: the evaluation scenario need not be in the data), and no
@@ -215,8 +237,9 @@ class _OfflineRun:
 
     def restore(self, arrays: dict[str, np.ndarray], meta: dict, source: str) -> None:
         # What the learner took from its data files (MAIGDT: the conditioning demonstration) must be
-        # what the run began with; the datasets themselves are checked by digest.
-        if "derived" in meta and json.loads(json.dumps(self.learner.summary())) != meta["derived"]:
+        # what the run began with, wherever the files are now; the datasets are checked by digest.
+        now = json.loads(json.dumps(self.learner.summary()))
+        if "derived" in meta and _without_sources(now) != _without_sources(meta["derived"]):
             raise ValueError(f"{source}: the run's data changed since it began (it took {meta['derived']}, the files "
                              f"now give {self.learner.summary()})")
         load_module("learner", self.learner, arrays, source)
@@ -260,19 +283,29 @@ def train_offline(learner_cfg, cfg: OfflineConfig | None, dataset_paths, out,
     ``dataset_paths``: one dataset file or a list of them; ``reference`` (needed for a new
     run): the random and expert returns of the normalised reward.  An existing, non-empty
     ``out`` is refused.  A resumed run reads its configuration, reference and dataset paths
-    from the checkpoint (``dataset_paths`` None, or the same files moved, in the same order:
-    their content is checked against the checkpoint's digests).
+    from the checkpoint; ``dataset_paths`` None, or the same files moved, in the same order
+    (their content is checked against the checkpoint's digests), and ``learner_cfg`` None, or
+    a config whose :func:`file_fields` give the new places of the learner's files (MAIGDT's
+    demonstration, checked by what the learner takes from it).
     """
     out = Path(out)
     paths = _as_paths(dataset_paths)
     if resume:
         arrays, meta = load_checkpoint(out / CHECKPOINT_FILE, CHECKPOINT_KIND)
-        learner_cfg, cfg = config_from_json(meta["config"])
+        moved, (learner_cfg, cfg) = learner_cfg, config_from_json(meta["config"])
+        if moved is not None:
+            if type(moved) is not type(learner_cfg):
+                raise ValueError(f"{out}: a {meta['algorithm']} run; resume it with its own config, not a "
+                                 f"{type(moved).__name__}")
+            learner_cfg = dataclasses.replace(learner_cfg, **{f: getattr(moved, f) for f in file_fields(moved)})
         stored = meta["datasets"]
         paths = paths or [Path(d["path"]) for d in stored]
         if len(paths) != len(stored):
             raise ValueError(f"{out}: the run was trained on {len(stored)} dataset(s), {len(paths)} given")
         for p, d in zip(paths, stored):
+            if not p.is_file():
+                raise ValueError(f"dataset {str(p)!r} of the run in {str(out)!r} is not there; if it moved, give its "
+                                 "new place (fisher train --resume RUN --dataset FILE ...)")
             if file_digest(p) != d["sha256"]:
                 raise ValueError(f"{p}: not the dataset this run was trained on (content differs)")
         datasets = [load_dataset(p) for p in paths]
@@ -323,11 +356,12 @@ def train_offline_to_end(learner_cfg, cfg: OfflineConfig, dataset_paths, out, re
     out = Path(out)
     if (out / CHECKPOINT_FILE).is_file():
         _, meta = load_checkpoint(out / CHECKPOINT_FILE, CHECKPOINT_KIND)
-        # Through the config classes, so fields added since the run was made read as their defaults.
-        check_same_config(config_to_json(*config_from_json(meta["config"])), config_to_json(learner_cfg, cfg), out)
+        # Through the config classes, so fields added since the run was made read as their defaults;
+        # file locations aside, so that an experiment folder moved with its files goes on.
+        check_same_config(settings_json(*config_from_json(meta["config"])), settings_json(learner_cfg, cfg), out)
         if _finished(meta):
             return meta["rows"]
-        return train_offline(None, None, None, out, resume=True, progress=progress)
+        return train_offline(learner_cfg, None, dataset_paths, out, resume=True, progress=progress)
     clear_unstarted_run(out)
     return train_offline(learner_cfg, cfg, dataset_paths, out, reference=reference, progress=progress)
 
