@@ -2,6 +2,7 @@
 import csv
 import importlib.util
 
+import numpy as np
 import pytest
 
 from fisher.cli import main
@@ -60,6 +61,8 @@ def test_quick_reproduction_writes_every_run_and_continues_without_retraining(qu
         k = int(line.split("|")[3])
         last = max((r for r in rows if r["n_demos"] == k), key=lambda r: r["episode"])
         assert line.split("|")[6].strip() == f"{last['normalised_reward']:.2f} +- 0.00"
+        late = sorted((r for r in rows if r["n_demos"] == k), key=lambda r: r["episode"])[-3:]
+        assert line.split("|")[7].strip() == f"{np.mean([r['normalised_reward'] for r in late]):.2f} +- 0.00"
     ckpts = sorted((out / "runs").glob("*/checkpoint.safetensors"))
     assert len(ckpts) == 2
     stamps = [p.stat().st_mtime_ns for p in ckpts]

@@ -14,6 +14,8 @@ import numpy as np
 
 from fisher.experiments.reproduce import CSV_FIELDS
 
+LATE = 3  # evaluations averaged in the "last evaluations" column (episodes 100-120 of a 120-episode run)
+
 
 def write(figure: str, out: Path, rows: list[dict], quick: bool = False) -> None:
     """All three outputs of ``figure`` from its rows, into folder ``out``."""
@@ -24,7 +26,8 @@ def write(figure: str, out: Path, rows: list[dict], quick: bool = False) -> None
 
 def summary(rows: list[dict]) -> list[dict]:
     """Per (algorithm, N, demonstrations): the seeds run, their normalised reward at the last
-    evaluation (mean, std over seeds), the mean over each run's evaluations, and the wall clock."""
+    evaluation and over the last ``LATE`` evaluations (each: mean, std over seeds), the mean over
+    each run's evaluations, and the wall clock."""
     runs: dict[tuple, dict[int, list[dict]]] = {}
     for r in rows:
         runs.setdefault((r["algorithm"], r["n_agents"], r["n_demos"]), {}).setdefault(r["seed"], []).append(r)
@@ -33,10 +36,14 @@ def summary(rows: list[dict]) -> list[dict]:
     for (algorithm, n, k), by_seed in sorted(runs.items(), key=lambda kv: (kv[0][1], order.index(kv[0][0]), -kv[0][2])):
         last = [max(rs, key=lambda r: r["episode"]) for rs in by_seed.values()]
         final = np.array([float(r["normalised_reward"]) for r in last])
+        # One evaluation is 5 episodes, and one collision moves it by ~0.5: the last few say more.
+        late = np.array([np.mean([float(r["normalised_reward"]) for r in sorted(rs, key=lambda r: r["episode"])[-LATE:]])
+                         for rs in by_seed.values()])
         mean_curve = np.array([np.mean([float(r["normalised_reward"]) for r in rs]) for rs in by_seed.values()])
         out.append({"algorithm": algorithm, "n_agents": n, "n_demos": k, "seeds": sorted(by_seed),
                     "episodes": [int(r["episode"]) for r in last], "final_mean": float(final.mean()),
-                    "final_std": float(final.std()), "curve_mean": float(mean_curve.mean()),
+                    "final_std": float(final.std()), "late_mean": float(late.mean()), "late_std": float(late.std()),
+                    "curve_mean": float(mean_curve.mean()),
                     "wall_s": float(sum(float(r["wall_s"]) for r in last))})
     return out
 
@@ -46,12 +53,14 @@ def write_summary(figure: str, rows: list[dict], path: Path) -> None:
     from fisher.sim.record import atomic_write
     lines = [f"# {figure}: the runs in this folder", "",
              "Normalised reward (expert 1, random 0) on the training evaluations; std over seeds (ddof 0).", "",
-             "| algorithm | N | demonstrations | seeds | last episode | final | mean over the curve | training s |",
-             "|---|---|---|---|---|---|---|---|"]
+             f"| algorithm | N | demonstrations | seeds | last episode | final | last {LATE} evaluations | "
+             "mean over the curve | training s |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for s in summary(rows):
         lines.append(f"| {ALGORITHM_LABELS.get(s['algorithm'], s['algorithm'])} | {s['n_agents']} | {s['n_demos']} | "
                      f"{', '.join(map(str, s['seeds']))} | {', '.join(map(str, s['episodes']))} | "
-                     f"{s['final_mean']:.2f} +- {s['final_std']:.2f} | {s['curve_mean']:.2f} | {s['wall_s']:.0f} |")
+                     f"{s['final_mean']:.2f} +- {s['final_std']:.2f} | {s['late_mean']:.2f} +- {s['late_std']:.2f} | "
+                     f"{s['curve_mean']:.2f} | {s['wall_s']:.0f} |")
     with atomic_write(path) as f:
         f.write(("\n".join(lines) + "\n").encode())
 
