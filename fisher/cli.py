@@ -411,7 +411,8 @@ TRAIN_OPTIONS = {
     "madac": _IMITATION, "maidac": _IMITATION,
     "sac-ctde": _ONLINE + ("reward_setting",),
     "gail-ppo": ("episodes", "n_envs", "hidden", "demos", "grad_penalty"),  # PPO: no warm-up, one update per iteration
-    "cql": ("dataset", "steps", "hidden"), "dt": ("dataset", "steps"), "maigdt": ("dataset", "steps", "demo"),
+    "cql": ("dataset", "steps", "hidden"), "dt": ("dataset", "steps"),
+    "maigdt": ("dataset", "steps", "demo", "history_weight"),
 }
 TRAIN_DEFAULTS = {"scenario": "1", "agents": 2, "episodes": 120, "seed": 0, "n_envs": 4, "updates_per_step": 2,
                   "warmup_steps": 2000, "eval_episodes": 5, "threads": 1, "hidden": 128,
@@ -562,7 +563,10 @@ def cmd_train_offline(args) -> int:
             torch_threads=args.threads, randomize=not args.nominal, eval_every=args.eval_every,
             checkpoint_every=args.checkpoint_every, **({} if args.steps is None else {"steps": args.steps}))
         from fisher.learn.sac import SACConfig
-        kw = {"cql": {"sac": SACConfig(hidden=args.hidden)}, "maigdt": {"demo": args.demo}}.get(args.algorithm, {})
+        from fisher.learn.maigdt import MAIGDTConfig
+        kw = {"cql": {"sac": SACConfig(hidden=args.hidden)},
+              "maigdt": {"demo": args.demo, "model": MAIGDTConfig(history_weight=args.history_weight or 0.0)}
+              }.get(args.algorithm, {})
         learner = offline.default_offline_config(args.algorithm, **kw)
     except ValueError as e:
         raise UsageError(f"{e}") from None
@@ -821,6 +825,9 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--demo", metavar="FILE",
                    help="maigdt: a `fisher demos` dataset of --scenario whose first episode conditions evaluation "
                         "(default: the first episode of the first --dataset of that scenario)")
+    t.add_argument("--history-weight", type=_float_in("--history-weight", 0.0, 1e6),
+                   help="maigdt: weight of the action MSE at the context's earlier positions next to the current "
+                        "step's (not in the paper; default 0)")
     t.add_argument("--episodes", type=_episodes, help="training episodes (finished env episodes; default 120)")
     t.add_argument("--seed", type=_run_seed, help="default 0")
     t.add_argument("--out", help="new run folder (refused if it exists and is not empty)")

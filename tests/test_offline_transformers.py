@@ -152,10 +152,14 @@ def test_cli_train_transformers_refuses_bad_input_before_any_work(datasets, tmp_
         (["train", "maigdt", "--dataset", ds, "--demo", ds, "--scenario", "2", "--out", str(tmp_path / "f")],
          "scenario"),
         (["train", "dt", "--resume", str(tmp_path / "full")], "checkpoint"),
+        (["train", "dt", "--dataset", ds, "--history-weight", "1", "--out", str(tmp_path / "h")], "--history-weight"),
     ]
     for argv, message in cases:
         assert main(argv) == 2, argv
         assert message in capsys.readouterr().err, argv
+    with pytest.raises(SystemExit):  # argparse's own refusal of a value out of range
+        main(["train", "maigdt", "--dataset", ds, "--history-weight", "-1", "--out", str(tmp_path / "g")])
+    assert "--history-weight must be a number in [0.0" in capsys.readouterr().err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["full"]
 
 
@@ -241,3 +245,13 @@ def test_a_moved_maigdt_run_goes_on_from_its_files_new_places(datasets, tmp_path
     other = MAIGDTOfflineConfig(MAIGDTConfig(z_dim=8, **TINY), demo=learner_c.demo)
     with pytest.raises(ValueError, match="other settings"):
         train_offline_to_end(other, cfg, files_c, tmp_path / "c" / "run", REFERENCE)
+
+
+def test_cli_history_weight_reaches_the_model_config(datasets, tmp_path):
+    out = tmp_path / "run"
+    assert main(["train", "maigdt", "--dataset", str(datasets[0]), "--history-weight", "0.5", "--steps", "2",
+                 "--eval-every", "2", "--checkpoint-every", "2", "--eval-episodes", "1", "--nominal", "--quiet",
+                 "--out", str(out)]) == 0
+    assert json.loads((out / "config.json").read_text())["learner"]["model"]["history_weight"] == 0.5
+    model, _ = load_maigdt(out / "policy.safetensors")
+    assert model.config.history_weight == 0.5

@@ -37,8 +37,8 @@ def summary(rows: list[dict]) -> list[dict]:
         last = [max(rs, key=lambda r: r["episode"]) for rs in by_seed.values()]
         final = np.array([float(r["normalised_reward"]) for r in last])
         # One evaluation is 5 episodes, and one collision moves it by ~0.5: the last few say more.
-        late = np.array([np.mean([float(r["normalised_reward"]) for r in sorted(rs, key=lambda r: r["episode"])[-LATE:]])
-                         for rs in by_seed.values()])
+        late = np.array([np.mean([float(r["normalised_reward"])
+                                  for r in sorted(rs, key=lambda r: r["episode"])[-LATE:]]) for rs in by_seed.values()])
         mean_curve = np.array([np.mean([float(r["normalised_reward"]) for r in rs]) for rs in by_seed.values()])
         out.append({"algorithm": algorithm, "n_agents": n, "n_demos": k, "seeds": sorted(by_seed),
                     "episodes": [int(r["episode"]) for r in last], "final_mean": float(final.mean()),
