@@ -237,6 +237,10 @@ def test_load_rejects_mismatched_files(tmp_path):
     save_checkpoint(tmp_path / "bad2.safetensors", arrays, dict(bad, obs_dim=3, config=cfg))
     with pytest.raises(ValueError, match="shape"):
         load_maigdt(tmp_path / "bad2.safetensors")
+    # A file from before history_weight existed loads (the shipped models are such files).
+    older = {k: v for k, v in meta["config"].items() if k != "history_weight"}
+    save_checkpoint(tmp_path / "older.safetensors", arrays, dict(bad, obs_dim=3, config=older))
+    assert load_maigdt(tmp_path / "older.safetensors")[0].config == SMALL
     save_checkpoint(tmp_path / "bad3.safetensors", arrays, dict(bad, obs_dim=3, config={"layers": 2}))
     with pytest.raises(ValueError, match="config fields"):
         load_maigdt(tmp_path / "bad3.safetensors")

@@ -57,6 +57,7 @@ from fisher.learn.gpt import GPT
 from fisher.table1 import CONTEXT_K, LR_MAIGDT
 
 KIND = "maigdt"
+ADDED_TRAINING_FIELDS = {"history_weight"}  # MAIGDTConfig fields a model file may lack (they read as their defaults)
 
 
 @dataclass(frozen=True)
@@ -395,7 +396,8 @@ def load_maigdt(path) -> tuple[MAIGDT, np.ndarray | None]:
         if key not in meta:
             raise ValueError(f"{path}: MAIGDT metadata lacks {key!r}")
     known = {f.name for f in dataclasses.fields(MAIGDTConfig)}
-    if not isinstance(meta["config"], dict) or set(meta["config"]) != known:
+    # A file written before a training-only field existed lacks it; the model it holds is the same.
+    if not isinstance(meta["config"], dict) or not known - ADDED_TRAINING_FIELDS <= set(meta["config"]) <= known:
         raise ValueError(f"{path}: MAIGDT config fields {sorted(meta['config'])} do not match this version's "
                          f"{sorted(known)}")
     config = MAIGDTConfig(**meta["config"])
