@@ -429,11 +429,12 @@ def _check_train_options(args) -> None:
     given = sorted((d for d in known if getattr(args, d) not in (None, False)), key=_flag)
     if args.resume:
         data = [d for d in ("demos", "dataset", "demo") if d in TRAIN_OPTIONS[args.algorithm]]  # its files, moved
-        extra = [d for d in given if d not in data]
+        longer = ["steps"] if "steps" in TRAIN_OPTIONS[args.algorithm] else []  # offline: a longer budget
+        extra = [d for d in given if d not in data + longer]
         if extra:
             raise UsageError(f"{', '.join(map(_flag, extra))}: a resumed run keeps the settings it was started with "
                              f"(its config.json); give only --resume RUN [{' '.join(_flag(d) + ' FILE' for d in data)}"
-                             " if moved] [--quiet]")
+                             f" if moved]{' [--steps TOTAL]' if longer else ''} [--quiet]")
     else:
         allowed = set(_TRAIN_COMMON) | set(TRAIN_OPTIONS[args.algorithm])
         extra = [d for d in given if d not in allowed]
@@ -545,7 +546,13 @@ def cmd_train_offline(args) -> int:
         moved = None  # --demo on resume: the new place of the run's demonstration file
         if args.algorithm == "maigdt" and args.demo:
             moved = dataclasses.replace(offline.config_from_json(meta["config"])[0], demo=args.demo)
-        rows = offline.train_offline(moved, None, args.dataset, run, resume=True, progress=not args.quiet)
+        if args.steps is not None:
+            if args.steps < done:
+                raise UsageError(f"--steps {args.steps}: on --resume it is the run's new total and must be at least "
+                                 f"the {done} steps done")
+            print(f"  and on to {args.steps} gradient steps (was {total})")
+        rows = offline.train_offline(moved, None, args.dataset, run, resume=True, progress=not args.quiet,
+                                     extend_to=args.steps)
         return _report_offline(rows, run)
     if not args.out or not args.dataset:
         raise UsageError(f"a new {args.algorithm} run needs --dataset FILE (one or more) and --out RUN "
@@ -817,7 +824,8 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--dataset", action="append", metavar="FILE",
                    help="offline learners: a dataset (fisher collect / fisher demos) with the run's N; repeatable")
     t.add_argument("--steps", type=_int_in("--steps", 1, 10 ** 9),
-                   help="offline learners: gradient steps (default 20000)")
+                   help="offline learners: gradient steps (default 20000; with --resume: the run's new total, to "
+                        "train it for longer)")
     # Defaults of None: an option given is told from one left out (TRAIN_OPTIONS, TRAIN_DEFAULTS).
     t.add_argument("--scenario", help=scen_help + " (default 1)")
     t.add_argument("--agents", type=_agents, help="N (default 2)")

@@ -255,3 +255,25 @@ def test_cli_history_weight_reaches_the_model_config(datasets, tmp_path):
     assert json.loads((out / "config.json").read_text())["learner"]["model"]["history_weight"] == 0.5
     model, _ = load_maigdt(out / "policy.safetensors")
     assert model.config.history_weight == 0.5
+
+
+def test_a_finished_run_extended_equals_a_longer_run(datasets, tmp_path, capsys):
+    learner = LEARNER_CFGS["maigdt"]
+    longer = train_offline(learner, _cfg(steps=6), [datasets[0]], tmp_path / "six", reference=REFERENCE,
+                           progress=False)
+    train_offline(learner, _cfg(steps=4), [datasets[0]], tmp_path / "four", reference=REFERENCE, progress=False)
+    with pytest.raises(ValueError, match=r"extend_to must be an integer in \[4, 1e9\)"):
+        train_offline(None, None, None, tmp_path / "four", resume=True, progress=False, extend_to=3)
+    assert main(["train", "maigdt", "--resume", str(tmp_path / "four"), "--steps", "3"]) == 2
+    assert "at least the 4 steps done" in capsys.readouterr().err
+    assert main(["train", "maigdt", "--resume", str(tmp_path / "four"), "--steps", "6", "--quiet"]) == 0
+    _, meta = load_checkpoint(tmp_path / "four" / "checkpoint.safetensors", offline_module.CHECKPOINT_KIND)
+    assert _comparable(meta["rows"]) == _comparable(longer)
+    assert json.loads((tmp_path / "four" / "config.json").read_text())["offline"]["steps"] == 6
+    a, _ = load_checkpoint(tmp_path / "six" / "policy.safetensors", "maigdt")
+    b, _ = load_checkpoint(tmp_path / "four" / "policy.safetensors", "maigdt")
+    for k in a:
+        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+    # Settings other than the budget stay refused on resume.
+    assert main(["train", "maigdt", "--resume", str(tmp_path / "four"), "--seed", "3"]) == 2
+    assert "--steps TOTAL" in capsys.readouterr().err

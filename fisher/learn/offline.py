@@ -276,7 +276,7 @@ def _as_paths(dataset_paths) -> list[Path]:
 
 def train_offline(learner_cfg, cfg: OfflineConfig | None, dataset_paths, out,
                   reference: NormalisedReward | None = None, resume: bool = False,
-                  progress: bool = True) -> list[dict]:
+                  progress: bool = True, extend_to: int | None = None) -> list[dict]:
     """Train (or, with ``resume``, continue) an offline run in folder ``out``; returns the log rows.
 
     ``learner_cfg`` picks the algorithm (:func:`algorithm_of`, e.g. a :class:`CQLConfig`);
@@ -286,9 +286,13 @@ def train_offline(learner_cfg, cfg: OfflineConfig | None, dataset_paths, out,
     from the checkpoint; ``dataset_paths`` None, or the same files moved, in the same order
     (their content is checked against the checkpoint's digests), and ``learner_cfg`` None, or
     a config whose :func:`file_fields` give the new places of the learner's files (MAIGDT's
-    demonstration, checked by what the learner takes from it).
+    demonstration, checked by what the learner takes from it).  ``extend_to`` (resume only): a
+    new total of gradient steps, at least those done, for a run that should go on for longer
+    (the run's config, config.json included, then says that budget).
     """
     out = Path(out)
+    if extend_to is not None and not resume:
+        raise ValueError("extend_to continues a run: give it with resume=True")
     paths = _as_paths(dataset_paths)
     if resume:
         arrays, meta = load_checkpoint(out / CHECKPOINT_FILE, CHECKPOINT_KIND)
@@ -298,6 +302,12 @@ def train_offline(learner_cfg, cfg: OfflineConfig | None, dataset_paths, out,
                 raise ValueError(f"{out}: a {meta['algorithm']} run; resume it with its own config, not a "
                                  f"{type(moved).__name__}")
             learner_cfg = dataclasses.replace(learner_cfg, **{f: getattr(moved, f) for f in file_fields(moved)})
+        if extend_to is not None:
+            done = int(meta["counters"]["steps"])
+            if isinstance(extend_to, bool) or not isinstance(extend_to, int) or not done <= extend_to < 10 ** 9:
+                raise ValueError(f"extend_to must be an integer in [{done}, 1e9) (the run has done {done} steps), "
+                                 f"got {extend_to!r}")
+            cfg = dataclasses.replace(cfg, steps=extend_to)
         stored = meta["datasets"]
         paths = paths or [Path(d["path"]) for d in stored]
         if len(paths) != len(stored):
@@ -312,6 +322,8 @@ def train_offline(learner_cfg, cfg: OfflineConfig | None, dataset_paths, out,
         torch.set_num_threads(cfg.torch_threads)
         run = _OfflineRun(learner_cfg, cfg, datasets, NormalisedReward(**meta["reference"]))
         run.restore(arrays, meta, str(out / CHECKPOINT_FILE))
+        if extend_to is not None:
+            write_json(dict(config_to_json(learner_cfg, cfg), derived=run.learner.summary()), out / "config.json")
     else:
         if reference is None:
             raise ValueError("a new run needs the reference returns (random, expert) of its normalised reward")
