@@ -627,6 +627,9 @@ def cmd_reproduce(args) -> int:
     if args.steps is not None:
         raise UsageError(f"--steps: an option of the stage-2 experiments (fig8, fig9, table2, table3); {args.figure}'s "
                          "budget is --episodes")
+    if args.history_weight is not None:
+        raise UsageError(f"--history-weight: MAIGDT's, an option of fig8, fig9, table2 and table3; {args.figure} "
+                         "trains no MAIGDT")
     out = _check_out(args.out)
     try:
         specs = plan(args.figure, args.quick, args.agents, args.seeds, args.episodes, args.bc_steps, args.algorithms,
@@ -667,18 +670,21 @@ def _report(args) -> int:
                          "run of the whole grid")
     stage2 = args.figure in STAGE2
     wrong = [opt for opt, v in ((("--episodes", args.episodes), ("--bc-steps", args.bc_steps or None)) if stage2
-                                else (("--steps", args.steps),)) if v is not None]
+                                else (("--steps", args.steps), ("--history-weight", args.history_weight)))
+             if v is not None]
     if wrong:
         raise UsageError(f"{', '.join(wrong)}: not an option of {args.figure}")
     from fisher.experiments.reproduce import folder_settings, report
     from fisher.experiments.stage2 import plan, report_experiment
     try:  # the inputs' checks; a failure while writing is not the user's input
-        check_folder(out, plan(args.figure, args.quick, bc_weight=args.bc_weight, steps=args.steps).folder_settings()
+        check_folder(out, plan(args.figure, args.quick, bc_weight=args.bc_weight, steps=args.steps,
+                               history_weight=args.history_weight or 0.0).folder_settings()
                      if stage2 else folder_settings(args.quick, args.episodes, args.bc_steps, args.bc_weight))
     except ValueError as e:
         raise UsageError(f"{e}") from None
     if stage2:
-        done = report_experiment(args.figure, out, args.quick, args.bc_weight, args.steps) is not None
+        done = report_experiment(args.figure, out, args.quick, args.bc_weight, args.steps,
+                                 args.history_weight or 0.0) is not None
     else:
         done = bool(report(args.figure, out, args.quick, args.episodes, args.bc_steps, args.bc_weight))
     if not done:
@@ -699,11 +705,12 @@ def _reproduce_stage2(args) -> int:
                    if v is not None]
     if stage1_only:
         takes = "--agents, --algorithms, --bc-weight" if args.figure == "datasets" else \
-            "--agents, --seeds, --algorithms, --bc-weight, --steps"
+            "--agents, --seeds, --algorithms, --bc-weight, --steps, --history-weight"
         raise UsageError(f"{', '.join(stage1_only)}: options of fig6/fig7 only; {args.figure} takes --quick, "
                          f"{takes}, --backend, --workers, --address")
     try:
-        p = plan(args.figure, args.quick, args.agents, args.seeds, args.bc_weight, args.algorithms, args.steps)
+        p = plan(args.figure, args.quick, args.agents, args.seeds, args.bc_weight, args.algorithms, args.steps,
+                 args.history_weight or 0.0)
         check_backend(args.backend, args.workers, args.address)
         check_folder(out, p.folder_settings())
     except ValueError as e:
@@ -714,7 +721,8 @@ def _reproduce_stage2(args) -> int:
           + f"; under {out} (an interrupted experiment continues where it stopped)")
     _make_out(out)
     run_experiment(args.figure, out, args.quick, args.backend, args.workers, args.address, args.agents, args.seeds,
-                   progress=not args.quiet, bc_weight=args.bc_weight, algorithms=args.algorithms, steps=args.steps)
+                   progress=not args.quiet, bc_weight=args.bc_weight, algorithms=args.algorithms, steps=args.steps,
+                   history_weight=args.history_weight or 0.0)
     print((out / f"{args.figure}.md").read_text())
     print(f"wrote {out / (args.figure + '.csv')}, {out / (args.figure + '.md')}, {out / (args.figure + '.png')}")
     return EXIT_OK
@@ -901,6 +909,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--bc-weight", type=_float_in("--bc-weight", 0.0, 1e6), default=0.0,
                    help="the BC term in madac/maidac's actor loss (fisher train --bc-weight; stage 2: the MADAC runs "
                         "that make the expert datasets; not in the paper; default 0)")
+    r.add_argument("--history-weight", type=_float_in("--history-weight", 0.0, 1e6),
+                   help="stage 2: MAIGDT's history term (fisher train maigdt --history-weight; not in the paper; "
+                        "default 0). Its runs carry it in their names and share OUT's source runs and datasets")
     r.add_argument("--report", action="store_true",
                    help="only write NAME.csv/.md/.png from what is finished in OUT (runs, evaluations, datasets) of "
                         "an experiment folder, perhaps still being run by another process; trains nothing")

@@ -290,3 +290,37 @@ def test_run_experiment_hands_its_offline_budget_to_every_offline_task(tmp_path,
     offline = calls["offline_one"]
     assert offline and all(task[-1] == 60 for task in offline)
     assert '"offline_steps": 60' in (tmp_path / "f8" / "experiment.json").read_text()
+    run_experiment("fig8", tmp_path / "f8", quick=True, progress=False, steps=60, history_weight=2.0)
+    weights = {task[0]["algorithm"]: task[0]["history_weight"] for task in calls["offline_one"]}
+    assert weights == {"maigdt": 2.0, "cql": 0.0}
+
+
+def test_the_history_weight_names_maigdt_runs_and_shares_the_rest_of_the_folder(tmp_path, capsys):
+    from fisher.experiments.stage2 import _offline_configs
+    paper, hw = plan("fig8"), plan("fig8", history_weight=1.0)
+    # The paper's loss keeps the names of the runs made before the option existed.
+    assert "maigdt_expert_s1_on1_n2_seed0" in {o.name for o in paper.offline}
+    assert plan("table2").offline[0].name == "maigdt_expert_s1+2+3+4+5_on4_n2_seed0"
+    # With the term: every MAIGDT run is another run, named for it; CQL's, the sources, the datasets,
+    # the experts' evaluations and the folder's stamp are shared.
+    by_name = {o.name: o for o in hw.offline}
+    for o in paper.offline:
+        twin = o.name + "_hw1" if o.algorithm == "maigdt" else o.name
+        assert twin in by_name and by_name[twin].history_weight == (1.0 if o.algorithm == "maigdt" else 0.0)
+        if o.algorithm == "maigdt":
+            assert _offline_configs(by_name[twin], False, None)[0].model.history_weight == 1.0
+    assert hw.sources == paper.sources and hw.datasets == paper.datasets
+    assert hw.folder_settings() == paper.folder_settings()
+    for name in ("table2", "table3", "fig9"):
+        p1 = plan(name, history_weight=0.5)
+        assert p1.offline and all(o.name.endswith("_hw0.5") for o in p1.offline)
+        assert {e.name for e in p1.evals if e.label in ("APF", "MPC")} == \
+            {e.name for e in plan(name).evals if e.label in ("APF", "MPC")}
+    with pytest.raises(ValueError, match=r"history_weight must be a number in \[0, 1e6\)"):
+        plan("table2", history_weight=-1.0)
+    with pytest.raises(ValueError, match="history_weight: datasets trains no MAIGDT"):
+        plan("datasets", history_weight=1.0)
+    assert main(["reproduce", "fig6", "--out", str(tmp_path / "f6"), "--history-weight", "1"]) == 2
+    assert "--history-weight: MAIGDT's" in capsys.readouterr().err and not (tmp_path / "f6").exists()
+    assert main(["reproduce", "datasets", "--out", str(tmp_path / "d"), "--history-weight", "1"]) == 2
+    assert "datasets trains no MAIGDT" in capsys.readouterr().err and not (tmp_path / "d").exists()

@@ -108,8 +108,11 @@ def write(experiment: str, out: Path, result: dict, quick: bool) -> None:
      "datasets": _datasets}[experiment](out, result, quick)
 
 
-def _note(quick: bool) -> str:
-    return " (quick profile: tiny networks and budgets, a smoke test, not a result)" if quick else ""
+def _note(quick: bool, p=None) -> str:
+    """What a title says of the run's profile: quick, and MAIGDT's history term where it is on."""
+    hw = f" (MAIGDT with the history term, W = {p.history_weight:g}; not in the paper)" \
+        if p is not None and p.history_weight else ""
+    return hw + (" (quick profile: tiny networks and budgets, a smoke test, not a result)" if quick else "")
 
 
 def _fig8(out: Path, result: dict, quick: bool) -> None:
@@ -134,7 +137,7 @@ def _fig8(out: Path, result: dict, quick: bool) -> None:
                 swing = _mean_std(float(np.std(v[len(v) // 2:])) for v in logs)
                 table.append(f"| {n} | {kind} | {ALGORITHM_LABELS[algo]} | {_fmt(*final)} | {_fmt(*best)} | "
                              f"{_fmt(*swing)} | {len(runs)} |")
-    _write_text(out / "fig8.md", f"# Fig. 8: MAIGDT vs CQL, scenario 1{_note(quick)}\n\n" + "\n".join(table)
+    _write_text(out / "fig8.md", f"# Fig. 8: MAIGDT vs CQL, scenario 1{_note(quick, p)}\n\n" + "\n".join(table)
                 + "\n\nNormalised reward (random 0, APF expert 1) of the deterministic policy; mean +- std over "
                   "training seeds.\n")
     steps = sorted({r["step"] for r in rows})
@@ -158,14 +161,14 @@ def _fig8(out: Path, result: dict, quick: bool) -> None:
         ax.set_ylabel("normalised reward (expert 1, random 0)")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7, loc="lower right")
-    fig.suptitle(f"fig8: MAIGDT vs CQL on the expert and sub-optimal datasets{_note(quick)}", y=1.04)
+    fig.suptitle(f"fig8: MAIGDT vs CQL on the expert and sub-optimal datasets{_note(quick, p)}", y=1.04)
     with atomic_write(out / "fig8.png") as f:
         fig.savefig(f, format="png", dpi=120, bbox_inches="tight")
     panels_t = []
     for n in panels:
         es = [e for e in p.evals if e.n_agents == n]
         panels_t.append((f"scenario 1, N = {n}", [_first_record(out, e.name) for e in es], [e.label for e in es]))
-    _trajectory_figure(panels_t, out / "fig8_trajectories.png", f"fig8: first evaluation episode{_note(quick)}")
+    _trajectory_figure(panels_t, out / "fig8_trajectories.png", f"fig8: first evaluation episode{_note(quick, p)}")
 
 
 def _fig9(out: Path, result: dict, quick: bool) -> None:
@@ -202,10 +205,11 @@ def _fig9(out: Path, result: dict, quick: bool) -> None:
             panels.append((f"{task}, N = {n}", [demo, _first_record(out, first.name)],
                            ["demonstration (APF)", f"FISHER (seed {first.seed})"]))
     write_csv(rows, out / "fig9.csv")
-    _write_text(out / "fig9.md", f"# Fig. 9: CW and CCW with one MAIGDT per N{_note(quick)}\n\n" + "\n".join(table)
+    _write_text(out / "fig9.md", f"# Fig. 9: CW and CCW with one MAIGDT per N{_note(quick, p)}\n\n" + "\n".join(table)
                 + "\n\nFISHER: mean +- std over training seeds; side: the sign of the angle the team's centroid "
                   "sweeps round the obstacle (CW negative).\n")
-    _trajectory_figure(panels, out / "fig9.png", f"fig9: the model follows the demonstration it is given{_note(quick)}")
+    _trajectory_figure(panels, out / "fig9.png",
+                       f"fig9: the model follows the demonstration it is given{_note(quick, p)}")
 
 
 def _table2(out: Path, result: dict, quick: bool) -> None:
@@ -216,7 +220,7 @@ def _table2(out: Path, result: dict, quick: bool) -> None:
     if any(r["condition"] == "ekf" for r in rows):  # the experts' EKF rows: their nominal ones (true state)
         rows += [dict(r, condition="ekf") for r in rows if r["seeds"] == 0 and r["condition"] == "nominal"]
     write_csv([dict(r, experiment="table2", scenario="4") for r in rows], out / "table2.csv")
-    parts = [f"# Table II: scenario 4{_note(quick)}\n"]
+    parts = [f"# Table II: scenario 4{_note(quick, p)}\n"]
     titles = {"nominal": "Nominal", "ekf": "Target from the EKF (robustness, beyond the paper)",
               "current-2x": "Twice the default current (robustness, beyond the paper)"}
     for cond in [c for c in titles if any(r["condition"] == c for r in rows)]:
@@ -236,7 +240,7 @@ def _table2(out: Path, result: dict, quick: bool) -> None:
         es = [e for e in p.evals if e.n_agents == n and e.condition == "nominal" and e.seed in (None, 0)
               and e.label != "SAC+CTDE (mixed)" and e.label != "SAC+CTDE (split)"]
         panels.append((f"scenario 4, N = {n}", [_first_record(out, e.name) for e in es], [e.label for e in es]))
-    _trajectory_figure(panels, out / "table2.png", f"table2: first nominal evaluation episode{_note(quick)}")
+    _trajectory_figure(panels, out / "table2.png", f"table2: first nominal evaluation episode{_note(quick, p)}")
 
 
 def _table3(out: Path, result: dict, quick: bool) -> None:
@@ -253,7 +257,7 @@ def _table3(out: Path, result: dict, quick: bool) -> None:
                                                                                          "label"))
     used = "\n".join(f"- {r['scenario']}, N = {r['n_agents']}: {r['demonstrations']}" for r in rows
                      if r["demonstrations"])
-    _write_text(out / "table3.md", f"# Table III: generalisation to G1 and G2{_note(quick)}\n\n{text}\n\n"
+    _write_text(out / "table3.md", f"# Table III: generalisation to G1 and G2{_note(quick, p)}\n\n{text}\n\n"
                 "FISHER conditioned per episode on the APF demonstration of scenarios 1-5 whose obstacle chart is "
                 "nearest (fisher.learn.demo_choice); chosen demonstrations (scenario/seed x episodes):\n\n"
                 f"{used}\n")
@@ -262,7 +266,7 @@ def _table3(out: Path, result: dict, quick: bool) -> None:
         for n in sorted({e.n_agents for e in p.evals}):
             es = [e for e in p.evals if (e.scenario, e.n_agents) == (g, n) and e.seed in (None, 0)]
             panels.append((f"{g}, N = {n}", [_first_record(out, e.name) for e in es], [e.label for e in es]))
-    _trajectory_figure(panels, out / "table3.png", f"table3: first evaluation episode (layouts vary){_note(quick)}")
+    _trajectory_figure(panels, out / "table3.png", f"table3: first evaluation episode (layouts vary){_note(quick, p)}")
 
 
 DATASET_KEYS = ("min_distance_mean", "consistency_mean", "danger_time_s")
@@ -303,7 +307,7 @@ def _datasets(out: Path, result: dict, quick: bool) -> None:
         table.append(f"| {r['n_agents']} | {r['kind']} | {r['scenario']} | `{r['source']}` | "
                      f"{r['source_final_normalised_reward']:.2f} | {r['full']}/{r['episodes']} | {r['steps']} | "
                      + " | ".join(_fmt(r[k], r[k + '_sd']) for k in DATASET_KEYS) + " |")
-    _write_text(out / "datasets.md", f"# Stage 2's datasets{_note(quick)}\n\n" + "\n".join(table)
+    _write_text(out / "datasets.md", f"# Stage 2's datasets{_note(quick, p)}\n\n" + "\n".join(table)
                 + "\n\nEach dataset: episodes of its source policy with deterministic actions on randomised layouts "
                   f"(seeds from {DATASET_SEED}), recorded as they ran (an episode that ended early stays in). "
                   "Metrics: mean +- std over the episodes, each over the steps it ran. Expert: MADAC on the APF "
@@ -328,6 +332,6 @@ def _datasets(out: Path, result: dict, quick: bool) -> None:
         ax.set_title(f"N = {n}")
         ax.grid(axis="y", alpha=0.3)
         ax.legend(fontsize=7)
-    fig.suptitle(f"Stage 2's datasets{_note(quick)}", y=1.04)
+    fig.suptitle(f"Stage 2's datasets{_note(quick, p)}", y=1.04)
     with atomic_write(out / "datasets.png") as f:
         fig.savefig(f, format="png", dpi=120, bbox_inches="tight")
