@@ -426,7 +426,8 @@ def _flag(dest: str) -> str:
 def _check_train_options(args) -> None:
     """Refuse options the learner (or a resumed run) does not read, then fill in the defaults."""
     known = set(_TRAIN_COMMON).union(*TRAIN_OPTIONS.values())
-    given = sorted((d for d in known if getattr(args, d) not in (None, False)), key=_flag)
+    # "is not False" for the flags: 0.0 == False, and --bc-weight 0 is an option given.
+    given = sorted((d for d in known if getattr(args, d) is not None and getattr(args, d) is not False), key=_flag)
     if args.resume:
         data = [d for d in ("demos", "dataset", "demo") if d in TRAIN_OPTIONS[args.algorithm]]  # its files, moved
         longer = ["steps"] if "steps" in TRAIN_OPTIONS[args.algorithm] else []  # offline: a longer budget
@@ -545,7 +546,11 @@ def cmd_train_offline(args) -> int:
         print(f"resuming {run}: {done} of {total} gradient steps done")
         moved = None  # --demo on resume: the new place of the run's demonstration file
         if args.algorithm == "maigdt" and args.demo:
-            moved = dataclasses.replace(offline.config_from_json(meta["config"])[0], demo=args.demo)
+            stored = offline.config_from_json(meta["config"])[0]
+            if stored.demo is None:
+                raise UsageError(f"--demo: the run in {args.resume!r} is conditioned on the first episode of a "
+                                 "training dataset, not on a --demo file; it has no demonstration file to relocate")
+            moved = dataclasses.replace(stored, demo=args.demo)
         if args.steps is not None:
             if args.steps < done:
                 raise UsageError(f"--steps {args.steps}: on --resume it is the run's new total and must be at least "

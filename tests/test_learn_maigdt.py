@@ -289,3 +289,22 @@ def test_history_weight_adds_the_earlier_positions_and_only_them():
         assert weighted.loss_terms(padded)["loss"].item() == pytest.approx(t1["loss"].item(), rel=1e-6)
     with pytest.raises(ValueError, match="history_weight"):
         MAIGDTConfig(history_weight=-0.1)
+
+
+def test_update_steps_on_the_history_term_only_where_there_are_earlier_positions():
+    """The step minimises ``loss`` (current + W x history), not the logged current-step MSE: from the
+    same weights, W changes the step on windows with earlier positions and not on one-step windows."""
+    import dataclasses
+    wins = TrajectoryWindows(_fake_dataset([12]), context=5, seed=0)
+
+    def batch(points):
+        return {k: torch.from_numpy(np.stack([wins.window(0, i, t)[k] for i, t in points])) for k in
+                wins.window(0, 0, 0)}
+    after = {}
+    for w in (0.0, 0.5):
+        for kind, b in (("history", batch([(0, 8), (1, 6)])), ("one step", batch([(0, 0), (1, 0)]))):
+            m = _model(config=dataclasses.replace(SMALL, history_weight=w))
+            m.update(b)
+            after[w, kind] = torch.cat([p.detach().flatten() for p in m.parameters()])
+    assert not torch.allclose(after[0.0, "history"], after[0.5, "history"])
+    assert torch.equal(after[0.0, "one step"], after[0.5, "one step"])

@@ -226,11 +226,26 @@ def test_a_moved_maigdt_run_goes_on_from_its_files_new_places(datasets, tmp_path
     monkeypatch.setattr(offline_module, "save_checkpoint", real_save)
     moved = tmp_path / "b"
     shutil.move(home, moved)
-    # Not told where the files went: a clear error naming the missing dataset.
-    with pytest.raises(ValueError, match="a.npz.*not there"):
+    # Not told where the files went: a clear error naming each missing file and the fix.
+    with pytest.raises(ValueError, match=r"demo file .*b\.npz.* is not there.*--demo FILE"):
         train_offline(None, None, None, moved / "run", resume=True, progress=False)
-    # What an experiment asks: the same settings with the files at their new places.
     learner_b, files_b = at(moved)
+    with pytest.raises(ValueError, match=r"dataset .*a\.npz.* is not there.*--dataset FILE"):
+        train_offline(learner_b, None, None, moved / "run", resume=True, progress=False)
+    # A "moved" config of other settings is refused, not silently replaced by the stored one.
+    with pytest.raises(ValueError, match="other settings"):
+        train_offline(MAIGDTOfflineConfig(MAIGDTConfig(z_dim=4, history_weight=1.0, **TINY), demo=learner_b.demo),
+                      None, files_b, moved / "run", resume=True, progress=False)
+    # Another demonstration at the file's new place, alike in every recorded fact (seed, expert,
+    # scenario, length) but with other states, is refused by content.
+    from fisher.data.dataset import save_dataset
+    demo = load_dataset(moved / "data" / "b.npz")
+    demo.episodes[0].extras["observations"] = demo.episodes[0].extras["observations"] + np.float32(0.25)
+    other_demo = save_dataset(demo, moved / "data" / "other.npz")
+    with pytest.raises(ValueError, match="not the one the run began with"):
+        train_offline(MAIGDTOfflineConfig(learner_b.model, demo=str(other_demo)), None, files_b, moved / "run",
+                      resume=True, progress=False)
+    # What an experiment asks: the same settings with the files at their new places.
     rows = train_offline_to_end(learner_b, cfg, files_b, moved / "run", REFERENCE)
     assert _comparable(rows) == _comparable(full)
     _, meta = load_checkpoint(moved / "run" / "checkpoint.safetensors", offline_module.CHECKPOINT_KIND)
@@ -277,3 +292,30 @@ def test_a_finished_run_extended_equals_a_longer_run(datasets, tmp_path, capsys)
     # Settings other than the budget stay refused on resume.
     assert main(["train", "maigdt", "--resume", str(tmp_path / "four"), "--seed", "3"]) == 2
     assert "--steps TOTAL" in capsys.readouterr().err
+    # A run stopped off its evaluation grid (3 steps, evaluations every 2) does not extend.
+    train_offline(learner, _cfg(steps=3), [datasets[0]], tmp_path / "three", reference=REFERENCE, progress=False)
+    with pytest.raises(ValueError, match="off its evaluation grid"):
+        train_offline(None, None, None, tmp_path / "three", resume=True, progress=False, extend_to=6)
+
+
+def test_an_unfinished_run_extended_and_cut_again_keeps_its_new_budget(datasets, tmp_path, monkeypatch):
+    learner = LEARNER_CFGS["maigdt"]
+    longer = train_offline(learner, _cfg(steps=6), [datasets[0]], tmp_path / "six", reference=REFERENCE,
+                           progress=False)
+    real_save, calls = offline_module.save_checkpoint, []
+
+    def save_then_interrupt(*args, **kwargs):
+        real_save(*args, **kwargs)
+        calls.append(1)
+        if len(calls) in (1, 2):  # at step 2 of 4; then, extended, right after the extension's own save
+            raise KeyboardInterrupt
+    monkeypatch.setattr(offline_module, "save_checkpoint", save_then_interrupt)
+    with pytest.raises(KeyboardInterrupt):
+        train_offline(learner, _cfg(steps=4), [datasets[0]], tmp_path / "cut", reference=REFERENCE, progress=False)
+    with pytest.raises(KeyboardInterrupt):  # cut before a step of the extension is trained
+        train_offline(None, None, None, tmp_path / "cut", resume=True, progress=False, extend_to=6)
+    monkeypatch.setattr(offline_module, "save_checkpoint", real_save)
+    _, meta = load_checkpoint(tmp_path / "cut" / "checkpoint.safetensors", offline_module.CHECKPOINT_KIND)
+    assert meta["config"]["offline"]["steps"] == 6  # a plain resume now goes to 6, not to the old 4
+    rows = train_offline(None, None, None, tmp_path / "cut", resume=True, progress=False)
+    assert _comparable(rows) == _comparable(longer)

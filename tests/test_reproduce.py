@@ -167,3 +167,16 @@ def test_report_writes_the_outputs_of_the_finished_runs_and_trains_nothing(quick
         assert main(["reproduce", "fig7", "--report", *argv]) == 2
         assert message in capsys.readouterr().err
     assert not (tmp_path / "none").exists()
+
+
+def test_the_summary_averages_each_runs_last_three_evaluations_in_episode_order():
+    from fisher.experiments.stage1_outputs import summary
+    curves = {0: [0.1, 0.2, 0.3, 0.4, 0.9], 1: [0.0, 0.5, 0.6, 0.7, 0.2]}
+    rows = [dict(algorithm="madac", n_agents=4, n_demos=10, seed=s, episode=10 * (k + 1), normalised_reward=v,
+                 wall_s=1.0) for s, vs in curves.items() for k, v in enumerate(vs)]
+    rows = rows[::-1]  # in no particular order
+    (s,) = summary(rows)
+    late = [np.mean([0.3, 0.4, 0.9]), np.mean([0.6, 0.7, 0.2])]
+    assert s["final_mean"] == pytest.approx(np.mean([0.9, 0.2]))
+    assert s["late_mean"] == pytest.approx(np.mean(late)) and s["late_std"] == pytest.approx(np.std(late))
+    assert s["curve_mean"] == pytest.approx(np.mean([np.mean(v) for v in curves.values()]))

@@ -42,6 +42,7 @@ the loss, and the policy's tanh output is mapped back onto the box.
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import ClassVar
@@ -69,7 +70,7 @@ class MAIGDTConfig:
     ``history_weight`` (not in the paper; 0 trains the current step only): the weight of an
     auxiliary MSE on the window's earlier positions, each predicted from the window's z_t (the
     future of t, not of that position) and its own shorter history.  Execution never reads those
-    outputs; the term only gives the shared weights up to K times more action labels per window."""
+    outputs; the term only gives the shared weights up to K times as many action labels per window."""
 
     context: int = CONTEXT_K
     layers: int = 3
@@ -90,7 +91,8 @@ class MAIGDTConfig:
                   ("z_dim", self.z_dim >= 1, ">= 1"), ("dropout", 0.0 <= self.dropout < 1.0, "in [0, 1)"),
                   ("lr", self.lr > 0, "> 0"), ("weight_decay", self.weight_decay >= 0, ">= 0"),
                   ("batch_size", self.batch_size >= 1, ">= 1"), ("grad_clip", self.grad_clip > 0, "> 0"),
-                  ("history_weight", self.history_weight >= 0, ">= 0")]
+                  ("history_weight", math.isfinite(self.history_weight) and self.history_weight >= 0,
+                   "a finite number >= 0")]
         for name, ok, allowed in checks:
             if not ok:
                 raise ValueError(f"MAIGDTConfig.{name} must be {allowed}, got {getattr(self, name)!r}")
@@ -487,6 +489,7 @@ class MAIGDTLearner(nn.Module):
 
     algorithm = "maigdt"
     LOG_FIELDS = ("action_mse", "grad_norm")
+    DATA_BUFFERS = ("demonstration",)  # taken from a file: a resumed run checks it against its checkpoint
 
     def __init__(self, model: MAIGDT, demonstration: np.ndarray, source: dict, config: MAIGDTOfflineConfig):
         super().__init__()

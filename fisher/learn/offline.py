@@ -242,6 +242,11 @@ class _OfflineRun:
         if "derived" in meta and _without_sources(now) != _without_sources(meta["derived"]):
             raise ValueError(f"{source}: the run's data changed since it began (it took {meta['derived']}, the files "
                              f"now give {self.learner.summary()})")
+        for name in getattr(self.learner, "DATA_BUFFERS", ()):  # and by content (the checkpoint holds them)
+            stored, given = arrays.get(f"learner/{name}"), getattr(self.learner, name).detach().cpu().numpy()
+            if stored is not None and (stored.shape != given.shape or not np.array_equal(stored, given)):
+                raise ValueError(f"{source}: the {name} the files now give (shape {given.shape}) is not the one the "
+                                 f"run began with (shape {stored.shape})")
         load_module("learner", self.learner, arrays, source)
         for name, opt in self.learner.optimizers().items():
             load_optimizer(name, opt, arrays, meta["optimizers"][name], source)
@@ -287,8 +292,9 @@ def train_offline(learner_cfg, cfg: OfflineConfig | None, dataset_paths, out,
     (their content is checked against the checkpoint's digests), and ``learner_cfg`` None, or
     a config whose :func:`file_fields` give the new places of the learner's files (MAIGDT's
     demonstration, checked by what the learner takes from it).  ``extend_to`` (resume only): a
-    new total of gradient steps, at least those done, for a run that should go on for longer
-    (the run's config, config.json included, then says that budget).
+    new total of gradient steps, at least the run's, for a run that should go on for longer; its
+    steps done must be on the evaluation grid (so the extended log is a longer run's), and the
+    checkpoint and config.json say the new budget at once.
     """
     out = Path(out)
     if extend_to is not None and not resume:
@@ -301,12 +307,21 @@ def train_offline(learner_cfg, cfg: OfflineConfig | None, dataset_paths, out,
             if type(moved) is not type(learner_cfg):
                 raise ValueError(f"{out}: a {meta['algorithm']} run; resume it with its own config, not a "
                                  f"{type(moved).__name__}")
+            check_same_config(settings_json(learner_cfg, cfg), settings_json(moved, cfg), out)
             learner_cfg = dataclasses.replace(learner_cfg, **{f: getattr(moved, f) for f in file_fields(moved)})
+        for name in file_fields(learner_cfg):
+            where = getattr(learner_cfg, name)
+            if where is not None and not Path(where).is_file():
+                raise ValueError(f"{name} file {where!r} of the run in {str(out)!r} is not there; if it moved, give "
+                                 f"its new place (fisher train --resume RUN --{name} FILE)")
         if extend_to is not None:
-            done = int(meta["counters"]["steps"])
-            if isinstance(extend_to, bool) or not isinstance(extend_to, int) or not done <= extend_to < 10 ** 9:
-                raise ValueError(f"extend_to must be an integer in [{done}, 1e9) (the run has done {done} steps), "
+            done, total = int(meta["counters"]["steps"]), cfg.steps
+            if isinstance(extend_to, bool) or not isinstance(extend_to, int) or not total <= extend_to < 10 ** 9:
+                raise ValueError(f"extend_to must be an integer in [{total}, 1e9) (the run's budget is {total}), "
                                  f"got {extend_to!r}")
+            if done % cfg.eval_every:
+                raise ValueError(f"extend_to: the run stopped at step {done}, off its evaluation grid (every "
+                                 f"{cfg.eval_every}); only a run stopped on it extends to a longer run's log")
             cfg = dataclasses.replace(cfg, steps=extend_to)
         stored = meta["datasets"]
         paths = paths or [Path(d["path"]) for d in stored]
@@ -322,8 +337,6 @@ def train_offline(learner_cfg, cfg: OfflineConfig | None, dataset_paths, out,
         torch.set_num_threads(cfg.torch_threads)
         run = _OfflineRun(learner_cfg, cfg, datasets, NormalisedReward(**meta["reference"]))
         run.restore(arrays, meta, str(out / CHECKPOINT_FILE))
-        if extend_to is not None:
-            write_json(dict(config_to_json(learner_cfg, cfg), derived=run.learner.summary()), out / "config.json")
     else:
         if reference is None:
             raise ValueError("a new run needs the reference returns (random, expert) of its normalised reward")
@@ -341,6 +354,9 @@ def train_offline(learner_cfg, cfg: OfflineConfig | None, dataset_paths, out,
         doc = dict(config_to_json(learner_cfg, cfg), derived=run.learner.summary())
         write_json(doc, out / "config.json")
     run.datasets = [{"path": str(p.resolve()), "sha256": file_digest(p)} for p in paths]
+    if extend_to is not None:  # the new budget, in the checkpoint first (what resume reads), then config.json
+        save_checkpoint(out / CHECKPOINT_FILE, *run.state())
+        write_json(dict(config_to_json(learner_cfg, cfg), derived=run.learner.summary()), out / "config.json")
     bar = tqdm(total=cfg.steps, initial=min(run.steps, cfg.steps), disable=not progress,
                desc=f"{run.algorithm} N={cfg.n_agents} seed {cfg.seed}", unit="step")
     t0 = time.perf_counter()
