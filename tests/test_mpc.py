@@ -316,7 +316,9 @@ def test_without_a_deadline_the_expert_is_reproducible():
 
 
 def test_the_gauss_newton_hessian_is_selectable_for_ipopt():
-    rec, worst = _episode("1", 2, check=True, duration_s=4.0, hessian="gauss-newton")
+    # Iteration limits only: a solve cut short by the real-time deadline on a loaded machine counts as
+    # a failure, and this test is about the option, not the machine (the real-time tests are above).
+    rec, worst = _episode("1", 2, check=True, duration_s=4.0, hessian="gauss-newton", solve_time_fraction=None)
     assert rec.termination_reason == "time_limit"
     assert rec.extras["solver_failures"].sum() == 0
     assert worst["input"] == 0.0 and worst["dynamics"] <= MPCConfig().accept_violation
@@ -327,7 +329,7 @@ def test_fatrop_is_selectable_or_refused_by_name():
         with pytest.raises(ValueError, match="solver"):
             MPCConfig(solver="fatrop")
         return
-    rec, worst = _episode("1", 2, check=True, duration_s=4.0, solver="fatrop")
+    rec, worst = _episode("1", 2, check=True, duration_s=4.0, solver="fatrop", solve_time_fraction=None)
     assert rec.termination_reason == "time_limit"
     assert rec.extras["solver_failures"].sum() == 0
     assert worst["input"] == 0.0
