@@ -552,9 +552,10 @@ def cmd_train_offline(args) -> int:
                                  "training dataset, not on a --demo file; it has no demonstration file to relocate")
             moved = dataclasses.replace(stored, demo=args.demo)
         if args.steps is not None:
-            if args.steps < done:
-                raise UsageError(f"--steps {args.steps}: on --resume it is the run's new total and must be at least "
-                                 f"the {done} steps done")
+            try:
+                offline.check_extend_to(meta, args.steps)
+            except ValueError as e:
+                raise UsageError(f"--steps {args.steps} on --resume (the run's new total): {e}") from None
             print(f"  and on to {args.steps} gradient steps (was {total})")
         rows = offline.train_offline(moved, None, args.dataset, run, resume=True, progress=not args.quiet,
                                      extend_to=args.steps)

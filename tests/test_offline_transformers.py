@@ -280,7 +280,7 @@ def test_a_finished_run_extended_equals_a_longer_run(datasets, tmp_path, capsys)
     with pytest.raises(ValueError, match=r"extend_to must be an integer in \[4, 1e9\)"):
         train_offline(None, None, None, tmp_path / "four", resume=True, progress=False, extend_to=3)
     assert main(["train", "maigdt", "--resume", str(tmp_path / "four"), "--steps", "3"]) == 2
-    assert "at least the 4 steps done" in capsys.readouterr().err
+    assert r"must be an integer in [4, 1e9)" in capsys.readouterr().err
     assert main(["train", "maigdt", "--resume", str(tmp_path / "four"), "--steps", "6", "--quiet"]) == 0
     _, meta = load_checkpoint(tmp_path / "four" / "checkpoint.safetensors", offline_module.CHECKPOINT_KIND)
     assert _comparable(meta["rows"]) == _comparable(longer)
@@ -296,6 +296,8 @@ def test_a_finished_run_extended_equals_a_longer_run(datasets, tmp_path, capsys)
     train_offline(learner, _cfg(steps=3), [datasets[0]], tmp_path / "three", reference=REFERENCE, progress=False)
     with pytest.raises(ValueError, match="off its evaluation grid"):
         train_offline(None, None, None, tmp_path / "three", resume=True, progress=False, extend_to=6)
+    assert main(["train", "maigdt", "--resume", str(tmp_path / "three"), "--steps", "6"]) == 2  # before any work
+    assert "off its evaluation grid" in capsys.readouterr().err
 
 
 def test_an_unfinished_run_extended_and_cut_again_keeps_its_new_budget(datasets, tmp_path, monkeypatch):

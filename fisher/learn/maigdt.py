@@ -231,12 +231,6 @@ class MAIGDT(_ScaledInputs):
         h = h if last_only else h[:, 1::2]  # the outputs at the s tokens (the last token is s_{L-1})
         return self.action_from_unit(torch.tanh(self.action_head(h)))
 
-    def predict(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
-        """The action (B, 2) at each window's current step (position length - 1)."""
-        z = self.encode(batch["hindsight"], batch["hindsight_mask"], batch["agent"])
-        pred = self.policy(z, batch["states"], batch["actions"], batch["agent"])
-        return pred[torch.arange(len(pred)), batch["length"] - 1]
-
     def loss_terms(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         """``action_mse``: the MSE at the current step, in normalised units (the box mapped to
         [-1, 1]^2); ``loss``: it plus ``history_weight`` times the MSE at the earlier positions."""

@@ -279,6 +279,19 @@ def _as_paths(dataset_paths) -> list[Path]:
     return [Path(p) for p in dataset_paths]
 
 
+def check_extend_to(meta: dict, extend_to) -> None:
+    """ValueError unless the run of checkpoint metadata ``meta`` can go on to ``extend_to`` steps:
+    at least its budget, and stopped on its evaluation grid (so the extended log is a longer run's)."""
+    done, offline = int(meta["counters"]["steps"]), meta["config"]["offline"]
+    total, every = int(offline["steps"]), int(offline["eval_every"])
+    if isinstance(extend_to, bool) or not isinstance(extend_to, int) or not total <= extend_to < 10 ** 9:
+        raise ValueError(f"extend_to must be an integer in [{total}, 1e9) (the run's budget is {total}), "
+                         f"got {extend_to!r}")
+    if done % every:
+        raise ValueError(f"extend_to: the run stopped at step {done}, off its evaluation grid (every {every}); "
+                         "only a run stopped on it extends to a longer run's log")
+
+
 def train_offline(learner_cfg, cfg: OfflineConfig | None, dataset_paths, out,
                   reference: NormalisedReward | None = None, resume: bool = False,
                   progress: bool = True, extend_to: int | None = None) -> list[dict]:
@@ -315,13 +328,7 @@ def train_offline(learner_cfg, cfg: OfflineConfig | None, dataset_paths, out,
                 raise ValueError(f"{name} file {where!r} of the run in {str(out)!r} is not there; if it moved, give "
                                  f"its new place (fisher train --resume RUN --{name} FILE)")
         if extend_to is not None:
-            done, total = int(meta["counters"]["steps"]), cfg.steps
-            if isinstance(extend_to, bool) or not isinstance(extend_to, int) or not total <= extend_to < 10 ** 9:
-                raise ValueError(f"extend_to must be an integer in [{total}, 1e9) (the run's budget is {total}), "
-                                 f"got {extend_to!r}")
-            if done % cfg.eval_every:
-                raise ValueError(f"extend_to: the run stopped at step {done}, off its evaluation grid (every "
-                                 f"{cfg.eval_every}); only a run stopped on it extends to a longer run's log")
+            check_extend_to(meta, extend_to)
             cfg = dataclasses.replace(cfg, steps=extend_to)
         stored = meta["datasets"]
         paths = paths or [Path(d["path"]) for d in stored]
