@@ -213,6 +213,22 @@ def test_report_leaves_out_what_is_not_done(quick_stage2, tmp_path):
     assert ("expert", "1") not in listed and ("expert", "4") in listed and ("sub-optimal", "1") in listed
 
 
+def test_a_run_extended_past_the_budget_by_hand_is_not_shown_as_the_experiments(quick_stage2, tmp_path):
+    import shutil
+    from fisher.experiments.stage2 import report_experiment
+    from fisher.learn.offline import train_offline
+    out = tmp_path / "copy"
+    shutil.copytree(quick_stage2[0], out)
+    runs = sorted(p.name for p in (out / "runs").glob("maigdt_expert_s1_on1_n2_seed0"))
+    assert runs, sorted(p.name for p in (out / "runs").iterdir())
+    steps = {r["step"] for r in _read(out / "fig8.csv") if r["algorithm"] == "maigdt" and r["dataset"] == "expert"}
+    assert steps == {"20", "40"}
+    train_offline(None, None, None, out / "runs" / runs[0], resume=True, progress=False, extend_to=60)
+    assert report_experiment("fig8", out, quick=True) is not None
+    shown = {(r["algorithm"], r["dataset"]) for r in _read(out / "fig8.csv")}
+    assert ("maigdt", "expert") not in shown and ("cql", "expert") in shown
+
+
 def test_rerunning_reads_everything_back(quick_stage2):
     out, _ = quick_stage2
     ckpts = sorted((out / "runs").glob("*/checkpoint.safetensors")) + sorted((out / "evals").glob("*.json"))

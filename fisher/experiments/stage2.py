@@ -544,7 +544,11 @@ def completed(out: Path, full: Plan, result: dict) -> dict:
     from fisher.learn.offline import finished_rows
     offline, evals = dict(result["offline"]), dict(result["evals"])
     for o in full.offline:
-        if o.name not in offline and (rows := finished_rows(out / "runs" / o.name)) is not None:
+        if o.name in offline:
+            continue
+        # Only whether a demonstration is given counts in the comparison, not where it lies.
+        configs = _offline_configs(o, full.quick, "demo" if o.algorithm == "maigdt" else None, full.steps)
+        if (rows := finished_rows(out / "runs" / o.name, *configs)) is not None:
             offline[o.name] = rows
     for e in full.evals:
         path = out / "evals" / f"{e.name}.json"

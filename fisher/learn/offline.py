@@ -63,8 +63,8 @@ from fisher.learn.evaluate import NormalisedReward, batch_returns
 from fisher.learn.maigdt import MAIGDTLearner, MAIGDTOfflineConfig
 from fisher.learn.names import OFFLINE
 from fisher.learn.policy import POLICY_FILE
-from fisher.learn.runfiles import (check_same_config, clear_unstarted_run, file_digest, from_dict, plot_curve,
-                                   write_json, write_log)
+from fisher.learn.runfiles import (check_same_config, clear_unstarted_run, config_differences, file_digest,
+                                   from_dict, plot_curve, write_json, write_log)
 from fisher.sim.config import config_with_overrides
 from fisher.sim.scenarios import get_scenario
 
@@ -405,10 +405,14 @@ def _finished(meta: dict) -> bool:
     return meta["counters"]["steps"] >= meta["config"]["offline"]["steps"]
 
 
-def finished_rows(out) -> list[dict] | None:
-    """The log rows of the finished offline run in folder ``out``, or None (no run, or unfinished)."""
+def finished_rows(out, learner_cfg, cfg: OfflineConfig) -> list[dict] | None:
+    """The log rows of the finished offline run of these settings in folder ``out``, or None (no
+    run, unfinished, or a run of other settings, e.g. one extended by hand past the budget ``cfg``
+    gives).  Settings compare as :func:`train_offline_to_end` compares them (file locations aside)."""
     path = Path(out) / CHECKPOINT_FILE
     if not path.is_file():
         return None
     _, meta = load_checkpoint(path, CHECKPOINT_KIND)
+    if config_differences(settings_json(*config_from_json(meta["config"])), settings_json(learner_cfg, cfg)):
+        return None
     return meta["rows"] if _finished(meta) else None
