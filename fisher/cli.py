@@ -412,7 +412,7 @@ TRAIN_OPTIONS = {
     "sac-ctde": _ONLINE + ("reward_setting",),
     "gail-ppo": ("episodes", "n_envs", "hidden", "demos", "grad_penalty"),  # PPO: no warm-up, one update per iteration
     "cql": ("dataset", "steps", "hidden"), "dt": ("dataset", "steps"),
-    "maigdt": ("dataset", "steps", "demo", "history_weight"),
+    "maigdt": ("dataset", "steps", "demo", "history_weight", "no_action_tokens"),
 }
 TRAIN_DEFAULTS = {"scenario": "1", "agents": 2, "episodes": 120, "seed": 0, "n_envs": 4, "updates_per_step": 2,
                   "warmup_steps": 2000, "eval_episodes": 5, "threads": 1, "hidden": 128,
@@ -578,7 +578,8 @@ def cmd_train_offline(args) -> int:
         from fisher.learn.sac import SACConfig
         from fisher.learn.maigdt import MAIGDTConfig
         kw = {"cql": {"sac": SACConfig(hidden=args.hidden)},
-              "maigdt": {"demo": args.demo, "model": MAIGDTConfig(history_weight=args.history_weight or 0.0)}
+              "maigdt": {"demo": args.demo, "model": MAIGDTConfig(history_weight=args.history_weight or 0.0,
+                                                                      action_tokens=not args.no_action_tokens)}
               }.get(args.algorithm, {})
         learner = offline.default_offline_config(args.algorithm, **kw)
     except ValueError as e:
@@ -850,6 +851,8 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--history-weight", type=_float_in("--history-weight", 0.0, 1e6),
                    help="maigdt: weight of the action MSE at the context's earlier positions next to the current "
                         "step's (not in the paper; default 0)")
+    t.add_argument("--no-action-tokens", action="store_true",
+                   help="maigdt: a policy history of states only, no past actions (not in the paper)")
     t.add_argument("--episodes", type=_episodes, help="training episodes (finished env episodes; default 120)")
     t.add_argument("--seed", type=_run_seed, help="default 0")
     t.add_argument("--out", help="new run folder (refused if it exists and is not empty)")

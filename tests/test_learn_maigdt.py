@@ -238,7 +238,7 @@ def test_load_rejects_mismatched_files(tmp_path):
     with pytest.raises(ValueError, match="shape"):
         load_maigdt(tmp_path / "bad2.safetensors")
     # A file from before history_weight existed loads (the shipped models are such files).
-    older = {k: v for k, v in meta["config"].items() if k != "history_weight"}
+    older = {k: v for k, v in meta["config"].items() if k not in ("history_weight", "action_tokens")}
     save_checkpoint(tmp_path / "older.safetensors", arrays, dict(bad, obs_dim=3, config=older))
     assert load_maigdt(tmp_path / "older.safetensors")[0].config == SMALL
     save_checkpoint(tmp_path / "bad3.safetensors", arrays, dict(bad, obs_dim=3, config={"layers": 2}))
@@ -308,3 +308,32 @@ def test_update_steps_on_the_history_term_only_where_there_are_earlier_positions
             after[w, kind] = torch.cat([p.detach().flatten() for p in m.parameters()])
     assert not torch.allclose(after[0.0, "history"], after[0.5, "history"])
     assert torch.equal(after[0.0, "one step"], after[0.5, "one step"])
+
+
+def test_without_action_tokens_the_policy_reads_states_only_and_stays_causal(tmp_path):
+    import dataclasses
+    stateful = _model(config=dataclasses.replace(SMALL, action_tokens=False))
+    assert stateful.emb_action is None
+    g = torch.Generator().manual_seed(2)
+    z, s, a = torch.randn(2, 8, generator=g), torch.randn(2, 5, 3, generator=g), torch.rand(2, 5, 2, generator=g)
+    agent = torch.tensor([0, 1])
+    out = stateful.policy(z, s, a, agent)
+    assert out.shape == (2, 5, 2)
+    assert torch.allclose(stateful.policy(z, s, torch.rand(2, 5, 2, generator=g), agent), out, atol=1e-6)
+    s2 = s.clone()
+    s2[:, 3] += 3.0
+    out2 = stateful.policy(z, s2, a, agent)
+    assert torch.allclose(out[:, :3], out2[:, :3], atol=1e-6) and not torch.allclose(out[:, 3], out2[:, 3], atol=1e-4)
+    assert torch.allclose(stateful.policy(z, s, a, agent, last_only=True), out[:, -1:], atol=1e-5)
+    # The paper's tokens do read the past actions (so the check above can fail).
+    paper = _model()
+    assert not torch.allclose(paper.policy(z, s, torch.rand(2, 5, 2, generator=g), agent), paper.policy(z, s, a, agent))
+    # Files keep the choice; execution acts the same after a round trip.
+    demo = np.random.default_rng(0).normal(size=(9, 2, 3)).astype(np.float32)
+    loaded, _ = load_maigdt(save_maigdt(tmp_path / "m.safetensors", stateful, demo))
+    assert loaded.config.action_tokens is False
+    obs = np.random.default_rng(1).normal(size=(6, 2, 3))
+    p1, p2 = MAIGDTPolicy(stateful, demo), MAIGDTPolicy(loaded, demo)
+    np.testing.assert_allclose([p1.act(o) for o in obs], [p2.act(o) for o in obs], atol=1e-6)
+    with pytest.raises(ValueError, match="action_tokens must be True or False"):
+        MAIGDTConfig(action_tokens=1)

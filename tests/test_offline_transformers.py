@@ -269,7 +269,13 @@ def test_cli_history_weight_reaches_the_model_config(datasets, tmp_path):
                  "--out", str(out)]) == 0
     assert json.loads((out / "config.json").read_text())["learner"]["model"]["history_weight"] == 0.5
     model, _ = load_maigdt(out / "policy.safetensors")
-    assert model.config.history_weight == 0.5
+    assert model.config.history_weight == 0.5 and model.config.action_tokens is True
+    assert main(["train", "maigdt", "--dataset", str(datasets[0]), "--no-action-tokens", "--steps", "2",
+                 "--eval-every", "2", "--checkpoint-every", "2", "--eval-episodes", "1", "--nominal", "--quiet",
+                 "--out", str(tmp_path / "states")]) == 0
+    assert load_maigdt(tmp_path / "states" / "policy.safetensors")[0].config.action_tokens is False
+    dt = ["train", "dt", "--dataset", str(datasets[0]), "--no-action-tokens", "--out", str(tmp_path / "dt")]
+    assert main(dt) == 2  # MAIGDT's option only
 
 
 def test_a_finished_run_extended_equals_a_longer_run(datasets, tmp_path, capsys):

@@ -58,7 +58,8 @@ from fisher.learn.gpt import GPT
 from fisher.table1 import CONTEXT_K, LR_MAIGDT
 
 KIND = "maigdt"
-ADDED_TRAINING_FIELDS = {"history_weight"}  # MAIGDTConfig fields a model file may lack (they read as their defaults)
+# MAIGDTConfig fields a model file may lack (they read as their defaults)
+ADDED_TRAINING_FIELDS = {"history_weight", "action_tokens"}
 
 
 @dataclass(frozen=True)
@@ -70,7 +71,13 @@ class MAIGDTConfig:
     ``history_weight`` (not in the paper; 0 trains the current step only): the weight of an
     auxiliary MSE on the window's earlier positions, each predicted from the window's z_t (the
     future of t, not of that position) and its own shorter history.  Execution never reads those
-    outputs; the term only gives the shared weights up to K times as many action labels per window."""
+    outputs; the term only gives the shared weights up to K times as many action labels per window.
+
+    ``action_tokens`` (the paper: True): whether the policy's history holds the past actions.
+    False drops them, tokens [z, s_{t-L+1}, ..., s_t]: with smooth expert actions the past
+    action alone predicts the next one well, and a policy that leans on it follows its own
+    past instead of the observations once its episode leaves the data (results/README.md,
+    the Table II diagnosis)."""
 
     context: int = CONTEXT_K
     layers: int = 3
@@ -83,6 +90,7 @@ class MAIGDTConfig:
     batch_size: int = 64
     grad_clip: float = 0.25
     history_weight: float = 0.0
+    action_tokens: bool = True
 
     def __post_init__(self):
         checks = [("context", self.context >= 1, ">= 1"), ("layers", self.layers >= 1, ">= 1"),
@@ -92,7 +100,7 @@ class MAIGDTConfig:
                   ("lr", self.lr > 0, "> 0"), ("weight_decay", self.weight_decay >= 0, ">= 0"),
                   ("batch_size", self.batch_size >= 1, ">= 1"), ("grad_clip", self.grad_clip > 0, "> 0"),
                   ("history_weight", math.isfinite(self.history_weight) and self.history_weight >= 0,
-                   "a finite number >= 0")]
+                   "a finite number >= 0"), ("action_tokens", isinstance(self.action_tokens, bool), "True or False")]
         for name, ok, allowed in checks:
             if not ok:
                 raise ValueError(f"MAIGDTConfig.{name} must be {allowed}, got {getattr(self, name)!r}")
@@ -178,7 +186,7 @@ class MAIGDT(_ScaledInputs):
         # Policy: one linear embedding per token type; steps share a position, z has its own.
         self.emb_z = nn.Linear(config.z_dim, E)
         self.emb_state = nn.Linear(obs_dim, E)
-        self.emb_action = nn.Linear(2, E)
+        self.emb_action = nn.Linear(2, E) if config.action_tokens else None
         self.pos = nn.Embedding(K, E)
         self.z_pos = nn.Parameter(torch.zeros(E))
         self.agent_emb = nn.Embedding(n_agents, E)
@@ -216,7 +224,8 @@ class MAIGDT(_ScaledInputs):
     def policy(self, z: torch.Tensor, states: torch.Tensor, actions: torch.Tensor, agent: torch.Tensor,
                last_only: bool = False) -> torch.Tensor:
         """Predicted actions (B, L, 2) in the env's units, row j from z and steps 0 .. j (states 0 .. j,
-        actions 0 .. j-1): tokens [z, s_0, a_0, ..., s_{L-1}] (a_{L-1} is never read).
+        actions 0 .. j-1): tokens [z, s_0, a_0, ..., s_{L-1}] (a_{L-1} is never read); without
+        ``action_tokens``, [z, s_0, ..., s_{L-1}] and ``actions`` unread.
         ``last_only``: row L - 1 alone, (B, 1, 2), for less work at execution."""
         B, L, _ = states.shape
         if L > self.config.context or L < 1:
@@ -224,11 +233,15 @@ class MAIGDT(_ScaledInputs):
         pos = self.pos(torch.arange(L, device=states.device))  # (L, E)
         ag = self.agent_emb(agent)[:, None]  # (B, 1, E)
         s = self.emb_state(self.scale_obs(states)) + pos + ag
-        a = self.emb_action(self.normalise_action(actions)) + pos + ag
-        steps = torch.stack([s, a], dim=2).reshape(B, 2 * L, -1)[:, :-1]  # s_0, a_0, ..., s_{L-1}
+        if self.config.action_tokens:
+            a = self.emb_action(self.normalise_action(actions)) + pos + ag
+            steps = torch.stack([s, a], dim=2).reshape(B, 2 * L, -1)[:, :-1]  # s_0, a_0, ..., s_{L-1}
+        else:
+            steps = s
         zt = (self.emb_z(z) + self.z_pos)[:, None] + ag
         h = self.gpt(self.emb_ln(torch.cat([zt, steps], dim=1)), last_only=last_only)
-        h = h if last_only else h[:, 1::2]  # the outputs at the s tokens (the last token is s_{L-1})
+        # the outputs at the s tokens (the last token is s_{L-1})
+        h = h if last_only else h[:, 1::2] if self.config.action_tokens else h[:, 1:]
         return self.action_from_unit(torch.tanh(self.action_head(h)))
 
     def loss_terms(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
