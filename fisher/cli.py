@@ -634,9 +634,11 @@ def cmd_reproduce(args) -> int:
     if args.steps is not None:
         raise UsageError(f"--steps: an option of the stage-2 experiments (fig8, fig9, table2, table3); {args.figure}'s "
                          "budget is --episodes")
-    if args.history_weight is not None:
-        raise UsageError(f"--history-weight: MAIGDT's, an option of fig8, fig9, table2 and table3; {args.figure} "
-                         "trains no MAIGDT")
+    for flag, given in (("--history-weight", args.history_weight is not None),
+                        ("--no-action-tokens", args.no_action_tokens)):
+        if given:
+            raise UsageError(f"{flag}: MAIGDT's, an option of fig8, fig9, table2 and table3; {args.figure} "
+                             "trains no MAIGDT")
     out = _check_out(args.out)
     try:
         specs = plan(args.figure, args.quick, args.agents, args.seeds, args.episodes, args.bc_steps, args.algorithms,
@@ -677,7 +679,8 @@ def _report(args) -> int:
                          "run of the whole grid")
     stage2 = args.figure in STAGE2
     wrong = [opt for opt, v in ((("--episodes", args.episodes), ("--bc-steps", args.bc_steps or None)) if stage2
-                                else (("--steps", args.steps), ("--history-weight", args.history_weight)))
+                                else (("--steps", args.steps), ("--history-weight", args.history_weight),
+                                      ("--no-action-tokens", args.no_action_tokens or None)))
              if v is not None]
     if wrong:
         raise UsageError(f"{', '.join(wrong)}: not an option of {args.figure}")
@@ -685,13 +688,14 @@ def _report(args) -> int:
     from fisher.experiments.stage2 import plan, report_experiment
     try:  # the inputs' checks; a failure while writing is not the user's input
         check_folder(out, plan(args.figure, args.quick, bc_weight=args.bc_weight, steps=args.steps,
-                               history_weight=args.history_weight or 0.0).folder_settings()
+                               history_weight=args.history_weight or 0.0,
+                               action_tokens=not args.no_action_tokens).folder_settings()
                      if stage2 else folder_settings(args.quick, args.episodes, args.bc_steps, args.bc_weight))
     except ValueError as e:
         raise UsageError(f"{e}") from None
     if stage2:
         done = report_experiment(args.figure, out, args.quick, args.bc_weight, args.steps,
-                                 args.history_weight or 0.0) is not None
+                                 args.history_weight or 0.0, not args.no_action_tokens) is not None
     else:
         done = bool(report(args.figure, out, args.quick, args.episodes, args.bc_steps, args.bc_weight))
     if not done:
@@ -712,12 +716,12 @@ def _reproduce_stage2(args) -> int:
                    if v is not None]
     if stage1_only:
         takes = "--agents, --algorithms, --bc-weight" if args.figure == "datasets" else \
-            "--agents, --seeds, --algorithms, --bc-weight, --steps, --history-weight"
+            "--agents, --seeds, --algorithms, --bc-weight, --steps, --history-weight, --no-action-tokens"
         raise UsageError(f"{', '.join(stage1_only)}: options of fig6/fig7 only; {args.figure} takes --quick, "
                          f"{takes}, --backend, --workers, --address")
     try:
         p = plan(args.figure, args.quick, args.agents, args.seeds, args.bc_weight, args.algorithms, args.steps,
-                 args.history_weight or 0.0)
+                 args.history_weight or 0.0, not args.no_action_tokens)
         check_backend(args.backend, args.workers, args.address)
         check_folder(out, p.folder_settings())
     except ValueError as e:
@@ -729,7 +733,7 @@ def _reproduce_stage2(args) -> int:
     _make_out(out)
     run_experiment(args.figure, out, args.quick, args.backend, args.workers, args.address, args.agents, args.seeds,
                    progress=not args.quiet, bc_weight=args.bc_weight, algorithms=args.algorithms, steps=args.steps,
-                   history_weight=args.history_weight or 0.0)
+                   history_weight=args.history_weight or 0.0, action_tokens=not args.no_action_tokens)
     print((out / f"{args.figure}.md").read_text())
     print(f"wrote {out / (args.figure + '.csv')}, {out / (args.figure + '.md')}, {out / (args.figure + '.png')}")
     return EXIT_OK
@@ -921,6 +925,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--history-weight", type=_float_in("--history-weight", 0.0, 1e6),
                    help="stage 2: MAIGDT's history term (fisher train maigdt --history-weight; not in the paper; "
                         "default 0). Its runs carry it in their names and share OUT's source runs and datasets")
+    r.add_argument("--no-action-tokens", action="store_true",
+                   help="stage 2: MAIGDT without past actions in its history (fisher train maigdt "
+                        "--no-action-tokens; not in the paper); named and shared like --history-weight")
     r.add_argument("--report", action="store_true",
                    help="only write NAME.csv/.md/.png from what is finished in OUT (runs, evaluations, datasets) of "
                         "an experiment folder, perhaps still being run by another process; trains nothing")

@@ -340,3 +340,24 @@ def test_the_history_weight_names_maigdt_runs_and_shares_the_rest_of_the_folder(
     assert "--history-weight: MAIGDT's" in capsys.readouterr().err and not (tmp_path / "f6").exists()
     assert main(["reproduce", "datasets", "--out", str(tmp_path / "d"), "--history-weight", "1"]) == 2
     assert "datasets trains no MAIGDT" in capsys.readouterr().err and not (tmp_path / "d").exists()
+
+
+def test_no_action_tokens_names_maigdt_runs_and_reaches_their_model(tmp_path, capsys):
+    from fisher.experiments.stage2 import _offline_configs
+    paper, na = plan("fig8"), plan("fig8", action_tokens=False)
+    by_name = {o.name: o for o in na.offline}
+    for o in paper.offline:
+        twin = o.name + "_noact" if o.algorithm == "maigdt" else o.name
+        assert twin in by_name and by_name[twin].action_tokens is (o.algorithm != "maigdt")
+    maigdt = [o for o in na.offline if o.algorithm == "maigdt"]
+    assert maigdt and all(_offline_configs(o, False, None)[0].model.action_tokens is False for o in maigdt)
+    assert na.sources == paper.sources and na.datasets == paper.datasets
+    assert na.folder_settings() == paper.folder_settings()
+    both = plan("table2", history_weight=1.0, action_tokens=False)
+    assert all(o.name.endswith("_hw1_noact") for o in both.offline)
+    with pytest.raises(ValueError, match="action_tokens must be True or False"):
+        plan("table2", action_tokens=0)
+    with pytest.raises(ValueError, match="action_tokens must be True or False"):
+        plan("datasets", action_tokens=False)
+    assert main(["reproduce", "fig7", "--out", str(tmp_path / "f7"), "--no-action-tokens"]) == 2
+    assert "--no-action-tokens: MAIGDT's" in capsys.readouterr().err and not (tmp_path / "f7").exists()

@@ -111,13 +111,16 @@ class OfflineSpec:
     n_agents: int
     seed: int
     history_weight: float = 0.0  # maigdt: MAIGDTConfig.history_weight (not in the paper)
+    action_tokens: bool = True  # maigdt: MAIGDTConfig.action_tokens (False: not in the paper)
 
     @property
     def name(self) -> str:
         kinds = sorted({d.kind for d in self.data})
         scen = "+".join(d.scenario for d in self.data if d.kind == kinds[0])
         hw = f"_hw{self.history_weight:g}" if self.history_weight else ""
-        return f"{self.algorithm}_{'+'.join(kinds)}_s{scen}_on{self.scenario}_n{self.n_agents}_seed{self.seed}{hw}"
+        na = "" if self.action_tokens else "_noact"
+        return (f"{self.algorithm}_{'+'.join(kinds)}_s{scen}_on{self.scenario}_n{self.n_agents}_seed{self.seed}"
+                f"{hw}{na}")
 
 
 @dataclass(frozen=True)
@@ -156,6 +159,7 @@ class Plan:
     # MAIGDT's history term; in the run names, not the folder's stamp, so that runs with and without
     # it share a folder's source runs and datasets.
     history_weight: float = 0.0
+    action_tokens: bool = True  # MAIGDT's, named like history_weight
 
     def folder_settings(self) -> dict:
         """The experiment folder's stamp (:mod:`fisher.experiments.folder`)."""
@@ -210,10 +214,10 @@ def _grid(experiment: str, quick: bool, agents, seeds):
     return ([n for n in grid_n if agents is None or n in agents], [s for s in grid_s if seeds is None or s in seeds])
 
 
-def _fisher(n: int, seed: int, quick: bool, history_weight: float = 0.0) -> OfflineSpec:
+def _fisher(n: int, seed: int, quick: bool, history_weight: float = 0.0, action_tokens: bool = True) -> OfflineSpec:
     """FISHER's stage 2 for tables II and III: MAIGDT on the expert datasets of scenarios 1-5."""
     return OfflineSpec("maigdt", tuple(DataSpec("expert", s, n) for s in _train_scenarios(quick)), "4", n, seed,
-                       history_weight)
+                       history_weight, action_tokens)
 
 
 def check_history_weight(history_weight) -> float:
@@ -230,12 +234,13 @@ def _train_scenarios(quick: bool) -> tuple[str, ...]:
 
 
 def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weight: float = 0.0,
-         algorithms=None, steps: int | None = None, history_weight: float = 0.0) -> Plan:
+         algorithms=None, steps: int | None = None, history_weight: float = 0.0, action_tokens: bool = True) -> Plan:
     """The tasks of ``experiment``; ``agents``/``seeds`` restrict its grid of N and training seeds,
     ``algorithms`` its learners (a subset of ``LEARNERS[experiment]``; the experts' rows stay);
     ``bc_weight``: the BC term of the MADAC source runs (not in the paper; 0: the paper's MADAC);
     ``steps``: gradient steps of the offline runs (default 20000; quick: 40); ``history_weight``:
-    MAIGDT's history term (not in the paper; 0: the paper's loss)."""
+    MAIGDT's history term (not in the paper; 0: the paper's loss); ``action_tokens``: MAIGDT's past
+    actions in its history (True: the paper's)."""
     if experiment not in STAGE2:
         raise ValueError(f"experiment must be one of {STAGE2}, got {experiment!r}")
     if steps is not None and (isinstance(steps, bool) or not isinstance(steps, int) or not 1 <= steps <= 10 ** 8):
@@ -243,6 +248,10 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
     bc_weight, hw = check_bc_weight(bc_weight), check_history_weight(history_weight)
     if experiment == "datasets" and hw:
         raise ValueError(f"history_weight: datasets trains no MAIGDT; got {history_weight!r}")
+    if not isinstance(action_tokens, bool) or (experiment == "datasets" and not action_tokens):
+        raise ValueError(f"action_tokens must be True or False (False: not for datasets, which trains no MAIGDT), "
+                         f"got {action_tokens!r}")
+    na = action_tokens
     if experiment == "datasets" and seeds is not None:
         raise ValueError(f"seeds (--seeds): datasets takes none, its source runs are seed 0; got {seeds!r}")
     ns, ss = _grid(experiment, quick, agents, seeds)
@@ -261,8 +270,8 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
         for n in ns:
             for kind in DATASET_SOURCES:
                 for algo in learners:
-                    offline += [OfflineSpec(algo, (DataSpec(kind, "1", n),), "1", n, s,
-                                            hw if algo == "maigdt" else 0.0) for s in ss]
+                    offline += [OfflineSpec(algo, (DataSpec(kind, "1", n),), "1", n, s, hw if algo == "maigdt" else 0.0,
+                                            na or algo != "maigdt") for s in ss]
         # The trajectory figure: seed ss[0] of each learner on the expert data.
         evals = [EvalSpec(f"{o.algorithm.upper()} ({o.data[0].kind})", f"offline:{o.name}", "1", o.n_agents,
                           seed=o.seed, episodes=1) for o in offline if o.seed == ss[0]]
@@ -270,7 +279,7 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
         for n in ns:  # (learners is ("maigdt",): the filter is only checked)
             data = (DataSpec("expert", "2-cw", n), DataSpec("expert", "2-ccw", n))
             for s in ss:
-                o = OfflineSpec("maigdt", data, "2-cw", n, s, hw)
+                o = OfflineSpec("maigdt", data, "2-cw", n, s, hw, na)
                 offline.append(o)
                 evals += [EvalSpec("FISHER", f"offline:{o.name}", task, n, seed=s, demo=task, episodes=episodes)
                           for task in ("2-cw", "2-ccw")]
@@ -289,7 +298,7 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
                         evals += [EvalSpec(f"SAC+CTDE ({setting})", f"run:{spec.name}", "4", 2, cond, s,
                                            episodes=episodes) for cond in conditions]
             for s in (ss if "maigdt" in learners else ()):
-                o = _fisher(n, s, quick, hw)
+                o = _fisher(n, s, quick, hw, na)
                 offline.append(o)
                 evals += [EvalSpec("FISHER", f"offline:{o.name}", "4", n, cond, s, demo="4", episodes=episodes)
                           for cond in conditions]
@@ -298,7 +307,7 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
             for g in ("G1", "G2"):
                 evals.append(EvalSpec("APF", "apf", g, n, episodes=episodes))
                 for s in ss:
-                    o = _fisher(n, s, quick, hw)
+                    o = _fisher(n, s, quick, hw, na)
                     if o not in offline:
                         offline.append(o)
                     evals.append(EvalSpec("FISHER", f"offline:{o.name}", g, n, seed=s, demo="choice",
@@ -306,7 +315,7 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
     datasets = list(dict.fromkeys(datasets + [d for o in offline for d in o.data]))
     sources = list({r.name: r for r in [_source(d, quick, bc_weight) for d in datasets] + sources}.values())
     return Plan(experiment, quick, tuple(sources), tuple(datasets), tuple(offline), tuple(evals), bc_weight,
-                offline_steps(quick, steps), hw)
+                offline_steps(quick, steps), hw, na)
 
 
 # --------------------------------------------------------------------------------------------------
@@ -343,7 +352,7 @@ def _offline_configs(spec: OfflineSpec, quick: bool, demo_path: str | None, step
     from fisher.learn.sac import SACConfig
     if spec.algorithm == "maigdt":
         model = MAIGDTConfig(**(dict(embed=32, layers=1, context=8) if quick else {}),
-                             history_weight=spec.history_weight)
+                             history_weight=spec.history_weight, action_tokens=spec.action_tokens)
         learner = MAIGDTOfflineConfig(model=model, demo=demo_path)
     elif spec.algorithm == "cql":
         learner = CQLConfig(sac=SACConfig(hidden=16, batch_size=32)) if quick else CQLConfig()
@@ -469,13 +478,14 @@ def _phase(fn, tasks, backend, workers, address, desc, progress):
 def run_experiment(experiment: str, out, quick: bool = False, backend: str = "local", workers: int = 1,
                    address: str | None = None, agents=None, seeds=None, progress: bool = True,
                    bc_weight: float = 0.0, algorithms=None, steps: int | None = None,
-                   history_weight: float = 0.0) -> dict:
+                   history_weight: float = 0.0, action_tokens: bool = True) -> dict:
     """Run (or continue) a stage-2 experiment in folder ``out``; writes NAME.csv, NAME.md and NAME.png.
     ``bc_weight``: the BC term of the MADAC runs that make the expert datasets (not in the paper);
     ``steps``: gradient steps of the offline runs (default 20000; quick: 40); ``history_weight``:
-    MAIGDT's history term (not in the paper; its runs are named for it and share the folder).
+    MAIGDT's history term (not in the paper; its runs are named for it and share the folder);
+    ``action_tokens`` False: MAIGDT without past actions (not in the paper; named and shared alike).
     Returns {"offline": {run name: log rows}, "evals": {eval name: doc}, "plan": Plan}."""
-    p = plan(experiment, quick, agents, seeds, bc_weight, algorithms, steps, history_weight)
+    p = plan(experiment, quick, agents, seeds, bc_weight, algorithms, steps, history_weight, action_tokens)
     check_backend(backend, workers, address)
     out = Path(out).resolve()  # the paths stored in run configs do not depend on how OUT was typed
     out.mkdir(exist_ok=True)
@@ -513,17 +523,20 @@ def run_experiment(experiment: str, out, quick: bool = False, backend: str = "lo
     result = {"plan": p, "offline": {o.name: rows for o, rows in zip(p.offline, logs)},
               "evals": {e.name: doc for e, doc in zip(p.evals, docs)}}
     from fisher.experiments import stage2_outputs
-    full = plan(experiment, quick, bc_weight=bc_weight, steps=steps, history_weight=history_weight)
+    full = plan(experiment, quick, bc_weight=bc_weight, steps=steps, history_weight=history_weight,
+                action_tokens=action_tokens)
     stage2_outputs.write(experiment, out, completed(out, full, result), quick)
     return result
 
 
 def report_experiment(experiment: str, out, quick: bool = False, bc_weight: float = 0.0,
-                      steps: int | None = None, history_weight: float = 0.0) -> dict | None:
+                      steps: int | None = None, history_weight: float = 0.0,
+                      action_tokens: bool = True) -> dict | None:
     """Write NAME.csv, NAME.md and NAME.png from the tasks of ``experiment`` done in ``out`` and return
     what they show (as :func:`completed`); trains and evaluates nothing, and writes nothing (None)
     where nothing the outputs show is done yet."""
-    full = plan(experiment, quick, bc_weight=bc_weight, steps=steps, history_weight=history_weight)
+    full = plan(experiment, quick, bc_weight=bc_weight, steps=steps, history_weight=history_weight,
+                action_tokens=action_tokens)
     out = Path(out).resolve()
     shown = completed(out, full, {"offline": {}, "evals": {}})
     p = shown["plan"]

@@ -109,10 +109,12 @@ def write(experiment: str, out: Path, result: dict, quick: bool) -> None:
 
 
 def _note(quick: bool, p=None) -> str:
-    """What a title says of the run's profile: quick, and MAIGDT's history term where it is on."""
+    """What a title says of the run's profile: quick, and MAIGDT's options beyond the paper where they are on."""
     hw = f" (MAIGDT with the history term, W = {p.history_weight:g}; not in the paper)" \
         if p is not None and p.history_weight else ""
-    return hw + (" (quick profile: tiny networks and budgets, a smoke test, not a result)" if quick else "")
+    na = " (MAIGDT without past actions in its history; not in the paper)" \
+        if p is not None and not p.action_tokens else ""
+    return hw + na + (" (quick profile: tiny networks and budgets, a smoke test, not a result)" if quick else "")
 
 
 def _fig8(out: Path, result: dict, quick: bool) -> None:
