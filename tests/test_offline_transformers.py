@@ -1,6 +1,7 @@
 """MAIGDT and DT as learners of the offline loop (fisher.learn.offline) and of ``fisher train``."""
 from __future__ import annotations
 
+import csv
 import json
 
 import numpy as np
@@ -327,3 +328,17 @@ def test_an_unfinished_run_extended_and_cut_again_keeps_its_new_budget(datasets,
     assert meta["config"]["offline"]["steps"] == 6  # a plain resume now goes to 6, not to the old 4
     rows = train_offline(None, None, None, tmp_path / "cut", resume=True, progress=False)
     assert _comparable(rows) == _comparable(longer)
+
+
+def test_the_log_shows_every_evaluation_before_the_next_checkpoint(datasets, tmp_path, monkeypatch):
+    """Experiments checkpoint every 5000 steps and evaluate every 1000: the log and curve follow the
+    evaluations, so a run's progress is visible (and a crash at a checkpoint leaves them)."""
+    def crash(self, out):
+        raise RuntimeError("stopped at the checkpoint")
+    monkeypatch.setattr(offline_module._OfflineRun, "write_outputs", crash)
+    with pytest.raises(RuntimeError, match="stopped at the checkpoint"):
+        train_offline(LEARNER_CFGS["maigdt"], _cfg(steps=6, checkpoint_every=6), [datasets[0]], tmp_path / "r",
+                      reference=REFERENCE, progress=False)
+    with open(tmp_path / "r" / "log.csv") as f:
+        assert [int(r["step"]) for r in csv.DictReader(f)] == [2, 4]
+    assert (tmp_path / "r" / "curve.png").is_file() and not (tmp_path / "r" / "checkpoint.safetensors").exists()

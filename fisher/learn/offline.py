@@ -255,11 +255,15 @@ class _OfflineRun:
         self.learner.updates, self.wall_s = meta["counters"]["steps"], meta["counters"]["wall_s"]
         self.rows = list(meta["rows"])
 
-    def write_outputs(self, out: Path) -> None:
+    def write_progress(self, out: Path) -> None:
+        """log.csv and curve.png of the evaluations so far (after each one: checkpoints may be far apart)."""
         write_log(self.rows, out / "log.csv", self.fields)
         plot_curve(self.rows, out / "curve.png", f"{self.algorithm.upper()} (offline), scenario "
                    f"{self.cfg.scenario}, N = {self.cfg.n_agents}, seed {self.cfg.seed}",
                    x="step", xlabel="gradient steps")
+
+    def write_outputs(self, out: Path) -> None:
+        self.write_progress(out)
         self.learner.save_policy(out / POLICY_FILE, {"scenario": self.cfg.scenario, "steps": self.steps,
                                                      "seed": self.cfg.seed, "offline": True})
         save_checkpoint(out / CHECKPOINT_FILE, *self.state())
@@ -375,6 +379,8 @@ def train_offline(learner_cfg, cfg: OfflineConfig | None, dataset_paths, out,
         if run.steps % cfg.eval_every == 0 or finished:
             row = run.evaluate()
             bar.set_postfix(norm_reward=f"{row['normalised_reward']:.2f}")
+            if not (run.steps % cfg.checkpoint_every == 0 or finished):
+                run.write_progress(out)
         if run.steps % cfg.checkpoint_every == 0 or finished:
             run.write_outputs(out)
         t0 = time.perf_counter()  # evaluation and checkpoints are not training time
