@@ -578,8 +578,7 @@ def cmd_train_offline(args) -> int:
         from fisher.learn.sac import SACConfig
         from fisher.learn.maigdt import MAIGDTConfig
         kw = {"cql": {"sac": SACConfig(hidden=args.hidden)},
-              "maigdt": {"demo": args.demo, "model": MAIGDTConfig(history_weight=args.history_weight or 0.0,
-                                                                      action_tokens=not args.no_action_tokens)}
+              "maigdt": {"demo": args.demo, "model": MAIGDTConfig(**_maigdt_options(args))}
               }.get(args.algorithm, {})
         learner = offline.default_offline_config(args.algorithm, **kw)
     except ValueError as e:
@@ -664,6 +663,11 @@ def cmd_reproduce(args) -> int:
     return EXIT_OK
 
 
+def _maigdt_options(args) -> dict:
+    """MAIGDT's added training options as keyword arguments (--history-weight unset means 0)."""
+    return {"history_weight": args.history_weight or 0.0, "action_tokens": not args.no_action_tokens}
+
+
 def _report(args) -> int:
     """fisher reproduce NAME --out DIR --report: the outputs of what is finished in DIR, no work."""
     from fisher.experiments.folder import STAMP_FILE, check_folder
@@ -688,14 +692,13 @@ def _report(args) -> int:
     from fisher.experiments.stage2 import plan, report_experiment
     try:  # the inputs' checks; a failure while writing is not the user's input
         check_folder(out, plan(args.figure, args.quick, bc_weight=args.bc_weight, steps=args.steps,
-                               history_weight=args.history_weight or 0.0,
-                               action_tokens=not args.no_action_tokens).folder_settings()
+                               **_maigdt_options(args)).folder_settings()
                      if stage2 else folder_settings(args.quick, args.episodes, args.bc_steps, args.bc_weight))
     except ValueError as e:
         raise UsageError(f"{e}") from None
     if stage2:
         done = report_experiment(args.figure, out, args.quick, args.bc_weight, args.steps,
-                                 args.history_weight or 0.0, not args.no_action_tokens) is not None
+                                 **_maigdt_options(args)) is not None
     else:
         done = bool(report(args.figure, out, args.quick, args.episodes, args.bc_steps, args.bc_weight))
     if not done:
@@ -721,7 +724,7 @@ def _reproduce_stage2(args) -> int:
                          f"{takes}, --backend, --workers, --address")
     try:
         p = plan(args.figure, args.quick, args.agents, args.seeds, args.bc_weight, args.algorithms, args.steps,
-                 args.history_weight or 0.0, not args.no_action_tokens)
+                 **_maigdt_options(args))
         check_backend(args.backend, args.workers, args.address)
         check_folder(out, p.folder_settings())
     except ValueError as e:
@@ -733,7 +736,7 @@ def _reproduce_stage2(args) -> int:
     _make_out(out)
     run_experiment(args.figure, out, args.quick, args.backend, args.workers, args.address, args.agents, args.seeds,
                    progress=not args.quiet, bc_weight=args.bc_weight, algorithms=args.algorithms, steps=args.steps,
-                   history_weight=args.history_weight or 0.0, action_tokens=not args.no_action_tokens)
+                   **_maigdt_options(args))
     print((out / f"{args.figure}.md").read_text())
     print(f"wrote {out / (args.figure + '.csv')}, {out / (args.figure + '.md')}, {out / (args.figure + '.png')}")
     return EXIT_OK
