@@ -8,6 +8,7 @@ episodes.  "full" counts the episodes that ran to the time limit.
 from __future__ import annotations
 
 import math
+import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -98,7 +99,8 @@ def _trajectory_figure(panels: list[tuple[str, list, list[str]]], path: Path, ti
         ax.set_title(name)
     for ax in axes[len(panels):]:
         ax.set_visible(False)
-    fig.suptitle(title, y=1.02)
+    # ~10 characters per inch of width at the title's size: the options' notes wrap instead of running off
+    fig.suptitle(textwrap.fill(title, width=int(10 * 5.0 * cols)), y=1.0, va="bottom")
     with atomic_write(path) as f:
         fig.savefig(f, format="png", dpi=110, bbox_inches="tight")
 
