@@ -361,3 +361,19 @@ def test_no_action_tokens_names_maigdt_runs_and_reaches_their_model(tmp_path, ca
         plan("datasets", action_tokens=False)
     assert main(["reproduce", "fig7", "--out", str(tmp_path / "f7"), "--no-action-tokens"]) == 2
     assert "--no-action-tokens: MAIGDT's" in capsys.readouterr().err and not (tmp_path / "f7").exists()
+
+
+def test_a_learner_row_of_one_seed_shows_no_spread_and_every_row_its_seeds():
+    from fisher.eval.metrics import METRIC_KEYS
+    from fisher.experiments.stage2_outputs import metrics_markdown
+
+    def row(label, seeds):
+        return dict(label=label, seeds=seeds, episodes=5 * max(seeds, 1), full=4,
+                    **{k: 12.345 for k in METRIC_KEYS}, **{k + "_sd": 0.5 for k in METRIC_KEYS})
+
+    lines = metrics_markdown([row("APF", 0), row("FISHER", 1), row("SAC", 3)], ("label",)).splitlines()
+    assert lines[0].endswith("| full episodes | training seeds |")
+    apf, one, three = lines[2:]
+    assert "12.35 +- 0.50" in apf and apf.endswith("| 4/5 | - |")
+    assert "+-" not in one and "| 12.35 |" in one and one.endswith("| 4/5 | 1 |")
+    assert three.count("12.35 +- 0.50") == len(METRIC_KEYS) and three.endswith("| 4/15 | 3 |")

@@ -68,11 +68,15 @@ def _write_text(path: Path, text: str) -> None:
 
 
 def metrics_markdown(rows: list[dict], lead: tuple[str, ...]) -> str:
-    head = list(lead) + [METRIC_HEADERS[k] for k in METRIC_KEYS] + ["full episodes"]
+    """Rows of :func:`controller_rows` as a Markdown table.  A learner's row gives its number of
+    training seeds; with one seed it shows that seed's means alone (a spread over one seed is none)."""
+    head = list(lead) + [METRIC_HEADERS[k] for k in METRIC_KEYS] + ["full episodes", "training seeds"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
-        cells = [str(r[k]) for k in lead] + [_fmt(r[k], r[k + "_sd"]) for k in METRIC_KEYS]
-        lines.append("| " + " | ".join(cells + [f"{r['full']}/{r['episodes']}"]) + " |")
+        one = r["seeds"] == 1
+        cells = [str(r[k]) for k in lead] + [f"{r[k]:.2f}" if one and math.isfinite(r[k]) else _fmt(r[k], r[k + "_sd"])
+                                             for k in METRIC_KEYS]
+        lines.append("| " + " | ".join(cells + [f"{r['full']}/{r['episodes']}", str(r["seeds"] or "-")]) + " |")
     return "\n".join(lines)
 
 
@@ -230,7 +234,8 @@ def _table2(out: Path, result: dict, quick: bool) -> None:
     for cond in [c for c in titles if any(r["condition"] == c for r in rows)]:
         sel = sorted((r for r in rows if r["condition"] == cond), key=lambda r: r["n_agents"])
         parts += [f"## {titles[cond]}\n", metrics_markdown(sel, ("n_agents", "label")), ""]
-    parts.append("Learners: mean +- std over training seeds of each seed's episode mean; experts: over episodes. "
+    parts.append("Learners: mean +- std over training seeds of each seed's episode mean (one seed: its mean "
+                 "alone); experts: over episodes. "
                  "APF and MPC read the true world state, so the EKF condition changes only the learners' inputs: "
                  "the experts' rows there are their nominal ones. MPC runs with iteration limits only (no "
                  "real-time deadline), so its rows do not depend on the machine's load. FISHER's seeds are "
