@@ -29,9 +29,9 @@ import torch
 from torch import nn
 
 from fisher.learn.buffers import ObservationScaler
-from fisher.learn.checkpoint import load_checkpoint, load_module, module_arrays, save_checkpoint
+from fisher.learn.checkpoint import load_checkpoint, module_arrays, save_checkpoint
 from fisher.learn.gpt import GPT
-from fisher.learn.maigdt import _ScaledInputs
+from fisher.learn.sequence_model import SequenceModel, load_sequence_model
 from fisher.sim.names import REWARD_SETTINGS
 from fisher.sim.reward import reward_from_terms
 from fisher.table1 import CONTEXT_K, LR_MAIGDT
@@ -72,7 +72,7 @@ class DTConfig:
                 raise ValueError(f"DTConfig.{name} must be {allowed}, got {getattr(self, name)!r}")
 
 
-class DecisionTransformer(_ScaledInputs):
+class DecisionTransformer(SequenceModel):
     """Return-conditioned policy shared by N AUVs.
 
     Shapes: returns_to_go (B, L) in reward units (unscaled), states (B, L, D), actions (B, L, 2)
@@ -213,28 +213,7 @@ def save_dt(path, model: DecisionTransformer, meta: dict | None = None) -> Path:
 
 def load_dt(path) -> DecisionTransformer:
     """The model of a :func:`save_dt` file, in eval mode; ValueError, naming the file, if it does not fit."""
-    arrays, meta = load_checkpoint(path, KIND)
-    for key in ("n_agents", "obs_dim", "config"):
-        if key not in meta:
-            raise ValueError(f"{path}: DT metadata lacks {key!r}")
-    known = {f.name for f in dataclasses.fields(DTConfig)}
-    if not isinstance(meta["config"], dict) or set(meta["config"]) != known:
-        raise ValueError(f"{path}: DT config fields {sorted(meta['config'])} do not match this version's "
-                         f"{sorted(known)}")
-    config = DTConfig(**meta["config"])
-    n, d = int(meta["n_agents"]), int(meta["obs_dim"])
-    for key in ("model/obs_mean", "model/obs_std", "model/act_centre", "model/act_scale"):
-        if key not in arrays:
-            raise ValueError(f"{path}: array {key!r} missing")
-    if arrays["model/obs_mean"].shape != (d,):
-        raise ValueError(f"{path}: scaler of shape {arrays['model/obs_mean'].shape}, obs_dim says ({d},)")
-    centre, scale = arrays["model/act_centre"], arrays["model/act_scale"]
-    model = DecisionTransformer(n, d, centre - scale, centre + scale,
-                                ObservationScaler(arrays["model/obs_mean"], np.maximum(arrays["model/obs_std"], 1e-6)),
-                                config)
-    load_module("model", model, arrays, source=str(path))
-    model.updates = int(meta.get("updates", 0))
-    return model.eval()
+    return load_sequence_model(path, KIND, "DT", DTConfig, DecisionTransformer)[0]
 
 
 def load_dt_policy(path, name: str = "dt") -> DTPolicy:

@@ -53,8 +53,9 @@ from torch import nn
 from torch.nn import functional as F
 
 from fisher.learn.buffers import ObservationScaler, hindsight_window
-from fisher.learn.checkpoint import load_checkpoint, load_module, module_arrays, save_checkpoint
+from fisher.learn.checkpoint import module_arrays, save_checkpoint
 from fisher.learn.gpt import GPT
+from fisher.learn.sequence_model import SequenceModel, load_sequence_model
 from fisher.table1 import CONTEXT_K, LR_MAIGDT
 
 KIND = "maigdt"
@@ -106,66 +107,7 @@ class MAIGDTConfig:
                 raise ValueError(f"MAIGDTConfig.{name} must be {allowed}, got {getattr(self, name)!r}")
 
 
-class _ScaledInputs(nn.Module):
-    """Observation scaling and action normalisation as buffers (they travel with the weights)."""
-
-    def __init__(self, n_agents: int, obs_dim: int, action_low, action_high, scaler: ObservationScaler):
-        super().__init__()
-        if tuple(scaler.mean.shape) != (obs_dim,):
-            raise ValueError(f"scaler is for observations of size {tuple(scaler.mean.shape)}, the model's are "
-                             f"({obs_dim},)")
-        low = torch.as_tensor(np.asarray(action_low, np.float32))
-        high = torch.as_tensor(np.asarray(action_high, np.float32))
-        if low.shape != (2,) or high.shape != (2,) or not bool((high > low).all()):
-            raise ValueError(f"action box must be two (2,) bounds with high > low; got {action_low}, {action_high}")
-        self.n_agents, self.obs_dim = int(n_agents), int(obs_dim)
-        self.register_buffer("obs_mean", scaler.mean.clone())
-        self.register_buffer("obs_std", scaler.std.clone())
-        self.register_buffer("act_centre", (high + low) / 2.0)
-        self.register_buffer("act_scale", (high - low) / 2.0)
-
-    def scale_obs(self, s: torch.Tensor) -> torch.Tensor:
-        return (s - self.obs_mean) / self.obs_std
-
-    def normalise_action(self, a: torch.Tensor) -> torch.Tensor:
-        return (a - self.act_centre) / self.act_scale
-
-    def action_from_unit(self, u: torch.Tensor) -> torch.Tensor:
-        return self.act_centre + self.act_scale * u
-
-    @property
-    def scaler(self) -> ObservationScaler:
-        return ObservationScaler(self.obs_mean.cpu().numpy(), self.obs_std.cpu().numpy())
-
-    # Training steps shared by the sequence models (MAIGDT, DT): each defines ``loss_terms(batch)``
-    # (the minimised ``loss``, the logged ``action_mse``), ``loss(batch)``,
-    # ``opt`` (AdamW), ``config.grad_clip`` and an ``updates`` counter.
-    def update(self, batch: dict[str, torch.Tensor]) -> dict[str, float]:
-        """One AdamW step on a :meth:`~fisher.learn.buffers.TrajectoryWindows.sample` batch (MAIGDT: Phi and
-        the policy together); returns action_mse and grad_norm."""
-        self.train()
-        terms = self.loss_terms(batch)
-        self.opt.zero_grad(set_to_none=True)
-        terms["loss"].backward()
-        norm = nn.utils.clip_grad_norm_(self.parameters(), self.config.grad_clip)
-        self.opt.step()
-        self.updates += 1
-        return {"action_mse": terms["action_mse"].item(), "grad_norm": float(norm)}
-
-    @torch.no_grad()
-    def evaluate_loss(self, batch: dict[str, torch.Tensor]) -> float:
-        """The action MSE of a batch without dropout and without a step."""
-        was = self.training
-        self.eval()
-        out = self.loss(batch).item()
-        self.train(was)
-        return out
-
-    def optimizers(self) -> dict[str, torch.optim.Optimizer]:
-        return {"opt": self.opt}
-
-
-class MAIGDT(_ScaledInputs):
+class MAIGDT(SequenceModel):
     """Hindsight encoder Phi and policy transformer of one model shared by the N AUVs.
 
     Shapes (B windows, K context, D observation size): hindsight (B, K, D) forward in time
@@ -400,31 +342,13 @@ def load_maigdt(path) -> tuple[MAIGDT, np.ndarray | None]:
 
     ValueError, naming the file, for another kind of file, a config this version does not
     know, or arrays whose names or shapes do not fit the stored config."""
-    arrays, meta = load_checkpoint(path, KIND)
-    for key in ("n_agents", "obs_dim", "config"):
-        if key not in meta:
-            raise ValueError(f"{path}: MAIGDT metadata lacks {key!r}")
-    known = {f.name for f in dataclasses.fields(MAIGDTConfig)}
-    # A file written before a training-only field existed lacks it; the model it holds is the same.
-    if not isinstance(meta["config"], dict) or not known - ADDED_TRAINING_FIELDS <= set(meta["config"]) <= known:
-        raise ValueError(f"{path}: MAIGDT config fields {sorted(meta['config'])} do not match this version's "
-                         f"{sorted(known)}")
-    config = MAIGDTConfig(**meta["config"])
-    n, d = int(meta["n_agents"]), int(meta["obs_dim"])
-    for key in ("model/obs_mean", "model/obs_std", "model/act_centre", "model/act_scale"):
-        if key not in arrays:
-            raise ValueError(f"{path}: array {key!r} missing")
-    if arrays["model/obs_mean"].shape != (d,):
-        raise ValueError(f"{path}: scaler of shape {arrays['model/obs_mean'].shape}, obs_dim says ({d},)")
-    centre, scale = arrays["model/act_centre"], arrays["model/act_scale"]
-    model = MAIGDT(n, d, centre - scale, centre + scale,
-                   ObservationScaler(arrays["model/obs_mean"], np.maximum(arrays["model/obs_std"], 1e-6)), config)
-    load_module("model", model, arrays, source=str(path))
-    model.updates = int(meta.get("updates", 0))
+    model, arrays = load_sequence_model(path, KIND, "MAIGDT", MAIGDTConfig, MAIGDT,
+                                        optional_fields=ADDED_TRAINING_FIELDS)
+    n, d = model.n_agents, model.obs_dim
     demo = arrays.get("demonstration")
     if demo is not None and demo.shape[1:] != (n, d):
         raise ValueError(f"{path}: demonstration of shape {demo.shape}, expected (T+1, {n}, {d})")
-    return model.eval(), demo
+    return model, demo
 
 
 def load_maigdt_policy(path, name: str = "maigdt") -> MAIGDTPolicy:
