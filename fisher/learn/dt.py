@@ -31,7 +31,7 @@ from torch import nn
 from fisher.learn.buffers import ObservationScaler
 from fisher.learn.checkpoint import load_checkpoint, module_arrays, save_checkpoint
 from fisher.learn.gpt import GPT
-from fisher.learn.sequence_model import SequenceModel, load_sequence_model
+from fisher.learn.sequence_model import SequenceLearner, SequenceModel, load_sequence_model
 from fisher.sim.names import REWARD_SETTINGS
 from fisher.sim.reward import reward_from_terms
 from fisher.table1 import CONTEXT_K, LR_MAIGDT
@@ -258,7 +258,7 @@ def target_return(datasets, scenario: str, setting: str = "cooperative") -> tupl
     return ret.astype(np.float32), dict(source, setting=setting, target_return=[float(x) for x in ret])
 
 
-class DTLearner(nn.Module):
+class DTLearner(SequenceLearner):
     """The Decision Transformer as an offline learner of :mod:`fisher.learn.offline` (``fisher train dt``).
 
     Holds the shared :class:`DecisionTransformer` and, as a buffer, the target return (N,) of
@@ -282,27 +282,9 @@ class DTLearner(nn.Module):
         model = DecisionTransformer(n_agents, obs_dim, action_low, action_high, dataset_scaler(datasets), config)
         return cls(model, target, source)
 
-    @property
-    def updates(self) -> int:
-        return self.model.updates
-
-    @updates.setter
-    def updates(self, value: int) -> None:
-        self.model.updates = int(value)
-
-    @property
-    def batch_size(self) -> int:
-        return self.config.batch_size
-
     def make_sampler(self, datasets, seed: int):
         from fisher.learn.buffers import TrajectoryWindows
         return TrajectoryWindows(datasets, context=self.config.context, setting=self.config.setting, seed=seed)
-
-    def update(self, batch: dict[str, torch.Tensor]) -> dict[str, float]:
-        return self.model.update(batch)
-
-    def optimizers(self) -> dict[str, torch.optim.Optimizer]:
-        return self.model.optimizers()
 
     def summary(self) -> dict:
         """What the learner took from the data: the target return and its episode."""

@@ -55,7 +55,7 @@ from torch.nn import functional as F
 from fisher.learn.buffers import ObservationScaler, hindsight_window
 from fisher.learn.checkpoint import module_arrays, save_checkpoint
 from fisher.learn.gpt import GPT
-from fisher.learn.sequence_model import SequenceModel, load_sequence_model
+from fisher.learn.sequence_model import SequenceLearner, SequenceModel, load_sequence_model
 from fisher.table1 import CONTEXT_K, LR_MAIGDT
 
 KIND = "maigdt"
@@ -410,7 +410,7 @@ def conditioning_demonstration(datasets, scenario: str, demo=None, demo_name: st
     return demonstration_observations(rec), source
 
 
-class MAIGDTLearner(nn.Module):
+class MAIGDTLearner(SequenceLearner):
     """MAIGDT as an offline learner of :mod:`fisher.learn.offline` (``fisher train maigdt``).
 
     Holds the shared :class:`MAIGDT` and, as a buffer (checkpointed with the weights, written into
@@ -439,27 +439,9 @@ class MAIGDTLearner(nn.Module):
         model = MAIGDT(n_agents, obs_dim, action_low, action_high, dataset_scaler(datasets), config.model)
         return cls(model, obs, source, config)
 
-    @property
-    def updates(self) -> int:
-        return self.model.updates
-
-    @updates.setter
-    def updates(self, value: int) -> None:
-        self.model.updates = int(value)
-
-    @property
-    def batch_size(self) -> int:
-        return self.config.model.batch_size
-
     def make_sampler(self, datasets, seed: int):
         from fisher.learn.buffers import TrajectoryWindows
         return TrajectoryWindows(datasets, context=self.config.model.context, seed=seed)
-
-    def update(self, batch: dict[str, torch.Tensor]) -> dict[str, float]:
-        return self.model.update(batch)
-
-    def optimizers(self) -> dict[str, torch.optim.Optimizer]:
-        return self.model.optimizers()
 
     def summary(self) -> dict:
         """What the learner took from the data: the conditioning demonstration's source."""

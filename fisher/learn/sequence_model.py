@@ -73,6 +73,29 @@ class SequenceModel(nn.Module):
         return {"opt": self.opt}
 
 
+
+class SequenceLearner(nn.Module):
+    """The offline-learner side of a :class:`SequenceModel` (``self.model``): its step counter, batch
+    size and optimiser, and its update, as :mod:`fisher.learn.offline` asks of a learner."""
+
+    @property
+    def updates(self) -> int:
+        return self.model.updates
+
+    @updates.setter
+    def updates(self, value: int) -> None:
+        self.model.updates = int(value)
+
+    @property
+    def batch_size(self) -> int:
+        return self.model.config.batch_size
+
+    def update(self, batch: dict[str, torch.Tensor]) -> dict[str, float]:
+        return self.model.update(batch)
+
+    def optimizers(self) -> dict[str, torch.optim.Optimizer]:
+        return self.model.optimizers()
+
 def load_sequence_model(path, kind: str, label: str, config_cls, model_cls, optional_fields=frozenset()):
     """``(model in eval mode, the file's arrays)`` of a sequence-model file of ``kind``.
 
