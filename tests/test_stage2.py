@@ -377,3 +377,14 @@ def test_a_learner_row_of_one_seed_shows_no_spread_and_every_row_its_seeds():
     assert "12.35 +- 0.50" in apf and apf.endswith("| 4/5 | - |")
     assert "+-" not in one and "| 12.35 |" in one and one.endswith("| 4/5 | 1 |")
     assert three.count("12.35 +- 0.50") == len(METRIC_KEYS) and three.endswith("| 4/15 | 3 |")
+
+
+def test_a_title_names_maigdts_options_in_one_note():
+    from fisher.experiments.stage2_outputs import _note
+    assert _note(False, plan("table2")) == ""
+    assert _note(False, plan("table2", history_weight=1.0)) == \
+        " (MAIGDT with the history term, W = 1; not in the paper)"
+    both = _note(True, plan("table2", history_weight=0.5, action_tokens=False))
+    assert both.startswith(" (MAIGDT with the history term, W = 0.5 and without past actions in its history; "
+                           "not in the paper) (quick profile")
+    assert both.count("not in the paper") == 1

@@ -116,11 +116,13 @@ def write(experiment: str, out: Path, result: dict, quick: bool) -> None:
 
 def _note(quick: bool, p=None) -> str:
     """What a title says of the run's profile: quick, and MAIGDT's options beyond the paper where they are on."""
-    hw = f" (MAIGDT with the history term, W = {p.history_weight:g}; not in the paper)" \
-        if p is not None and p.history_weight else ""
-    na = " (MAIGDT without past actions in its history; not in the paper)" \
-        if p is not None and not p.action_tokens else ""
-    return hw + na + (" (quick profile: tiny networks and budgets, a smoke test, not a result)" if quick else "")
+    options = []
+    if p is not None and p.history_weight:
+        options.append(f"with the history term, W = {p.history_weight:g}")
+    if p is not None and not p.action_tokens:
+        options.append("without past actions in its history")
+    note = f" (MAIGDT {' and '.join(options)}; not in the paper)" if options else ""
+    return note + (" (quick profile: tiny networks and budgets, a smoke test, not a result)" if quick else "")
 
 
 def _fig8(out: Path, result: dict, quick: bool) -> None:
