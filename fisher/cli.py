@@ -94,6 +94,18 @@ def _float_in(option: str, low: float, high: float):
     return parse
 
 
+
+def _action_noise(value: str) -> float:
+    """--action-noise: a fraction of each action's half range, in [0, 1]."""
+    try:
+        x = float(value)
+    except ValueError:
+        x = float("nan")
+    if not 0.0 <= x <= 1.0:
+        raise argparse.ArgumentTypeError(f"--action-noise must be a number in [0, 1] (a fraction of each action's "
+                                         f"half range), got {value!r}")
+    return x
+
 def _int_list(option: str):
     """An argparse type: a comma list of integers, e.g. ``2,4``."""
     def parse(value: str) -> list[int]:
@@ -248,16 +260,21 @@ def cmd_demos(args) -> int:
                              "has no tracker")
         spec = "apf-rl"
     policy = _check_policy("--expert", spec, "sim2")
+    if args.action_noise:
+        from fisher.experts.dart import NoisyExpert
+        policy = NoisyExpert(policy, args.action_noise)
     # Diversity (Section V-B): path jitter, deviations, obstacle jitter and radius, target speed.
     env = _check_env(scenario, args.agents, "sim2", randomize=not args.nominal)
     seeds = range(args.seed, args.seed + args.episodes)
-    name = f"demos_{scenario.name}_n{args.agents}_{_file_label(spec)}.npz"
+    dart = f"_dart{args.action_noise:g}" if args.action_noise else ""
+    name = f"demos_{scenario.name}_n{args.agents}_{_file_label(spec)}{dart}.npz"
     _make_out(out)
     before = (out / name).stat().st_mtime_ns if (out / name).exists() else None
     try:
         # The file is rewritten after every episode: an interrupt keeps the episodes done.
         ds = record_dataset(env, policy, seeds, scenario=scenario.name, expert=spec, randomize=not args.nominal,
-                            path=out / name, progress=not args.quiet, check=_ended_badly)
+                            path=out / name, progress=not args.quiet, check=_ended_badly,
+                            labels="expert_action" if args.action_noise else None)
     except (KeyboardInterrupt, RunError):
         _report_kept(out / name, before)
         raise
@@ -801,6 +818,10 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--tracker", choices=("lqr", "rl"), default="lqr",
                    help="sim2sim waypoint tracker of the apf expert: gain-scheduled LQR (default) or the RL (SAC) one")
     d.add_argument("--nominal", action="store_true", help="no randomisation (default: randomised for diversity)")
+    d.add_argument("--action-noise", type=_action_noise, default=0.0, metavar="SIGMA",
+                   help="DART demonstrations (not in the paper): the expert acts with Gaussian noise of SIGMA "
+                        "(0-1) times each action's half range, and each visited state is recorded with the "
+                        "expert's clean action (default 0: plain demonstrations)")
     d.add_argument("--out", required=True)
     d.add_argument("--quiet", action="store_true")
     d.set_defaults(func=cmd_demos)

@@ -99,6 +99,7 @@ def _run(argv):
     (["simulate", "--out", "{tmp}/file.txt"], "not a folder"),
     (["compare", "--controllers", "pursuit,pursuit", "--out", "{tmp}/x"], "more than once"),
     (["demos", "--expert", "pursuit:1", "--out", "{tmp}/x"], "--expert"),
+    (["demos", "--action-noise", "1.5", "--out", "{tmp}/x"], "--action-noise must be a number in [0, 1]"),
     (["scenarios", "--plot", "{tmp}"], "folder"),
     (["scenarios", "--plot", "{tmp}/s.jpeg"], ".png"),
 ])

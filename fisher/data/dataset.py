@@ -30,7 +30,7 @@ from __future__ import annotations
 import datetime as _dt
 import json
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -232,7 +232,7 @@ def check_held_out(dataset: Dataset, scenario: str, seeds, what: str = "dataset"
 
 
 def record_dataset(env, policy, seeds, *, scenario: str, expert: str, randomize: bool,
-                   path=None, progress: bool = True, check=None) -> Dataset:
+                   path=None, progress: bool = True, check=None, labels: str | None = None) -> Dataset:
     """Roll ``policy`` out once per seed in ``env`` and collect a Dataset.
 
     The same recorder serves the experts (APF through sim2sim, MPC) and learned
@@ -241,13 +241,19 @@ def record_dataset(env, policy, seeds, *, scenario: str, expert: str, randomize:
     leaves a valid, loadable file (or none, before the first episode ends).
     ``check(record)``, if given, sees each episode before it is kept: what it
     raises stops the recording with that episode left out (e.g. a diverged
-    simulation, which is no demonstration).
+    simulation, which is no demonstration).  ``labels``: the key of a (T, N, 2) array the
+    policy reports in its episode extras that is recorded as the episode's actions in place of
+    the applied ones, which move to ``extras["applied_action"]`` (DART demonstrations,
+    :class:`fisher.experts.dart.NoisyExpert`: each visited state labelled with the expert's
+    clean action).
     """
     records, dataset = [], None
     for seed in tqdm(list(seeds), desc=f"{expert} episodes", disable=not progress):
         rec = rollout(env, policy, seed=int(seed), record_observations=True)
         if check is not None:
             check(rec)
+        if labels is not None:
+            rec = relabelled(rec, labels)
         records.append(rec)
         dataset = make_dataset(records, scenario=scenario, expert=expert, randomize=randomize)
         if path is not None:
@@ -255,6 +261,20 @@ def record_dataset(env, policy, seeds, *, scenario: str, expert: str, randomize:
     if dataset is None:
         raise ValueError("seeds must hold at least one seed")
     return dataset
+
+
+def relabelled(record: EpisodeRecord, key: str) -> EpisodeRecord:
+    """A copy of ``record`` whose actions are ``record.extras[key]`` (T, N, 2) and whose applied
+    actions are kept as ``extras["applied_action"]``; ValueError if the extras lack the key or
+    its array has another shape."""
+    if key not in record.extras:
+        raise ValueError(f"labels: the episode's extras hold no {key!r} (they hold {sorted(record.extras)})")
+    new = np.asarray(record.extras[key], dtype=float)
+    if new.shape != record.actions.shape:
+        raise ValueError(f"labels: extras[{key!r}] has shape {new.shape}, the actions {record.actions.shape}")
+    extras = {k: v for k, v in record.extras.items() if k != key}
+    extras["applied_action"] = record.actions
+    return replace(record, actions=new, extras=extras)
 
 
 def holds_episodes(path, episodes: int, *, seeds=None, scenario: str | None = None, n_agents: int | None = None,
