@@ -6,7 +6,7 @@
     fisher collect --policy RUN --scenario 1 --agents 2 --episodes 10 --out FILE.npz
     fisher evaluate --policy RUN --scenario 1 --agents 2 --episodes 20 [--seed 200000] [--out FILE.json]
     fisher reproduce fig6 --out DIR [--quick] [--backend local --workers 2 | --backend ray [--address ADDR]]
-    fisher reproduce datasets --out DIR [--agents 3,4] [--algorithms madac|sac-ctde]
+    fisher reproduce datasets --out DIR [--agents 3,4] [--algorithms madac|sac-ctde] [--shipped-sources]
     fisher pipeline --scenario 1 --agents 2 --out RUN [--quick]
     fisher compare --scenario 4 --agents 2 --controllers apf,mpc,pursuit --episodes 5 --seed 0 --out DIR
     fisher train madac --scenario 1 --agents 2 --demos DATASET --episodes 120 --seed 0 --out RUN
@@ -655,6 +655,9 @@ def cmd_reproduce(args) -> int:
         if given:
             raise UsageError(f"{flag}: MAIGDT's, an option of fig8, fig9, table2 and table3; {args.figure} "
                              "trains no MAIGDT")
+    if args.shipped_sources:
+        raise UsageError(f"--shipped-sources: an option of the stage-2 experiments (fig8, fig9, table2, table3, "
+                         f"datasets); {args.figure} makes no datasets")
     out = _check_out(args.out)
     try:
         specs = plan(args.figure, args.quick, args.agents, args.seeds, args.episodes, args.bc_steps, args.algorithms,
@@ -685,6 +688,11 @@ def _maigdt_options(args) -> dict:
     return {"history_weight": args.history_weight or 0.0, "action_tokens": not args.no_action_tokens}
 
 
+def _stage2_options(args) -> dict:
+    """The stage-2 experiments' options beyond the budgets, as keyword arguments."""
+    return dict(_maigdt_options(args), shipped_sources=args.shipped_sources)
+
+
 def _report(args) -> int:
     """fisher reproduce NAME --out DIR --report: the outputs of what is finished in DIR, no work."""
     from fisher.experiments.folder import STAMP_FILE, check_folder
@@ -701,7 +709,8 @@ def _report(args) -> int:
     stage2 = args.figure in STAGE2
     wrong = [opt for opt, v in ((("--episodes", args.episodes), ("--bc-steps", args.bc_steps or None)) if stage2
                                 else (("--steps", args.steps), ("--history-weight", args.history_weight),
-                                      ("--no-action-tokens", args.no_action_tokens or None)))
+                                      ("--no-action-tokens", args.no_action_tokens or None),
+                                      ("--shipped-sources", args.shipped_sources or None)))
              if v is not None]
     if wrong:
         raise UsageError(f"{', '.join(wrong)}: not an option of {args.figure}")
@@ -709,13 +718,13 @@ def _report(args) -> int:
     from fisher.experiments.stage2 import plan, report_experiment
     try:  # the inputs' checks; a failure while writing is not the user's input
         check_folder(out, plan(args.figure, args.quick, bc_weight=args.bc_weight, steps=args.steps,
-                               **_maigdt_options(args)).folder_settings()
+                               **_stage2_options(args)).folder_settings()
                      if stage2 else folder_settings(args.quick, args.episodes, args.bc_steps, args.bc_weight))
     except ValueError as e:
         raise UsageError(f"{e}") from None
     if stage2:
         done = report_experiment(args.figure, out, args.quick, args.bc_weight, args.steps,
-                                 **_maigdt_options(args)) is not None
+                                 **_stage2_options(args)) is not None
     else:
         done = bool(report(args.figure, out, args.quick, args.episodes, args.bc_steps, args.bc_weight))
     if not done:
@@ -736,12 +745,13 @@ def _reproduce_stage2(args) -> int:
                    if v is not None]
     if stage1_only:
         takes = "--agents, --algorithms, --bc-weight" if args.figure == "datasets" else \
-            "--agents, --seeds, --algorithms, --bc-weight, --steps, --history-weight, --no-action-tokens"
+            "--agents, --seeds, --algorithms, --bc-weight, --steps, --history-weight, --no-action-tokens, " \
+            "--shipped-sources"
         raise UsageError(f"{', '.join(stage1_only)}: options of fig6/fig7 only; {args.figure} takes --quick, "
                          f"{takes}, --backend, --workers, --address")
     try:
         p = plan(args.figure, args.quick, args.agents, args.seeds, args.bc_weight, args.algorithms, args.steps,
-                 **_maigdt_options(args))
+                 **_stage2_options(args))
         check_backend(args.backend, args.workers, args.address)
         check_folder(out, p.folder_settings())
     except ValueError as e:
@@ -753,7 +763,7 @@ def _reproduce_stage2(args) -> int:
     _make_out(out)
     run_experiment(args.figure, out, args.quick, args.backend, args.workers, args.address, args.agents, args.seeds,
                    progress=not args.quiet, bc_weight=args.bc_weight, algorithms=args.algorithms, steps=args.steps,
-                   **_maigdt_options(args))
+                   **_stage2_options(args))
     print((out / f"{args.figure}.md").read_text())
     print(f"wrote {out / (args.figure + '.csv')}, {out / (args.figure + '.md')}, {out / (args.figure + '.png')}")
     return EXIT_OK
@@ -952,6 +962,10 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--no-action-tokens", action="store_true",
                    help="stage 2: MAIGDT without past actions in its history (fisher train maigdt "
                         "--no-action-tokens; not in the paper); named and shared like --history-weight")
+    r.add_argument("--shipped-sources", action="store_true",
+                   help="stage 2: record the expert datasets with the shipped MADAC policies (fisher/learn/pretrained) "
+                        "where their scenario and N ship one, instead of training those source runs; the others "
+                        "train as usual. Stamped on OUT")
     r.add_argument("--report", action="store_true",
                    help="only write NAME.csv/.md/.png from what is finished in OUT (runs, evaluations, datasets) of "
                         "an experiment folder, perhaps still being run by another process; trains nothing")

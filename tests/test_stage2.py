@@ -388,3 +388,41 @@ def test_a_title_names_maigdts_options_in_one_note():
     assert both.startswith(" (MAIGDT with the history term, W = 0.5 and without past actions in its history; "
                            "not in the paper) (quick profile")
     assert both.count("not in the paper") == 1
+
+
+def test_shipped_sources_record_the_expert_datasets_with_the_shipped_policies(tmp_path, capsys):
+    from fisher.experiments.stage2 import finished_dataset
+    from fisher.learn.pretrained import pretrained, pretrained_path
+    from fisher.learn.runfiles import file_digest
+    p = plan("datasets", quick=True, shipped_sources=True)
+    # Scenarios 1 and 4 ship a MADAC policy at N = 2: no MADAC run is planned, SAC+CTDE's still are.
+    assert {s.algorithm for s in p.sources} == {"sac-ctde"}
+    assert [s.name for s in plan("datasets", quick=True).sources if s.algorithm == "madac"]
+    assert p.folder_settings()["shipped_sources"] is True
+    assert "shipped_sources" not in plan("datasets", quick=True).folder_settings()  # old folders stay valid
+    with pytest.raises(ValueError, match="shipped_sources must be True or False"):
+        plan("datasets", quick=True, shipped_sources="yes")
+
+    out = tmp_path / "d"
+    run_experiment("datasets", out, quick=True, progress=False, algorithms=["madac"], shipped_sources=True)
+    assert not (out / "runs").exists() or not any((out / "runs").iterdir())  # nothing trained
+    for scenario in ("1", "4"):
+        d = next(d for d in p.datasets if (d.kind, d.scenario) == ("expert", scenario))
+        shipped = pretrained_path("madac", scenario, 2)
+        ds = finished_dataset(out, d, p)
+        assert ds is not None
+        assert ds.metadata["expert"] == f"madac:shipped:{shipped.name}@{file_digest(shipped)[:12]}"
+        # The recorded labels are that policy's own deterministic actions on the recorded observations.
+        policy, rec = pretrained("madac", scenario, 2), ds.episodes[0]
+        obs = rec.extras["observations"]
+        for k in (0, rec.n_steps // 2, rec.n_steps - 1):
+            np.testing.assert_allclose(rec.actions[k], policy.act(obs[k]), atol=1e-5)
+    # Another shipped file is another source: a plan without the option does not take these datasets as its own.
+    assert finished_dataset(out, p.datasets[0], plan("datasets", quick=True)) is None
+    table = (out / "datasets.md").read_text()
+    assert "`shipped madac_s1_n2.safetensors` | - |" in table and "shipped MADAC policies" in table
+    # The folder is stamped: continuing it without the option is refused before any work, as is a stage-1 figure.
+    assert main(["reproduce", "datasets", "--out", str(out), "--quick", "--algorithms", "madac"]) == 2
+    assert "shipped_sources" in capsys.readouterr().err
+    assert main(["reproduce", "fig6", "--out", str(tmp_path / "f6"), "--shipped-sources"]) == 2
+    assert "--shipped-sources: an option of the stage-2" in capsys.readouterr().err and not (tmp_path / "f6").exists()

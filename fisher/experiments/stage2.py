@@ -160,12 +160,35 @@ class Plan:
     # it share a folder's source runs and datasets.
     history_weight: float = 0.0
     action_tokens: bool = True  # MAIGDT's, named like history_weight
+    # The expert datasets' MADAC from the shipped policies where (scenario, N) ships one (not trained).
+    shipped_sources: bool = False
 
     def folder_settings(self) -> dict:
         """The experiment folder's stamp (:mod:`fisher.experiments.folder`)."""
         steps = None if self.steps == offline_steps(self.quick) else self.steps  # the default is not stamped
-        return folder_settings(self.quick, source_episodes(self.quick), bc_weight=self.bc_weight,
-                               offline_steps=steps)
+        settings = folder_settings(self.quick, source_episodes(self.quick), bc_weight=self.bc_weight,
+                                   offline_steps=steps)
+        if self.shipped_sources:  # stamped only when set, so that folders made before it stay valid
+            settings["shipped_sources"] = True
+        return settings
+
+    def shipped(self, d: DataSpec) -> Path | None:
+        """The shipped MADAC policy file that is ``d``'s source, or None where a source run makes it."""
+        return shipped_source(d, self.shipped_sources)
+
+    def source_dir(self, out: Path, d: DataSpec) -> Path:
+        """Where ``d``'s source policy lies: the shipped file, or its run folder in OUT/runs."""
+        return self.shipped(d) or out / "runs" / _source(d, self.quick, self.bc_weight).name
+
+    def expert_label(self, d: DataSpec) -> str:
+        """The ``expert`` recorded in ``d``'s dataset: ``madac:RUN`` for a source run, or
+        ``madac:shipped:FILE@DIGEST`` for a shipped policy (another file's content is another source)."""
+        shipped = self.shipped(d)
+        if shipped is not None:
+            from fisher.learn.runfiles import file_digest
+            return f"{DATASET_SOURCES[d.kind]}:shipped:{shipped.name}@{file_digest(shipped)[:12]}"
+        source = _source(d, self.quick, self.bc_weight)
+        return f"{source.algorithm}:{source.name}"
 
 
 def offline_steps(quick: bool, steps: int | None = None) -> int:
@@ -178,13 +201,12 @@ def dataset_episodes(quick: bool) -> int:
     return 1 if quick else 20
 
 
-def finished_dataset(out: Path, d: DataSpec, quick: bool, bc_weight: float):
-    """``d``'s dataset in OUT/datasets where it holds all its episodes from its source run, else None
+def finished_dataset(out: Path, d: DataSpec, p: Plan):
+    """``d``'s dataset in OUT/datasets where it holds all its episodes from its source, else None
     (a recording in progress or cut short: :func:`collect_one` rewrites the file after every episode)."""
     from fisher.data.dataset import complete_dataset
-    source = _source(d, quick, bc_weight)
     return complete_dataset(out / "datasets" / f"{d.name}.npz", **_dataset_identity(
-        d, dataset_episodes(quick), f"{source.algorithm}:{source.name}"))
+        d, dataset_episodes(p.quick), p.expert_label(d)))
 
 
 def _dataset_identity(d: DataSpec, episodes: int, expert: str) -> dict:
@@ -202,6 +224,17 @@ def _source(d: DataSpec, quick: bool, bc_weight: float = 0.0) -> RunSpec:
     algorithm = DATASET_SOURCES[d.kind]
     return RunSpec("stage2", algorithm, d.scenario, d.n_agents, 0, full_demos(quick), quick,
                    source_episodes(quick), bc_weight=bc_weight if algorithm == "madac" else 0.0)
+
+
+def shipped_source(d: DataSpec, shipped_sources: bool) -> Path | None:
+    """With ``shipped_sources``, the shipped MADAC policy of ``d``'s scenario and N
+    (:func:`fisher.learn.pretrained.pretrained_path`) where ``d`` is an expert dataset and one ships;
+    else None (a source run trains it)."""
+    if not shipped_sources or DATASET_SOURCES[d.kind] != "madac":
+        return None
+    from fisher.learn.pretrained import pretrained_path
+    path = pretrained_path("madac", d.scenario, d.n_agents)
+    return path if path.is_file() else None
 
 
 def _grid(experiment: str, quick: bool, agents, seeds):
@@ -234,13 +267,16 @@ def _train_scenarios(quick: bool) -> tuple[str, ...]:
 
 
 def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weight: float = 0.0,
-         algorithms=None, steps: int | None = None, history_weight: float = 0.0, action_tokens: bool = True) -> Plan:
+         algorithms=None, steps: int | None = None, history_weight: float = 0.0, action_tokens: bool = True,
+         shipped_sources: bool = False) -> Plan:
     """The tasks of ``experiment``; ``agents``/``seeds`` restrict its grid of N and training seeds,
     ``algorithms`` its learners (a subset of ``LEARNERS[experiment]``; the experts' rows stay);
     ``bc_weight``: the BC term of the MADAC source runs (not in the paper; 0: the paper's MADAC);
     ``steps``: gradient steps of the offline runs (default 20000; quick: 40); ``history_weight``:
     MAIGDT's history term (not in the paper; 0: the paper's loss); ``action_tokens``: MAIGDT's past
-    actions in its history (True: the paper's)."""
+    actions in its history (True: the paper's); ``shipped_sources``: the expert datasets' MADAC policy
+    from the shipped file of its scenario and N where one ships (``fisher/learn/pretrained``), so
+    that stage 2 needs no stage-1 training there; the other sources train as usual."""
     if experiment not in STAGE2:
         raise ValueError(f"experiment must be one of {STAGE2}, got {experiment!r}")
     if steps is not None and (isinstance(steps, bool) or not isinstance(steps, int) or not 1 <= steps <= 10 ** 8):
@@ -252,6 +288,8 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
         raise ValueError(f"action_tokens must be True or False (False: not for datasets, which trains no MAIGDT), "
                          f"got {action_tokens!r}")
     na = action_tokens
+    if not isinstance(shipped_sources, bool):
+        raise ValueError(f"shipped_sources must be True or False, got {shipped_sources!r}")
     if experiment == "datasets" and seeds is not None:
         raise ValueError(f"seeds (--seeds): datasets takes none, its source runs are seed 0; got {seeds!r}")
     ns, ss = _grid(experiment, quick, agents, seeds)
@@ -313,24 +351,26 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
                     evals.append(EvalSpec("FISHER", f"offline:{o.name}", g, n, seed=s, demo="choice",
                                           episodes=episodes))
     datasets = list(dict.fromkeys(datasets + [d for o in offline for d in o.data]))
-    sources = list({r.name: r for r in [_source(d, quick, bc_weight) for d in datasets] + sources}.values())
+    trained = [_source(d, quick, bc_weight) for d in datasets if shipped_source(d, shipped_sources) is None]
+    sources = list({r.name: r for r in trained + sources}.values())
     return Plan(experiment, quick, tuple(sources), tuple(datasets), tuple(offline), tuple(evals), bc_weight,
-                offline_steps(quick, steps), hw, na)
+                offline_steps(quick, steps), hw, na, shipped_sources)
 
 
 # --------------------------------------------------------------------------------------------------
 # The tasks (module-level functions: the backends pickle them by name).
 
 
-def collect_one(source_dir: str, algorithm: str, data_doc: dict, path: str, episodes: int) -> str:
-    """Record ``episodes`` deterministic episodes of a trained source policy as a dataset (skipped
-    when ``path`` already holds them all)."""
+def collect_one(source: str, expert: str, data_doc: dict, path: str, episodes: int) -> str:
+    """Record ``episodes`` deterministic episodes of a trained source policy (a run folder or a
+    policy file) as a dataset whose ``expert`` is ``expert`` (skipped when ``path`` already holds
+    them all)."""
     from fisher.data.dataset import holds_episodes, record_dataset
     from fisher.learn.policy import load_policy
     from fisher.sim.env import make_env
     d = DataSpec(**data_doc)
     p = Path(path)
-    which = _dataset_identity(d, episodes, f"{algorithm}:{Path(source_dir).name}")
+    which = _dataset_identity(d, episodes, expert)
     seeds, expert = which["seeds"], which["expert"]
     from fisher.experiments.locks import task_lock
     with task_lock(p):
@@ -338,7 +378,7 @@ def collect_one(source_dir: str, algorithm: str, data_doc: dict, path: str, epis
             return path
         from fisher.policies import one_inference_thread
         env = make_env(d.scenario, d.n_agents, sim="sim2", randomize=True)
-        policy = load_policy(source_dir, name=f"{algorithm}:{source_dir}")
+        policy = load_policy(source, name=f"{expert.split(':')[0]}:{source}")
         one_inference_thread()
         record_dataset(env, policy, seeds, scenario=d.scenario, expert=expert, randomize=True, path=p,
                        progress=False)
@@ -478,14 +518,16 @@ def _phase(fn, tasks, backend, workers, address, desc, progress):
 def run_experiment(experiment: str, out, quick: bool = False, backend: str = "local", workers: int = 1,
                    address: str | None = None, agents=None, seeds=None, progress: bool = True,
                    bc_weight: float = 0.0, algorithms=None, steps: int | None = None,
-                   history_weight: float = 0.0, action_tokens: bool = True) -> dict:
+                   history_weight: float = 0.0, action_tokens: bool = True, shipped_sources: bool = False) -> dict:
     """Run (or continue) a stage-2 experiment in folder ``out``; writes NAME.csv, NAME.md and NAME.png.
     ``bc_weight``: the BC term of the MADAC runs that make the expert datasets (not in the paper);
     ``steps``: gradient steps of the offline runs (default 20000; quick: 40); ``history_weight``:
     MAIGDT's history term (not in the paper; its runs are named for it and share the folder);
-    ``action_tokens`` False: MAIGDT without past actions (not in the paper; named and shared alike).
+    ``action_tokens`` False: MAIGDT without past actions (not in the paper; named and shared alike);
+    ``shipped_sources``: the expert datasets from the shipped MADAC policies where they exist.
     Returns {"offline": {run name: log rows}, "evals": {eval name: doc}, "plan": Plan}."""
-    p = plan(experiment, quick, agents, seeds, bc_weight, algorithms, steps, history_weight, action_tokens)
+    p = plan(experiment, quick, agents, seeds, bc_weight, algorithms, steps, history_weight, action_tokens,
+             shipped_sources)
     check_backend(backend, workers, address)
     out = Path(out).resolve()  # the paths stored in run configs do not depend on how OUT was typed
     out.mkdir(exist_ok=True)
@@ -507,8 +549,8 @@ def run_experiment(experiment: str, out, quick: bool = False, backend: str = "lo
         source_tasks.append((dataclasses.asdict(s), str(out / "runs" / s.name), demos, _reference(out, s)))
     _phase(run_one, source_tasks, backend, workers, address, "source runs", progress)
     episodes = dataset_episodes(quick)
-    data_tasks = [(str(out / "runs" / _source(d, quick, bc_weight).name), DATASET_SOURCES[d.kind],
-                   dataclasses.asdict(d), str(out / "datasets" / f"{d.name}.npz"), episodes) for d in p.datasets]
+    data_tasks = [(str(p.source_dir(out, d)), p.expert_label(d), dataclasses.asdict(d),
+                   str(out / "datasets" / f"{d.name}.npz"), episodes) for d in p.datasets]
     _phase(collect_one, data_tasks, backend, workers, address, "datasets", progress)
     offline_tasks = []
     for o in p.offline:
@@ -524,24 +566,24 @@ def run_experiment(experiment: str, out, quick: bool = False, backend: str = "lo
               "evals": {e.name: doc for e, doc in zip(p.evals, docs)}}
     from fisher.experiments import stage2_outputs
     full = plan(experiment, quick, bc_weight=bc_weight, steps=steps, history_weight=history_weight,
-                action_tokens=action_tokens)
+                action_tokens=action_tokens, shipped_sources=shipped_sources)
     stage2_outputs.write(experiment, out, completed(out, full, result), quick)
     return result
 
 
 def report_experiment(experiment: str, out, quick: bool = False, bc_weight: float = 0.0,
                       steps: int | None = None, history_weight: float = 0.0,
-                      action_tokens: bool = True) -> dict | None:
+                      action_tokens: bool = True, shipped_sources: bool = False) -> dict | None:
     """Write NAME.csv, NAME.md and NAME.png from the tasks of ``experiment`` done in ``out`` and return
     what they show (as :func:`completed`); trains and evaluates nothing, and writes nothing (None)
     where nothing the outputs show is done yet."""
     full = plan(experiment, quick, bc_weight=bc_weight, steps=steps, history_weight=history_weight,
-                action_tokens=action_tokens)
+                action_tokens=action_tokens, shipped_sources=shipped_sources)
     out = Path(out).resolve()
     shown = completed(out, full, {"offline": {}, "evals": {}})
     p = shown["plan"]
     done = {"fig8": bool(p.offline), "fig9": any(e.label == "FISHER" for e in p.evals),
-            "datasets": any(finished_dataset(out, d, quick, bc_weight) is not None for d in p.datasets)
+            "datasets": any(finished_dataset(out, d, p) is not None for d in p.datasets)
             }.get(experiment, bool(p.evals))  # what each writer needs at least
     if not done:
         return None

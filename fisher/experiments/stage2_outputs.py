@@ -122,6 +122,8 @@ def _note(quick: bool, p=None) -> str:
     if p is not None and not p.action_tokens:
         options.append("without past actions in its history")
     note = f" (MAIGDT {' and '.join(options)}; not in the paper)" if options else ""
+    if p is not None and p.shipped_sources:
+        note += " (expert datasets from the shipped MADAC policies where they exist)"
     return note + (" (quick profile: tiny networks and budgets, a smoke test, not a result)" if quick else "")
 
 
@@ -280,6 +282,11 @@ def _table3(out: Path, result: dict, quick: bool) -> None:
     _trajectory_figure(panels, out / "table3.png", f"table3: first evaluation episode (layouts vary){_note(quick, p)}")
 
 
+def _final(value: float) -> str:
+    """A source's last training evaluation, or "-" for a shipped policy (its figures: its README)."""
+    return "-" if math.isnan(value) else f"{value:.2f}"
+
+
 DATASET_KEYS = ("min_distance_mean", "consistency_mean", "danger_time_s")
 
 
@@ -293,16 +300,20 @@ def _datasets(out: Path, result: dict, quick: bool) -> None:
     p = result["plan"]
     rows = []
     for d in p.datasets:
-        ds = finished_dataset(out, d, quick, p.bc_weight)
+        ds = finished_dataset(out, d, p)
         if ds is None:  # not (fully) collected yet
             continue
         path = out / "datasets" / f"{d.name}.npz"
         episodes = ds.episodes
         per_episode = [metrics(rec) for rec in episodes]
-        spec = _source(d, quick, p.bc_weight)
-        log = finished_rows(out / "runs" / spec.name, *_configs(spec))
+        shipped = p.shipped(d)
+        if shipped is None:
+            spec = _source(d, quick, p.bc_weight)
+            source, log = spec.name, finished_rows(out / "runs" / spec.name, *_configs(spec))
+        else:  # its training figures are in the shipped policies' README
+            source, log = f"shipped {shipped.name}", None
         row = dict(experiment="datasets", kind=d.kind, scenario=d.scenario, n_agents=d.n_agents, file=path.name,
-                   source=spec.name, source_final_normalised_reward=log[-1]["normalised_reward"] if log else math.nan,
+                   source=source, source_final_normalised_reward=log[-1]["normalised_reward"] if log else math.nan,
                    episodes=len(episodes), full=sum(r.termination_reason == "time_limit" for r in episodes),
                    steps=sum(r.n_steps for r in episodes))
         for key in DATASET_KEYS:
@@ -316,7 +327,7 @@ def _datasets(out: Path, result: dict, quick: bool) -> None:
     table = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in sorted(rows, key=lambda r: (r["n_agents"], r["kind"], r["scenario"])):
         table.append(f"| {r['n_agents']} | {r['kind']} | {r['scenario']} | `{r['source']}` | "
-                     f"{r['source_final_normalised_reward']:.2f} | {r['full']}/{r['episodes']} | {r['steps']} | "
+                     f"{_final(r['source_final_normalised_reward'])} | {r['full']}/{r['episodes']} | {r['steps']} | "
                      + " | ".join(_fmt(r[k], r[k + '_sd']) for k in DATASET_KEYS) + " |")
     _write_text(out / "datasets.md", f"# Stage 2's datasets{_note(quick, p)}\n\n" + "\n".join(table)
                 + "\n\nEach dataset: episodes of its source policy with deterministic actions on randomised layouts "
