@@ -22,16 +22,16 @@ def build(policy: str, demo: str | None):
     path = Path(policy)
     file = path / "policy.safetensors" if path.is_dir() else path
     if file.is_file():
-        from fisher.learn.checkpoint import load_checkpoint
-        _, meta = load_checkpoint(file, "policy")
-        if meta.get("algorithm") == "maigdt":
+        from fisher.learn.policy import policy_algorithm
+        algorithm = policy_algorithm(file)
+        if algorithm == "maigdt":
             from fisher.learn.maigdt import MAIGDTPolicy, load_maigdt, load_maigdt_policy
             if demo is None:
                 return load_maigdt_policy(file, name="maigdt")
             from fisher.data.dataset import load_dataset
             model, _ = load_maigdt(file)
             return MAIGDTPolicy(model, load_dataset(demo).episodes[0], name="maigdt")
-        return make_policy(f"{meta['algorithm']}:{file}")
+        return make_policy(f"{algorithm}:{file}")
     return make_policy(policy)
 
 
