@@ -738,13 +738,13 @@ def _report(args) -> int:
 def _reproduce_stage2(args) -> int:
     from fisher.experiments.backends import check_backend
     from fisher.experiments.folder import check_folder
-    from fisher.experiments.stage2 import plan, run_experiment
+    from fisher.experiments.stage2 import check_dataset_sources, in_folder, plan, run_experiment
 
     out = _check_out(args.out)
     stage1_only = [opt for opt, v in (("--episodes", args.episodes), ("--bc-steps", args.bc_steps or None))
                    if v is not None]
     if stage1_only:
-        takes = "--agents, --algorithms, --bc-weight" if args.figure == "datasets" else \
+        takes = "--agents, --algorithms, --bc-weight, --shipped-sources" if args.figure == "datasets" else \
             "--agents, --seeds, --algorithms, --bc-weight, --steps, --history-weight, --no-action-tokens, " \
             "--shipped-sources"
         raise UsageError(f"{', '.join(stage1_only)}: options of fig6/fig7 only; {args.figure} takes --quick, "
@@ -754,6 +754,8 @@ def _reproduce_stage2(args) -> int:
                  **_stage2_options(args))
         check_backend(args.backend, args.workers, args.address)
         check_folder(out, p.folder_settings())
+        p = in_folder(p, out.resolve())
+        check_dataset_sources(p, out.resolve())
     except ValueError as e:
         raise UsageError(f"{e}") from None
     print(f"{args.figure}: {len(p.sources)} source runs, {len(p.datasets)} datasets, {len(p.offline)} offline runs, "
@@ -965,7 +967,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--shipped-sources", action="store_true",
                    help="stage 2: record the expert datasets with the shipped MADAC policies (fisher/learn/pretrained) "
                         "where their scenario and N ship one, instead of training those source runs; the others "
-                        "train as usual. Stamped on OUT")
+                        "train as usual (the shipped ones are BC-term runs: give --bc-weight 0.4 for the same "
+                        "recipe). Stamped on OUT")
     r.add_argument("--report", action="store_true",
                    help="only write NAME.csv/.md/.png from what is finished in OUT (runs, evaluations, datasets) of "
                         "an experiment folder, perhaps still being run by another process; trains nothing")

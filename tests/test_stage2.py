@@ -391,7 +391,7 @@ def test_a_title_names_maigdts_options_in_one_note():
 
 
 def test_shipped_sources_record_the_expert_datasets_with_the_shipped_policies(tmp_path, capsys):
-    from fisher.experiments.stage2 import finished_dataset
+    from fisher.experiments.stage2 import _source, check_dataset_sources, finished_dataset, in_folder
     from fisher.learn.pretrained import pretrained, pretrained_path
     from fisher.learn.runfiles import file_digest
     p = plan("datasets", quick=True, shipped_sources=True)
@@ -417,12 +417,51 @@ def test_shipped_sources_record_the_expert_datasets_with_the_shipped_policies(tm
         obs = rec.extras["observations"]
         for k in (0, rec.n_steps // 2, rec.n_steps - 1):
             np.testing.assert_allclose(rec.actions[k], policy.act(obs[k]), atol=1e-5)
-    # Another shipped file is another source: a plan without the option does not take these datasets as its own.
+    # Another source is another dataset: a plan without the option does not take these as its own, and a
+    # folder whose files came from another source than the plan's is refused before any work.
     assert finished_dataset(out, p.datasets[0], plan("datasets", quick=True)) is None
+    with pytest.raises(ValueError, match="holds datasets of other sources"):
+        check_dataset_sources(plan("datasets", quick=True), out)
     table = (out / "datasets.md").read_text()
-    assert "`shipped madac_s1_n2.safetensors` | - |" in table and "shipped MADAC policies" in table
+    digest = file_digest(pretrained_path("madac", "1", 2))[:12]
+    assert f"`shipped madac_s1_n2.safetensors@{digest}` | - |" in table and "shipped MADAC policies" in table
+    # From the command line: continuing the finished folder trains and records nothing; --report rewrites it.
+    before = {f: f.stat().st_mtime_ns for f in (out / "datasets").glob("*.npz")}
+    assert main(["reproduce", "datasets", "--out", str(out), "--quick", "--algorithms", "madac", "--shipped-sources",
+                 "--quiet"]) == 0
+    assert {f: f.stat().st_mtime_ns for f in (out / "datasets").glob("*.npz")} == before
+    (out / "datasets.md").unlink()
+    assert main(["reproduce", "datasets", "--out", str(out), "--quick", "--report", "--shipped-sources"]) == 0
+    assert "shipped madac_s4_n2.safetensors@" in (out / "datasets.md").read_text()
     # The folder is stamped: continuing it without the option is refused before any work, as is a stage-1 figure.
     assert main(["reproduce", "datasets", "--out", str(out), "--quick", "--algorithms", "madac"]) == 2
     assert "shipped_sources" in capsys.readouterr().err
     assert main(["reproduce", "fig6", "--out", str(tmp_path / "f6"), "--shipped-sources"]) == 2
     assert "--shipped-sources: an option of the stage-2" in capsys.readouterr().err and not (tmp_path / "f6").exists()
+    # A source run the folder already holds stays its dataset's source (a policy shipped since changes nothing).
+    run = out / "runs" / _source(p.datasets[1], True, 0.0).name
+    run.mkdir(parents=True)
+    (run / "checkpoint.safetensors").touch()
+    q = in_folder(p, out)
+    assert q.own_sources == (p.datasets[1].name,) and q.shipped(p.datasets[1]) is None
+    assert run.name in {s.name for s in q.sources} and q.shipped(p.datasets[0]) is not None
+
+
+def test_shipped_sources_train_what_does_not_ship_and_refuse_an_experiment_with_none():
+    p = plan("datasets", agents=[4], shipped_sources=True, algorithms=["madac"])
+    shipped = {d.scenario for d in p.datasets if p.shipped(d)}
+    assert shipped and {s.scenario for s in p.sources} == {d.scenario for d in p.datasets} - shipped
+    with pytest.raises(ValueError, match="no expert dataset of fig9 has a shipped MADAC policy"):
+        plan("fig9", shipped_sources=True)
+
+
+def test_a_shipped_source_task_loads_only_the_file_its_digest_names(tmp_path):
+    from fisher.experiments.stage2 import DataSpec, collect_one
+    doc = {"kind": "expert", "scenario": "1", "n_agents": 2}
+    with pytest.raises(ValueError, match="not the shipped file"):
+        collect_one("shipped:madac_s1_n2.safetensors", "madac", "madac:shipped:madac_s1_n2.safetensors@000000000000",
+                    doc, str(tmp_path / "d.npz"), 1)
+    with pytest.raises(ValueError, match="missing or not the shipped file"):
+        collect_one("shipped:madac_s9_n2.safetensors", "madac", "madac:shipped:madac_s9_n2.safetensors@0",
+                    doc, str(tmp_path / "d.npz"), 1)
+    assert not (tmp_path / "d.npz").exists() and DataSpec(**doc).name == "expert_s1_n2"

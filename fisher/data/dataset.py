@@ -288,6 +288,22 @@ def holds_episodes(path, episodes: int, *, seeds=None, scenario: str | None = No
                             expert=expert) is not None
 
 
+def dataset_expert(path) -> str | None:
+    """The ``expert`` a dataset file was recorded with (only its metadata is read), or None where
+    there is no file.  ValueError if the file has no readable metadata."""
+    path = Path(path)
+    if not path.is_file():
+        return None
+    try:
+        with np.load(path, allow_pickle=False) as raw:
+            meta = json.loads(str(raw["metadata"][()]))
+    except (OSError, KeyError, ValueError) as e:
+        raise ValueError(f"{path}: not a dataset file with readable metadata ({e})") from None
+    if not isinstance(meta, dict) or not isinstance(meta.get("expert"), str):
+        raise ValueError(f"{path}: metadata without an 'expert' string")
+    return meta["expert"]
+
+
 def complete_dataset(path, episodes: int, *, seeds=None, scenario: str | None = None, n_agents: int | None = None,
                      expert: str | None = None) -> "Dataset | None":
     """The dataset in ``path`` where it is one :func:`holds_episodes` keeps, else None (read once)."""

@@ -26,8 +26,9 @@ interrupted experiment continues where it stopped, and experiments sharing an
 ``OUT`` folder share their runs (table3 reuses table2's FISHER models):
 
 1. source runs (``OUT/runs/``, ordinary ``fisher train`` folders): MADAC on the
-   APF demonstrations (the expert datasets' policy), SAC+CTDE on the
-   cooperative reward (the sub-optimal datasets' policy), table2's SAC+CTDE
+   APF demonstrations (the expert datasets' policy; with ``shipped_sources``,
+   the shipped MADAC policy of the scenario and N where one ships), SAC+CTDE on
+   the cooperative reward (the sub-optimal datasets' policy), table2's SAC+CTDE
    baselines, all through :func:`fisher.experiments.reproduce.run_one`;
 2. datasets (``OUT/datasets/KIND_sS_nN.npz``, the ``fisher collect`` format):
    episodes of a source policy with deterministic actions (the actor's mean)
@@ -160,8 +161,10 @@ class Plan:
     # it share a folder's source runs and datasets.
     history_weight: float = 0.0
     action_tokens: bool = True  # MAIGDT's, named like history_weight
-    # The expert datasets' MADAC from the shipped policies where (scenario, N) ships one (not trained).
+    # The expert datasets' MADAC from the shipped policies where (scenario, N) ships one (not trained)...
     shipped_sources: bool = False
+    # ... except these datasets (names), whose source run the folder already holds (:func:`in_folder`).
+    own_sources: tuple[str, ...] = ()
 
     def folder_settings(self) -> dict:
         """The experiment folder's stamp (:mod:`fisher.experiments.folder`)."""
@@ -174,11 +177,13 @@ class Plan:
 
     def shipped(self, d: DataSpec) -> Path | None:
         """The shipped MADAC policy file that is ``d``'s source, or None where a source run makes it."""
-        return shipped_source(d, self.shipped_sources)
+        return None if d.name in self.own_sources else shipped_source(d, self.shipped_sources)
 
-    def source_dir(self, out: Path, d: DataSpec) -> Path:
-        """Where ``d``'s source policy lies: the shipped file, or its run folder in OUT/runs."""
-        return self.shipped(d) or out / "runs" / _source(d, self.quick, self.bc_weight).name
+    def source_task(self, out: Path, d: DataSpec) -> str:
+        """What :func:`collect_one` loads ``d``'s source from: ``shipped:FILE`` (resolved where the
+        task runs, so a Ray node reads its own installed copy) or the source run's folder in OUT/runs."""
+        shipped = self.shipped(d)
+        return f"shipped:{shipped.name}" if shipped else str(out / "runs" / _source(d, self.quick, self.bc_weight).name)
 
     def expert_label(self, d: DataSpec) -> str:
         """The ``expert`` recorded in ``d``'s dataset: ``madac:RUN`` for a source run, or
@@ -224,6 +229,34 @@ def _source(d: DataSpec, quick: bool, bc_weight: float = 0.0) -> RunSpec:
     algorithm = DATASET_SOURCES[d.kind]
     return RunSpec("stage2", algorithm, d.scenario, d.n_agents, 0, full_demos(quick), quick,
                    source_episodes(quick), bc_weight=bc_weight if algorithm == "madac" else 0.0)
+
+
+def in_folder(p: Plan, out: Path) -> Plan:
+    """``p`` in folder ``out``: a dataset whose source run the folder already holds keeps that run as
+    its source, even where a policy for it has been shipped since (the folder's data stay the same)."""
+    if not p.shipped_sources:
+        return p
+    own = tuple(d.name for d in p.datasets if shipped_source(d, True) is not None
+                and (out / "runs" / _source(d, p.quick, p.bc_weight).name / "checkpoint.safetensors").is_file())
+    if not own:
+        return p
+    runs = [_source(d, p.quick, p.bc_weight) for d in p.datasets if d.name in own]
+    return dataclasses.replace(p, own_sources=own, sources=tuple({r.name: r for r in list(p.sources) + runs}.values()))
+
+
+def check_dataset_sources(p: Plan, out: Path) -> None:
+    """ValueError, before any work, if a dataset file in OUT/datasets was recorded from another
+    source than ``p`` gives it (a shipped policy that changed or was shipped after the folder recorded
+    it): it would be recorded again under runs trained on the old one."""
+    from fisher.data.dataset import dataset_expert
+    wrong = []
+    for d in p.datasets:
+        had = dataset_expert(out / "datasets" / f"{d.name}.npz")
+        if had is not None and had != p.expert_label(d):
+            wrong.append(f"{d.name}: recorded from {had!r}, now {p.expert_label(d)!r}")
+    if wrong:
+        raise ValueError(f"--out {str(out)!r} holds datasets of other sources ({'; '.join(wrong[:4])}"
+                         f"{'; ...' if len(wrong) > 4 else ''}); give the experiment another folder")
 
 
 def shipped_source(d: DataSpec, shipped_sources: bool) -> Path | None:
@@ -290,6 +323,11 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
     na = action_tokens
     if not isinstance(shipped_sources, bool):
         raise ValueError(f"shipped_sources must be True or False, got {shipped_sources!r}")
+    if shipped_sources and not any(shipped_source(d, True) for d in plan(experiment, quick).datasets):
+        from fisher.learn.pretrained import available_pretrained
+        have = ", ".join(f"scenario {s} N = {n}" for a, s, n in available_pretrained() if a == "madac")
+        raise ValueError(f"shipped_sources: no expert dataset of {experiment} has a shipped MADAC policy (shipped: "
+                         f"{have})")
     if experiment == "datasets" and seeds is not None:
         raise ValueError(f"seeds (--seeds): datasets takes none, its source runs are seed 0; got {seeds!r}")
     ns, ss = _grid(experiment, quick, agents, seeds)
@@ -361,26 +399,32 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
 # The tasks (module-level functions: the backends pickle them by name).
 
 
-def collect_one(source: str, expert: str, data_doc: dict, path: str, episodes: int) -> str:
-    """Record ``episodes`` deterministic episodes of a trained source policy (a run folder or a
-    policy file) as a dataset whose ``expert`` is ``expert`` (skipped when ``path`` already holds
-    them all)."""
+def collect_one(source: str, algorithm: str, expert: str, data_doc: dict, path: str, episodes: int) -> str:
+    """Record ``episodes`` deterministic episodes of a trained ``algorithm`` source policy (a run
+    folder, or ``shipped:FILE`` of the installed package, whose digest must be the one in ``expert``)
+    as a dataset whose ``expert`` is ``expert`` (skipped when ``path`` already holds them all)."""
     from fisher.data.dataset import holds_episodes, record_dataset
     from fisher.learn.policy import load_policy
     from fisher.sim.env import make_env
     d = DataSpec(**data_doc)
     p = Path(path)
     which = _dataset_identity(d, episodes, expert)
-    seeds, expert = which["seeds"], which["expert"]
     from fisher.experiments.locks import task_lock
     with task_lock(p):
         if holds_episodes(p, **which):
             return path
         from fisher.policies import one_inference_thread
         env = make_env(d.scenario, d.n_agents, sim="sim2", randomize=True)
-        policy = load_policy(source, name=f"{expert.split(':')[0]}:{source}")
+        if source.startswith("shipped:"):
+            from fisher.learn.pretrained import pretrained_folder
+            from fisher.learn.runfiles import file_digest
+            file = pretrained_folder() / source.removeprefix("shipped:")
+            if not file.is_file() or not expert.endswith("@" + file_digest(file)[:12]):
+                raise ValueError(f"{file}: missing or not the shipped file of {expert!r} (another fisher version?)")
+            source = str(file)
+        policy = load_policy(source, name=f"{algorithm}:{source}")
         one_inference_thread()
-        record_dataset(env, policy, seeds, scenario=d.scenario, expert=expert, randomize=True, path=p,
+        record_dataset(env, policy, which["seeds"], scenario=d.scenario, expert=expert, randomize=True, path=p,
                        progress=False)
     return path
 
@@ -530,6 +574,8 @@ def run_experiment(experiment: str, out, quick: bool = False, backend: str = "lo
              shipped_sources)
     check_backend(backend, workers, address)
     out = Path(out).resolve()  # the paths stored in run configs do not depend on how OUT was typed
+    p = in_folder(p, out)
+    check_dataset_sources(p, out)
     out.mkdir(exist_ok=True)
     stamp_folder(out, p.folder_settings())
     for sub in ("runs", "datasets", "evals"):
@@ -549,7 +595,7 @@ def run_experiment(experiment: str, out, quick: bool = False, backend: str = "lo
         source_tasks.append((dataclasses.asdict(s), str(out / "runs" / s.name), demos, _reference(out, s)))
     _phase(run_one, source_tasks, backend, workers, address, "source runs", progress)
     episodes = dataset_episodes(quick)
-    data_tasks = [(str(p.source_dir(out, d)), p.expert_label(d), dataclasses.asdict(d),
+    data_tasks = [(p.source_task(out, d), DATASET_SOURCES[d.kind], p.expert_label(d), dataclasses.asdict(d),
                    str(out / "datasets" / f"{d.name}.npz"), episodes) for d in p.datasets]
     _phase(collect_one, data_tasks, backend, workers, address, "datasets", progress)
     offline_tasks = []
@@ -565,8 +611,8 @@ def run_experiment(experiment: str, out, quick: bool = False, backend: str = "lo
     result = {"plan": p, "offline": {o.name: rows for o, rows in zip(p.offline, logs)},
               "evals": {e.name: doc for e, doc in zip(p.evals, docs)}}
     from fisher.experiments import stage2_outputs
-    full = plan(experiment, quick, bc_weight=bc_weight, steps=steps, history_weight=history_weight,
-                action_tokens=action_tokens, shipped_sources=shipped_sources)
+    full = in_folder(plan(experiment, quick, bc_weight=bc_weight, steps=steps, history_weight=history_weight,
+                          action_tokens=action_tokens, shipped_sources=shipped_sources), out)
     stage2_outputs.write(experiment, out, completed(out, full, result), quick)
     return result
 
@@ -577,9 +623,9 @@ def report_experiment(experiment: str, out, quick: bool = False, bc_weight: floa
     """Write NAME.csv, NAME.md and NAME.png from the tasks of ``experiment`` done in ``out`` and return
     what they show (as :func:`completed`); trains and evaluates nothing, and writes nothing (None)
     where nothing the outputs show is done yet."""
-    full = plan(experiment, quick, bc_weight=bc_weight, steps=steps, history_weight=history_weight,
-                action_tokens=action_tokens, shipped_sources=shipped_sources)
     out = Path(out).resolve()
+    full = in_folder(plan(experiment, quick, bc_weight=bc_weight, steps=steps, history_weight=history_weight,
+                          action_tokens=action_tokens, shipped_sources=shipped_sources), out)
     shown = completed(out, full, {"offline": {}, "evals": {}})
     p = shown["plan"]
     done = {"fig8": bool(p.offline), "fig9": any(e.label == "FISHER" for e in p.evals),

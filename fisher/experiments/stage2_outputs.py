@@ -283,7 +283,8 @@ def _table3(out: Path, result: dict, quick: bool) -> None:
 
 
 def _final(value: float) -> str:
-    """A source's last training evaluation, or "-" for a shipped policy (its figures: its README)."""
+    """A source's last training evaluation, or "-" where there is none to show: a shipped policy
+    (its figures are in its README) or a source run whose log is not the finished run's."""
     return "-" if math.isnan(value) else f"{value:.2f}"
 
 
@@ -311,7 +312,7 @@ def _datasets(out: Path, result: dict, quick: bool) -> None:
             spec = _source(d, quick, p.bc_weight)
             source, log = spec.name, finished_rows(out / "runs" / spec.name, *_configs(spec))
         else:  # its training figures are in the shipped policies' README
-            source, log = f"shipped {shipped.name}", None
+            source, log = "shipped " + p.expert_label(d).split(":shipped:")[1], None
         row = dict(experiment="datasets", kind=d.kind, scenario=d.scenario, n_agents=d.n_agents, file=path.name,
                    source=source, source_final_normalised_reward=log[-1]["normalised_reward"] if log else math.nan,
                    episodes=len(episodes), full=sum(r.termination_reason == "time_limit" for r in episodes),

@@ -13,18 +13,19 @@ from pathlib import Path
 from fisher.learn.policy import LearnedPolicy, load_policy
 
 
-def _folder() -> Path:
+def pretrained_folder() -> Path:
+    """The folder of the shipped policy files in the installed package."""
     return Path(str(resources.files("fisher.learn") / "pretrained"))
 
 
 def pretrained_path(algorithm: str, scenario: str, n_agents: int) -> Path:
-    return _folder() / f"{algorithm}_s{scenario}_n{int(n_agents)}.safetensors"
+    return pretrained_folder() / f"{algorithm}_s{scenario}_n{int(n_agents)}.safetensors"
 
 
 def available_pretrained() -> list[tuple[str, str, int]]:
     """(algorithm, scenario, N) of every shipped policy."""
     out = []
-    for f in sorted(_folder().glob("*_s*_n*.safetensors")):
+    for f in sorted(pretrained_folder().glob("*_s*_n*.safetensors")):
         algorithm, rest = f.stem.split("_s", 1)
         scenario, n = rest.rsplit("_n", 1)
         out.append((algorithm, scenario, int(n)))
