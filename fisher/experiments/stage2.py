@@ -236,8 +236,9 @@ def in_folder(p: Plan, out: Path) -> Plan:
     its source, even where a policy for it has been shipped since (the folder's data stay the same)."""
     if not p.shipped_sources:
         return p
+    from fisher.learn.train import CHECKPOINT_FILE
     own = tuple(d.name for d in p.datasets if shipped_source(d, True) is not None
-                and (out / "runs" / _source(d, p.quick, p.bc_weight).name / "checkpoint.safetensors").is_file())
+                and (out / "runs" / _source(d, p.quick, p.bc_weight).name / CHECKPOINT_FILE).is_file())
     if not own:
         return p
     runs = [_source(d, p.quick, p.bc_weight) for d in p.datasets if d.name in own]
