@@ -965,10 +965,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="stage 2: MAIGDT without past actions in its history (fisher train maigdt "
                         "--no-action-tokens; not in the paper); named and shared like --history-weight")
     r.add_argument("--shipped-sources", action="store_true",
-                   help="stage 2: record the expert datasets with the shipped MADAC policies (fisher/learn/pretrained) "
-                        "where their scenario and N ship one, instead of training those source runs; the others "
-                        "train as usual (the shipped ones are BC-term runs: give --bc-weight 0.4 for the same "
-                        "recipe). Stamped on OUT")
+                   help="stage 2: record each dataset with the shipped policy of its source (fisher/learn/pretrained: "
+                        "MADAC for the expert datasets, SAC+CTDE cooperative for the sub-optimal ones) where its "
+                        "scenario and N ship one, instead of training that source run; the others train as usual "
+                        "(the shipped MADAC ones are BC-term runs: give --bc-weight 0.4 for the same recipe). "
+                        "Stamped on OUT")
     r.add_argument("--report", action="store_true",
                    help="only write NAME.csv/.md/.png from what is finished in OUT (runs, evaluations, datasets) of "
                         "an experiment folder, perhaps still being run by another process; trains nothing")

@@ -395,8 +395,11 @@ def test_shipped_sources_record_the_expert_datasets_with_the_shipped_policies(tm
     from fisher.learn.pretrained import pretrained, pretrained_path
     from fisher.learn.runfiles import file_digest
     p = plan("datasets", quick=True, shipped_sources=True)
-    # Scenarios 1 and 4 ship a MADAC policy at N = 2: no MADAC run is planned, SAC+CTDE's still are.
-    assert {s.algorithm for s in p.sources} == {"sac-ctde"}
+    # Scenarios 1 and 4 ship a MADAC policy at N = 2: no MADAC run is planned; the sources planned are those of
+    # the datasets with no shipped policy.
+    assert not any(s.algorithm == "madac" for s in p.sources)
+    assert {(s.algorithm, s.scenario) for s in p.sources} == \
+        {("sac-ctde", d.scenario) for d in p.datasets if d.kind == "sub-optimal" and p.shipped(d) is None}
     assert [s.name for s in plan("datasets", quick=True).sources if s.algorithm == "madac"]
     assert p.folder_settings()["shipped_sources"] is True
     assert "shipped_sources" not in plan("datasets", quick=True).folder_settings()  # old folders stay valid
@@ -424,7 +427,7 @@ def test_shipped_sources_record_the_expert_datasets_with_the_shipped_policies(tm
         check_dataset_sources(plan("datasets", quick=True), out)
     table = (out / "datasets.md").read_text()
     digest = file_digest(pretrained_path("madac", "1", 2))[:12]
-    assert f"`shipped madac_s1_n2.safetensors@{digest}` | - |" in table and "shipped MADAC policies" in table
+    assert f"`shipped madac_s1_n2.safetensors@{digest}` | - |" in table and "shipped source policies" in table
     # From the command line: continuing the finished folder trains and records nothing; --report rewrites it.
     before = {f: f.stat().st_mtime_ns for f in (out / "datasets").glob("*.npz")}
     assert main(["reproduce", "datasets", "--out", str(out), "--quick", "--algorithms", "madac", "--shipped-sources",
@@ -451,7 +454,7 @@ def test_shipped_sources_train_what_does_not_ship_and_refuse_an_experiment_with_
     p = plan("datasets", agents=[4], shipped_sources=True, algorithms=["madac"])
     shipped = {d.scenario for d in p.datasets if p.shipped(d)}
     assert shipped and {s.scenario for s in p.sources} == {d.scenario for d in p.datasets} - shipped
-    with pytest.raises(ValueError, match="no expert dataset of fig9 has a shipped MADAC policy"):
+    with pytest.raises(ValueError, match="no dataset of fig9 has a shipped source policy"):
         plan("fig9", shipped_sources=True)
 
 
@@ -465,3 +468,47 @@ def test_a_shipped_source_task_loads_only_the_file_its_digest_names(tmp_path):
         collect_one("shipped:madac_s9_n2.safetensors", "madac", "madac:shipped:madac_s9_n2.safetensors@0",
                     doc, str(tmp_path / "d.npz"), 1)
     assert not (tmp_path / "d.npz").exists() and DataSpec(**doc).name == "expert_s1_n2"
+
+
+def test_a_sub_optimal_dataset_is_recorded_with_the_shipped_sac_ctde_policy_where_one_ships(tmp_path, monkeypatch):
+    import dataclasses
+    import shutil
+
+    import fisher.learn.pretrained as shipped_files
+    from fisher.experiments.stage2 import collect_one
+    from fisher.learn.buffers import ObservationScaler
+    from fisher.learn.policy import load_policy, save_policy
+    from fisher.learn.runfiles import file_digest
+    # A stand-in shipped folder: the real MADAC files, and a SAC+CTDE policy for scenario 1 at N = 2 (the MADAC
+    # weights under SAC+CTDE's name: what is tested is which file records which dataset, not its quality).
+    folder = tmp_path / "pretrained"
+    folder.mkdir()
+    for name in ("madac_s1_n2", "madac_s4_n2"):
+        shutil.copy(shipped_files.pretrained_path("madac", name[7], 2), folder / f"{name}.safetensors")
+    madac = load_policy(folder / "madac_s1_n2.safetensors")
+    scaler = ObservationScaler(madac.scaler.mean, madac.scaler.std)
+    meta = {k: madac.meta[k] for k in ("n_agents", "obs_dim", "hidden", "layers")}
+    save_policy(folder / "sac-ctde_s1_n2.safetensors", madac.actor, scaler, dict(meta, algorithm="sac-ctde"))
+    save_policy(folder / "sac-ctde_s4_n2.safetensors", madac.actor, scaler, dict(meta, algorithm="madac"))
+    monkeypatch.setattr(shipped_files, "pretrained_folder", lambda: folder)
+
+    p = plan("datasets", quick=True, shipped_sources=True)
+    assert not p.sources  # every dataset of the quick grid has a shipped source here
+    sub = next(d for d in p.datasets if (d.kind, d.scenario) == ("sub-optimal", "1"))
+    shipped = folder / "sac-ctde_s1_n2.safetensors"
+    assert p.shipped(sub) == shipped and p.source_task(tmp_path, sub) == f"shipped:{shipped.name}"
+    label = p.expert_label(sub)
+    assert label == f"sac-ctde:shipped:{shipped.name}@{file_digest(shipped)[:12]}"
+    path = tmp_path / "sub.npz"
+    collect_one(p.source_task(tmp_path, sub), "sac-ctde", label, dataclasses.asdict(sub), str(path), 1)
+    rec = load_dataset(path).episodes[0]
+    assert load_dataset(path).metadata["expert"] == label
+    policy = load_policy(shipped)
+    for k in (0, rec.n_steps - 1):
+        np.testing.assert_allclose(rec.actions[k], policy.act(rec.extras["observations"][k]), atol=1e-5)
+    # A file whose policy is of another algorithm than the dataset's source is refused, with nothing written.
+    wrong = next(d for d in p.datasets if (d.kind, d.scenario) == ("sub-optimal", "4"))
+    with pytest.raises(ValueError, match="a madac policy, not the sac-ctde source of sub-optimal_s4_n2"):
+        collect_one(p.source_task(tmp_path, wrong), "sac-ctde", p.expert_label(wrong), dataclasses.asdict(wrong),
+                    str(tmp_path / "wrong.npz"), 1)
+    assert not (tmp_path / "wrong.npz").exists()

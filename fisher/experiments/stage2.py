@@ -26,10 +26,11 @@ interrupted experiment continues where it stopped, and experiments sharing an
 ``OUT`` folder share their runs (table3 reuses table2's FISHER models):
 
 1. source runs (``OUT/runs/``, ordinary ``fisher train`` folders): MADAC on the
-   APF demonstrations (the expert datasets' policy; with ``shipped_sources``,
-   the shipped MADAC policy of the scenario and N where one ships), SAC+CTDE on
-   the cooperative reward (the sub-optimal datasets' policy), table2's SAC+CTDE
-   baselines, all through :func:`fisher.experiments.reproduce.run_one`;
+   APF demonstrations (the expert datasets' policy), SAC+CTDE on the cooperative
+   reward (the sub-optimal datasets' policy), table2's SAC+CTDE baselines, all
+   through :func:`fisher.experiments.reproduce.run_one`; with ``shipped_sources``,
+   a dataset's source is the shipped policy of its algorithm, scenario and N
+   where one ships (``fisher/learn/pretrained``) and is not trained;
 2. datasets (``OUT/datasets/KIND_sS_nN.npz``, the ``fisher collect`` format):
    episodes of a source policy with deterministic actions (the actor's mean)
    on randomised layouts, seeds from 300000;
@@ -161,7 +162,7 @@ class Plan:
     # it share a folder's source runs and datasets.
     history_weight: float = 0.0
     action_tokens: bool = True  # MAIGDT's, named like history_weight
-    # The expert datasets' MADAC from the shipped policies where (scenario, N) ships one (not trained)...
+    # The datasets' sources from the shipped policies where (algorithm, scenario, N) ships one (not trained)...
     shipped_sources: bool = False
     # ... except these datasets (names), whose source run the folder already holds (:func:`in_folder`).
     own_sources: tuple[str, ...] = ()
@@ -176,7 +177,7 @@ class Plan:
         return settings
 
     def shipped(self, d: DataSpec) -> Path | None:
-        """The shipped MADAC policy file that is ``d``'s source, or None where a source run makes it."""
+        """The shipped policy file that is ``d``'s source, or None where a source run makes it."""
         return None if d.name in self.own_sources else shipped_source(d, self.shipped_sources)
 
     def source_task(self, out: Path, d: DataSpec) -> str:
@@ -186,8 +187,8 @@ class Plan:
         return f"shipped:{shipped.name}" if shipped else str(out / "runs" / _source(d, self.quick, self.bc_weight).name)
 
     def expert_label(self, d: DataSpec) -> str:
-        """The ``expert`` recorded in ``d``'s dataset: ``madac:RUN`` for a source run, or
-        ``madac:shipped:FILE@DIGEST`` for a shipped policy (another file's content is another source)."""
+        """The ``expert`` recorded in ``d``'s dataset: ``ALGO:RUN`` for a source run, or
+        ``ALGO:shipped:FILE@DIGEST`` for a shipped policy (another file's content is another source)."""
         shipped = self.shipped(d)
         if shipped is not None:
             from fisher.learn.runfiles import file_digest
@@ -261,13 +262,13 @@ def check_dataset_sources(p: Plan, out: Path) -> None:
 
 
 def shipped_source(d: DataSpec, shipped_sources: bool) -> Path | None:
-    """With ``shipped_sources``, the shipped MADAC policy of ``d``'s scenario and N
-    (:func:`fisher.learn.pretrained.pretrained_path`) where ``d`` is an expert dataset and one ships;
-    else None (a source run trains it)."""
-    if not shipped_sources or DATASET_SOURCES[d.kind] != "madac":
+    """With ``shipped_sources``, the shipped policy of ``d``'s source algorithm (MADAC for an expert
+    dataset, SAC+CTDE for a sub-optimal one), scenario and N
+    (:func:`fisher.learn.pretrained.pretrained_path`) where one ships; else None (a source run trains it)."""
+    if not shipped_sources:
         return None
     from fisher.learn.pretrained import pretrained_path
-    path = pretrained_path("madac", d.scenario, d.n_agents)
+    path = pretrained_path(DATASET_SOURCES[d.kind], d.scenario, d.n_agents)
     return path if path.is_file() else None
 
 
@@ -308,9 +309,9 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
     ``bc_weight``: the BC term of the MADAC source runs (not in the paper; 0: the paper's MADAC);
     ``steps``: gradient steps of the offline runs (default 20000; quick: 40); ``history_weight``:
     MAIGDT's history term (not in the paper; 0: the paper's loss); ``action_tokens``: MAIGDT's past
-    actions in its history (True: the paper's); ``shipped_sources``: the expert datasets' MADAC policy
-    from the shipped file of its scenario and N where one ships (``fisher/learn/pretrained``), so
-    that stage 2 needs no stage-1 training there; the other sources train as usual."""
+    actions in its history (True: the paper's); ``shipped_sources``: each dataset's source policy
+    from the shipped file of its algorithm, scenario and N where one ships (``fisher/learn/pretrained``),
+    so that stage 2 needs no stage-1 training there; the other sources train as usual."""
     if experiment not in STAGE2:
         raise ValueError(f"experiment must be one of {STAGE2}, got {experiment!r}")
     if steps is not None and (isinstance(steps, bool) or not isinstance(steps, int) or not 1 <= steps <= 10 ** 8):
@@ -326,8 +327,9 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
         raise ValueError(f"shipped_sources must be True or False, got {shipped_sources!r}")
     if shipped_sources and not any(shipped_source(d, True) for d in plan(experiment, quick).datasets):
         from fisher.learn.pretrained import available_pretrained
-        have = ", ".join(f"scenario {s} N = {n}" for a, s, n in available_pretrained() if a == "madac")
-        raise ValueError(f"shipped_sources: no expert dataset of {experiment} has a shipped MADAC policy (shipped: "
+        have = ", ".join(f"{a} scenario {s} N = {n}" for a, s, n in available_pretrained()
+                         if a in DATASET_SOURCES.values())
+        raise ValueError(f"shipped_sources: no dataset of {experiment} has a shipped source policy (shipped: "
                          f"{have})")
     if experiment == "datasets" and seeds is not None:
         raise ValueError(f"seeds (--seeds): datasets takes none, its source runs are seed 0; got {seeds!r}")
@@ -424,6 +426,8 @@ def collect_one(source: str, algorithm: str, expert: str, data_doc: dict, path: 
                 raise ValueError(f"{file}: missing or not the shipped file of {expert!r} (another fisher version?)")
             source = str(file)
         policy = load_policy(source, name=f"{algorithm}:{source}")
+        if policy.meta["algorithm"] != algorithm:
+            raise ValueError(f"{source}: a {policy.meta['algorithm']} policy, not the {algorithm} source of {d.name}")
         one_inference_thread()
         record_dataset(env, policy, which["seeds"], scenario=d.scenario, expert=expert, randomize=True, path=p,
                        progress=False)
@@ -569,7 +573,7 @@ def run_experiment(experiment: str, out, quick: bool = False, backend: str = "lo
     ``steps``: gradient steps of the offline runs (default 20000; quick: 40); ``history_weight``:
     MAIGDT's history term (not in the paper; its runs are named for it and share the folder);
     ``action_tokens`` False: MAIGDT without past actions (not in the paper; named and shared alike);
-    ``shipped_sources``: the expert datasets from the shipped MADAC policies where they exist.
+    ``shipped_sources``: the datasets from the shipped source policies where they exist.
     Returns {"offline": {run name: log rows}, "evals": {eval name: doc}, "plan": Plan}."""
     p = plan(experiment, quick, agents, seeds, bc_weight, algorithms, steps, history_weight, action_tokens,
              shipped_sources)

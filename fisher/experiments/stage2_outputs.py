@@ -123,7 +123,7 @@ def _note(quick: bool, p=None) -> str:
         options.append("without past actions in its history")
     note = f" (MAIGDT {' and '.join(options)}; not in the paper)" if options else ""
     if p is not None and p.shipped_sources:
-        note += " (expert datasets from the shipped MADAC policies where they exist)"
+        note += " (datasets from the shipped source policies where they exist)"
     return note + (" (quick profile: tiny networks and budgets, a smoke test, not a result)" if quick else "")
 
 
