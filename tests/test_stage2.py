@@ -388,6 +388,9 @@ def test_a_title_names_maigdts_options_in_one_note():
     assert both.startswith(" (MAIGDT with the history term, W = 0.5 and without past actions in its history; "
                            "not in the paper) (quick profile")
     assert both.count("not in the paper") == 1
+    assert "(quick profile: tiny networks and budgets" in _note(True, plan("table2", quick=True))
+    shipped = _note(True, plan("table2", quick=True, shipped_sources=True))
+    assert "from the shipped source policies" in shipped and "tiny networks (the shipped sources full size)" in shipped
 
 
 def test_shipped_sources_record_the_expert_datasets_with_the_shipped_policies(tmp_path, capsys):

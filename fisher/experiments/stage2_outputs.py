@@ -124,7 +124,10 @@ def _note(quick: bool, p=None) -> str:
     note = f" (MAIGDT {' and '.join(options)}; not in the paper)" if options else ""
     if p is not None and p.shipped_sources:
         note += " (datasets from the shipped source policies where they exist)"
-    return note + (" (quick profile: tiny networks and budgets, a smoke test, not a result)" if quick else "")
+    if not quick:
+        return note
+    tiny = "tiny networks (the shipped sources full size)" if p is not None and p.shipped_sources else "tiny networks"
+    return note + f" (quick profile: {tiny} and budgets, a smoke test, not a result)"
 
 
 def _fig8(out: Path, result: dict, quick: bool) -> None:
