@@ -1,0 +1,11 @@
+"""Print the normalised reward and the endings of `fisher evaluate --out` files: python tools/heldout_summary.py FILE..."""
+import json
+import sys
+from collections import Counter
+
+for path in sys.argv[1:]:
+    doc = json.load(open(path))
+    ends = Counter(e["reason"] for e in doc["episodes"])
+    full = ends.pop("time_limit", 0)
+    rest = ", ".join(f"{k} {v}" for k, v in sorted(ends.items()))
+    print(f"{path}: {doc['normalised_reward']:.2f}, {full} of {len(doc['episodes'])} full" + (f"; {rest}" if rest else ""))
