@@ -494,6 +494,12 @@ def test_a_sub_optimal_dataset_is_recorded_with_the_shipped_sac_ctde_policy_wher
     save_policy(folder / "sac-ctde_s1_n2.safetensors", madac.actor, scaler, dict(meta, algorithm="sac-ctde"))
     save_policy(folder / "sac-ctde_s4_n2.safetensors", madac.actor, scaler, dict(meta, algorithm="madac"))
     monkeypatch.setattr(shipped_files, "pretrained_folder", lambda: folder)
+    # A file shipped after the plan was made does not change the source of a dataset it planned a run for.
+    (folder / "sac-ctde_s1_n2.safetensors").rename(folder / "later")
+    before = plan("datasets", quick=True, shipped_sources=True)
+    (folder / "later").rename(folder / "sac-ctde_s1_n2.safetensors")
+    early = next(d for d in before.datasets if (d.kind, d.scenario) == ("sub-optimal", "1"))
+    assert before.shipped(early) is None and before.expert_label(early).startswith("sac-ctde:sac-ctde_cooperative_s1")
 
     p = plan("datasets", quick=True, shipped_sources=True)
     assert not p.sources  # every dataset of the quick grid has a shipped source here

@@ -166,6 +166,9 @@ class Plan:
     shipped_sources: bool = False
     # ... except these datasets (names), whose source run the folder already holds (:func:`in_folder`).
     own_sources: tuple[str, ...] = ()
+    # The datasets (names) whose source shipped when the plan was made: a file shipped while the
+    # experiment runs does not change the source of a dataset whose run it planned.
+    shipped_names: tuple[str, ...] = ()
 
     def folder_settings(self) -> dict:
         """The experiment folder's stamp (:mod:`fisher.experiments.folder`)."""
@@ -178,7 +181,9 @@ class Plan:
 
     def shipped(self, d: DataSpec) -> Path | None:
         """The shipped policy file that is ``d``'s source, or None where a source run makes it."""
-        return None if d.name in self.own_sources else shipped_source(d, self.shipped_sources)
+        if d.name in self.own_sources or d.name not in self.shipped_names:
+            return None
+        return shipped_source(d, self.shipped_sources)
 
     def source_task(self, out: Path, d: DataSpec) -> str:
         """What :func:`collect_one` loads ``d``'s source from: ``shipped:FILE`` (resolved where the
@@ -238,7 +243,7 @@ def in_folder(p: Plan, out: Path) -> Plan:
     if not p.shipped_sources:
         return p
     from fisher.learn.train import CHECKPOINT_FILE
-    own = tuple(d.name for d in p.datasets if shipped_source(d, True) is not None
+    own = tuple(d.name for d in p.datasets if d.name in p.shipped_names
                 and (out / "runs" / _source(d, p.quick, p.bc_weight).name / CHECKPOINT_FILE).is_file())
     if not own:
         return p
@@ -392,10 +397,11 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
                     evals.append(EvalSpec("FISHER", f"offline:{o.name}", g, n, seed=s, demo="choice",
                                           episodes=episodes))
     datasets = list(dict.fromkeys(datasets + [d for o in offline for d in o.data]))
-    trained = [_source(d, quick, bc_weight) for d in datasets if shipped_source(d, shipped_sources) is None]
+    shipped = tuple(d.name for d in datasets if shipped_source(d, shipped_sources) is not None)
+    trained = [_source(d, quick, bc_weight) for d in datasets if d.name not in shipped]
     sources = list({r.name: r for r in trained + sources}.values())
     return Plan(experiment, quick, tuple(sources), tuple(datasets), tuple(offline), tuple(evals), bc_weight,
-                offline_steps(quick, steps), hw, na, shipped_sources)
+                offline_steps(quick, steps), hw, na, shipped_sources, shipped_names=shipped)
 
 
 # --------------------------------------------------------------------------------------------------
