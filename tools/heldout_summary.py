@@ -1,4 +1,7 @@
-"""Print the normalised reward and the endings of `fisher evaluate --out` files: python tools/heldout_summary.py FILE..."""
+"""Print the normalised reward and the endings of `fisher evaluate --out` files.
+
+Usage: python tools/heldout_summary.py FILE...
+"""
 import json
 import sys
 from collections import Counter
@@ -8,4 +11,5 @@ for path in sys.argv[1:]:
     ends = Counter(e["reason"] for e in doc["episodes"])
     full = ends.pop("time_limit", 0)
     rest = ", ".join(f"{k} {v}" for k, v in sorted(ends.items()))
-    print(f"{path}: {doc['normalised_reward']:.2f}, {full} of {len(doc['episodes'])} full" + (f"; {rest}" if rest else ""))
+    line = f"{path}: {doc['normalised_reward']:.2f}, {full} of {len(doc['episodes'])} full"
+    print(line + (f"; {rest}" if rest else ""))
