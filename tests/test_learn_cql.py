@@ -16,6 +16,7 @@ from fisher.learn.evaluate import NormalisedReward
 from fisher.learn.offline import OfflineConfig, train_offline
 from fisher.learn.sac import SAC, SACConfig
 from fisher.policies import make_policy
+from resume_check import comparable, interrupted_then_resumed
 
 torch.set_num_threads(1)
 BOX = ([-1.0, -1.0], [1.0, 1.0])
@@ -149,10 +150,6 @@ def _quick(**kw):
     return CQLConfig(SACConfig(hidden=16, batch_size=32)), OfflineConfig(**cfg)
 
 
-def _comparable(rows):
-    return [{k: v for k, v in r.items() if k != "wall_s"} for r in rows]
-
-
 def test_offline_resume_equals_uninterrupted_and_the_policy_loads_as_cql(dataset, tmp_path, monkeypatch):
     learner, cfg = _quick()
     full = train_offline(learner, cfg, [dataset], tmp_path / "full", reference=REFERENCE, progress=False)
@@ -162,22 +159,15 @@ def test_offline_resume_equals_uninterrupted_and_the_policy_loads_as_cql(dataset
     header = (tmp_path / "full" / "log.csv").read_text().splitlines()[0]
     assert header.startswith("step,wall_s,normalised_reward,eval_return") and "cql_penalty" in header
 
-    real_save, calls = offline_module.save_checkpoint, []
+    def at_cut():
+        _, meta = load_checkpoint(tmp_path / "cut" / "checkpoint.safetensors", "offline-training")
+        assert meta["counters"]["steps"] == 2
 
-    def save_then_interrupt(*args, **kwargs):
-        real_save(*args, **kwargs)
-        calls.append(1)
-        if len(calls) == 1:
-            raise KeyboardInterrupt
-
-    monkeypatch.setattr(offline_module, "save_checkpoint", save_then_interrupt)
-    with pytest.raises(KeyboardInterrupt):
-        train_offline(learner, cfg, [dataset], tmp_path / "cut", reference=REFERENCE, progress=False)
-    monkeypatch.setattr(offline_module, "save_checkpoint", real_save)
-    _, meta = load_checkpoint(tmp_path / "cut" / "checkpoint.safetensors", "offline-training")
-    assert meta["counters"]["steps"] == 2
-    resumed = train_offline(None, None, None, tmp_path / "cut", resume=True, progress=False)
-    assert _comparable(resumed) == _comparable(full)
+    resumed = interrupted_then_resumed(
+        monkeypatch, offline_module,
+        lambda: train_offline(learner, cfg, [dataset], tmp_path / "cut", reference=REFERENCE, progress=False),
+        lambda: train_offline(None, None, None, tmp_path / "cut", resume=True, progress=False), at_cut)
+    assert comparable(resumed) == comparable(full)
     a, _ = load_checkpoint(tmp_path / "full" / "checkpoint.safetensors", "offline-training")
     b, _ = load_checkpoint(tmp_path / "cut" / "checkpoint.safetensors", "offline-training")
     assert a.keys() == b.keys()

@@ -13,6 +13,7 @@ from fisher.learn.policy import load_policy
 from fisher.learn.ppo import PPOConfig
 from fisher.learn.train import TrainConfig, train
 from fisher.policies import make_policy
+from resume_check import comparable, interrupted_then_resumed
 
 REFERENCE = NormalisedReward(random=-3000.0, expert=-50.0)
 
@@ -50,24 +51,15 @@ def test_gail_ppo_resumes_to_the_same_numbers_and_saves_a_policy(demos, tmp_path
     assert all(r["env_steps"] % (64 * 4) == 0 for r in full)
     assert np.isfinite(full[-1]["disc_loss"]) and np.isnan(full[-1]["critic_loss"])
 
-    real_save, calls = train_module.save_checkpoint, []
+    def at_cut():
+        _, meta = load_checkpoint(tmp_path / "cut" / "checkpoint.safetensors", "training")
+        assert meta["algorithm"] == "gail-ppo" and meta["counters"]["episodes"] < full[-1]["episode"]
 
-    def save_then_interrupt(*args, **kwargs):
-        real_save(*args, **kwargs)
-        calls.append(1)
-        if len(calls) == 1:
-            raise KeyboardInterrupt
-
-    monkeypatch.setattr(train_module, "save_checkpoint", save_then_interrupt)
-    with pytest.raises(KeyboardInterrupt):
-        train(learner, cfg, demos, tmp_path / "cut", reference=REFERENCE, progress=False)
-    monkeypatch.setattr(train_module, "save_checkpoint", real_save)
-    _, meta = load_checkpoint(tmp_path / "cut" / "checkpoint.safetensors", "training")
-    assert meta["algorithm"] == "gail-ppo" and meta["counters"]["episodes"] < full[-1]["episode"]
-    resumed = train(None, None, None, tmp_path / "cut", resume=True, progress=False)
-    strip = lambda rows: [{k: (None if isinstance(v, float) and np.isnan(v) else v)  # noqa: E731
-                           for k, v in r.items() if k != "wall_s"} for r in rows]
-    assert strip(resumed) == strip(full)
+    resumed = interrupted_then_resumed(
+        monkeypatch, train_module, lambda: train(learner, cfg, demos, tmp_path / "cut", reference=REFERENCE,
+                                                 progress=False),
+        lambda: train(None, None, None, tmp_path / "cut", resume=True, progress=False), at_cut)
+    assert comparable(resumed) == comparable(full)
     policy = load_policy(tmp_path / "cut")
     assert policy.meta["algorithm"] == "gail-ppo"
     assert make_policy(f"gail-ppo:{tmp_path / 'cut'}").name.startswith("gail-ppo:")

@@ -15,6 +15,7 @@ from fisher.learn.policy import load_policy
 from fisher.learn.sac import SACConfig
 from fisher.learn.train import TrainConfig, train
 from fisher.policies import make_policy
+from resume_check import comparable, interrupted_then_resumed
 
 REFERENCE = NormalisedReward(random=-3000.0, expert=-50.0)
 EXPERT_ACTION = [2.0, -0.5]  # far from the action box's centre [1.2, 0], where an untrained actor starts
@@ -52,7 +53,9 @@ def _quick(hidden=32, batch=64, lr=3e-4, gamma=0.99, alpha=1.0, disc_kw=None, **
     return learner, TrainConfig(**kw)
 
 
-def test_madac_recovers_a_synthetic_experts_actions(constant_demos, tmp_path):
+@pytest.mark.parametrize("centralised", [True, False], ids=["madac", "maidac"])
+def test_madac_recovers_a_synthetic_experts_actions(constant_demos, tmp_path, centralised):
+    # MAIDAC (centralised=False) is the same loop with one D_i(s_i, a_i) per AUV: it must learn the same.
     torch.manual_seed(0)
     # With gamma = 0 the critic learns D's reward itself, so the actor's optimum is the action
     # where D rates the expert most likely: the expert's own.  (With gamma > 0 the learner also
@@ -62,7 +65,7 @@ def test_madac_recovers_a_synthetic_experts_actions(constant_demos, tmp_path):
     # state: D reads it with DAC's plain indicator (the default x10 is for experts that never fail;
     # with it the turn-rate error here is 0.32 instead of 0.17).
     learner, cfg = _quick(lr=1e-3, gamma=0.0, alpha=0.05, episodes=16, updates_per_step=4, eval_every=16,
-                          checkpoint_every=16, disc_kw={"absorbing_indicator": 1.0})
+                          checkpoint_every=16, disc_kw={"absorbing_indicator": 1.0, "centralised": centralised})
     train(learner, cfg, constant_demos, tmp_path / "run", reference=REFERENCE, progress=False)
     policy = load_policy(tmp_path / "run")
     policy.reset(make_env("1", 2, sim="sim2"))
@@ -78,35 +81,24 @@ def test_madac_recovers_a_synthetic_experts_actions(constant_demos, tmp_path):
     assert np.all(err < 0.5 * untrained), (err, untrained)
 
 
-def _comparable(rows):
-    """Log rows without wall-clock times, NaN (a loss the algorithm has not) as None so that it compares equal."""
-    return [{k: (None if isinstance(v, float) and np.isnan(v) else v) for k, v in r.items() if k != "wall_s"}
-            for r in rows]
+def _stopped_part_way(run, episodes):
+    _, meta = load_checkpoint(run / "checkpoint.safetensors", "training")
+    assert meta["counters"]["episodes"] < episodes
 
 
-def test_resume_equals_uninterrupted(constant_demos, tmp_path, monkeypatch):
-    learner, cfg = _quick(hidden=16, batch=32)
+@pytest.mark.parametrize("centralised", [True, False], ids=["madac", "maidac"])
+def test_resume_equals_uninterrupted(constant_demos, tmp_path, monkeypatch, centralised):
+    learner, cfg = _quick(hidden=16, batch=32, disc_kw={"centralised": centralised})
     full = train(learner, cfg, constant_demos, tmp_path / "full", reference=REFERENCE, progress=False)
-
-    real_save, calls = train_module.save_checkpoint, []
-
-    def save_then_interrupt(*args, **kwargs):
-        real_save(*args, **kwargs)
-        calls.append(1)
-        if len(calls) == 1:
-            raise KeyboardInterrupt  # as if Ctrl-C hit right after the first checkpoint
-
-    monkeypatch.setattr(train_module, "save_checkpoint", save_then_interrupt)
-    with pytest.raises(KeyboardInterrupt):
-        train(learner, cfg, constant_demos, tmp_path / "cut", reference=REFERENCE, progress=False)
-    monkeypatch.setattr(train_module, "save_checkpoint", real_save)
-    _, meta = load_checkpoint(tmp_path / "cut" / "checkpoint.safetensors", "training")
-    assert meta["counters"]["episodes"] < cfg.episodes  # it really stopped part-way
-    resumed = train(None, None, None, tmp_path / "cut", resume=True, progress=False)
-
-    assert _comparable(resumed) == _comparable(full)
-    a, _ = load_checkpoint(tmp_path / "full" / "policy.safetensors", "policy")
+    resumed = interrupted_then_resumed(
+        monkeypatch, train_module,
+        lambda: train(learner, cfg, constant_demos, tmp_path / "cut", reference=REFERENCE, progress=False),
+        lambda: train(None, None, None, tmp_path / "cut", resume=True, progress=False),
+        at_cut=lambda: _stopped_part_way(tmp_path / "cut", cfg.episodes))
+    assert comparable(resumed) == comparable(full)
+    a, meta = load_checkpoint(tmp_path / "full" / "policy.safetensors", "policy")
     b, _ = load_checkpoint(tmp_path / "cut" / "policy.safetensors", "policy")
+    assert meta["algorithm"] == ("madac" if centralised else "maidac")
     assert a.keys() == b.keys()
     for k in a:
         np.testing.assert_array_equal(a[k], b[k])

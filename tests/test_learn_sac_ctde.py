@@ -3,12 +3,14 @@ import numpy as np
 import pytest
 import torch
 
+from fisher.learn import train as train_module
 from fisher.learn.buffers import ObservationScaler, ReplayBuffer
 from fisher.learn.checkpoint import load_checkpoint
 from fisher.learn.evaluate import NormalisedReward, failure_reward
 from fisher.learn.sac import SACConfig
 from fisher.learn.sac_ctde import SACCTDE, CentralisedCriticSAC, SACCTDEConfig
 from fisher.learn.train import TrainConfig, config_from_json, config_to_json, train
+from resume_check import comparable, interrupted_then_resumed
 
 LOW, HIGH = [0.0, -1.0], [2.4, 1.0]
 
@@ -100,7 +102,7 @@ def test_two_particles_learn_to_reach_their_goals():
     assert learned < 0.2, (learned, random_final)
 
 
-def test_sac_ctde_trains_in_sim2_resumes_and_refuses_demonstrations(tmp_path):
+def test_sac_ctde_trains_in_sim2_resumes_and_refuses_demonstrations(tmp_path, monkeypatch):
     learner = SACCTDEConfig(SACConfig(hidden=16, batch_size=32))
     cfg = TrainConfig(episodes=4, n_envs=4, warmup_steps=200, updates_per_step=1, eval_every=2, checkpoint_every=2,
                       eval_episodes=1, randomize=False, reward_setting="split")
@@ -115,3 +117,17 @@ def test_sac_ctde_trains_in_sim2_resumes_and_refuses_demonstrations(tmp_path):
     assert meta["algorithm"] == "sac-ctde" and meta["config"]["train"]["reward_setting"] == "split"
     _, pmeta = load_checkpoint(tmp_path / "run" / "policy.safetensors", "policy")
     assert pmeta["algorithm"] == "sac-ctde" and pmeta["reward_setting"] == "split"
+
+    def at_cut():
+        _, cut = load_checkpoint(tmp_path / "cut" / "checkpoint.safetensors", "training")
+        assert cut["counters"]["episodes"] < rows[-1]["episode"]
+
+    resumed = interrupted_then_resumed(
+        monkeypatch, train_module,
+        lambda: train(learner, cfg, None, tmp_path / "cut", reference=ref, progress=False),
+        lambda: train(None, None, None, tmp_path / "cut", resume=True, progress=False), at_cut)
+    assert comparable(resumed) == comparable(rows)
+    a, _ = load_checkpoint(tmp_path / "run" / "policy.safetensors", "policy")
+    b, _ = load_checkpoint(tmp_path / "cut" / "policy.safetensors", "policy")
+    for k in a:
+        np.testing.assert_array_equal(a[k], b[k], err_msg=k)

@@ -20,6 +20,7 @@ from fisher.learn.evaluate import NormalisedReward
 from fisher.learn.maigdt import MAIGDTConfig, MAIGDTOfflineConfig, load_maigdt
 from fisher.learn.offline import OfflineConfig, train_offline
 from fisher.policies import make_policy
+from resume_check import comparable, interrupted_then_resumed
 
 torch.set_num_threads(1)
 REFERENCE = NormalisedReward(random=-3000.0, expert=-50.0)
@@ -57,10 +58,6 @@ def _cfg(**kw):
 LEARNER_CFGS = {"maigdt": MAIGDTOfflineConfig(MAIGDTConfig(z_dim=4, **TINY)), "dt": DTConfig(**TINY)}
 
 
-def _comparable(rows):
-    return [{k: v for k, v in r.items() if k != "wall_s"} for r in rows]
-
-
 def test_windows_pool_several_files(datasets):
     a, b = (load_dataset(p) for p in datasets)
     pooled = TrajectoryWindows([a, b], context=4, seed=0)
@@ -83,20 +80,11 @@ def test_offline_transformer_resume_equals_uninterrupted(algorithm, datasets, tm
     else:
         assert derived["target_return"]["dataset"] in (0, 1) and len(derived["target_return"]["target_return"]) == 2
 
-    real_save, calls = offline_module.save_checkpoint, []
-
-    def save_then_interrupt(*args, **kwargs):
-        real_save(*args, **kwargs)
-        calls.append(1)
-        if len(calls) == 1:
-            raise KeyboardInterrupt
-
-    monkeypatch.setattr(offline_module, "save_checkpoint", save_then_interrupt)
-    with pytest.raises(KeyboardInterrupt):
-        train_offline(learner, cfg, list(datasets), tmp_path / "cut", reference=REFERENCE, progress=False)
-    monkeypatch.setattr(offline_module, "save_checkpoint", real_save)
-    resumed = train_offline(None, None, None, tmp_path / "cut", resume=True, progress=False)
-    assert _comparable(resumed) == _comparable(full)
+    resumed = interrupted_then_resumed(
+        monkeypatch, offline_module,
+        lambda: train_offline(learner, cfg, list(datasets), tmp_path / "cut", reference=REFERENCE, progress=False),
+        lambda: train_offline(None, None, None, tmp_path / "cut", resume=True, progress=False))
+    assert comparable(resumed) == comparable(full)
     a, meta_a = load_checkpoint(tmp_path / "full" / "policy.safetensors", algorithm)
     b, _ = load_checkpoint(tmp_path / "cut" / "policy.safetensors", algorithm)
     assert a.keys() == b.keys() and meta_a["updates"] == 4
@@ -248,15 +236,15 @@ def test_a_moved_maigdt_run_goes_on_from_its_files_new_places(datasets, tmp_path
                       resume=True, progress=False)
     # What an experiment asks: the same settings with the files at their new places.
     rows = train_offline_to_end(learner_b, cfg, files_b, moved / "run", REFERENCE)
-    assert _comparable(rows) == _comparable(full)
+    assert comparable(rows) == comparable(full)
     _, meta = load_checkpoint(moved / "run" / "checkpoint.safetensors", offline_module.CHECKPOINT_KIND)
     assert meta["config"]["learner"]["demo"] == str(moved / "data" / "b.npz")  # where the file is now
     assert meta["datasets"][0]["path"] == str((moved / "data" / "a.npz").resolve())
     # Asked again once finished, from yet another place: read back, not retrained, not refused.
     shutil.move(moved, tmp_path / "c")
     learner_c, files_c = at(tmp_path / "c")
-    assert _comparable(train_offline_to_end(learner_c, cfg, files_c, tmp_path / "c" / "run", REFERENCE)) == \
-        _comparable(full)
+    assert comparable(train_offline_to_end(learner_c, cfg, files_c, tmp_path / "c" / "run", REFERENCE)) == \
+        comparable(full)
     # Other settings in the same folder are still refused.
     other = MAIGDTOfflineConfig(MAIGDTConfig(z_dim=8, **TINY), demo=learner_c.demo)
     with pytest.raises(ValueError, match="other settings"):
@@ -290,7 +278,7 @@ def test_a_finished_run_extended_equals_a_longer_run(datasets, tmp_path, capsys)
     assert r"must be an integer in [4, 1e9)" in capsys.readouterr().err
     assert main(["train", "maigdt", "--resume", str(tmp_path / "four"), "--steps", "6", "--quiet"]) == 0
     _, meta = load_checkpoint(tmp_path / "four" / "checkpoint.safetensors", offline_module.CHECKPOINT_KIND)
-    assert _comparable(meta["rows"]) == _comparable(longer)
+    assert comparable(meta["rows"]) == comparable(longer)
     assert json.loads((tmp_path / "four" / "config.json").read_text())["offline"]["steps"] == 6
     a, _ = load_checkpoint(tmp_path / "six" / "policy.safetensors", "maigdt")
     b, _ = load_checkpoint(tmp_path / "four" / "policy.safetensors", "maigdt")
@@ -327,7 +315,7 @@ def test_an_unfinished_run_extended_and_cut_again_keeps_its_new_budget(datasets,
     _, meta = load_checkpoint(tmp_path / "cut" / "checkpoint.safetensors", offline_module.CHECKPOINT_KIND)
     assert meta["config"]["offline"]["steps"] == 6  # a plain resume now goes to 6, not to the old 4
     rows = train_offline(None, None, None, tmp_path / "cut", resume=True, progress=False)
-    assert _comparable(rows) == _comparable(longer)
+    assert comparable(rows) == comparable(longer)
 
 
 def test_the_log_shows_every_evaluation_before_the_next_checkpoint(datasets, tmp_path, monkeypatch):

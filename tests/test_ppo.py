@@ -185,11 +185,12 @@ class PointReach:
 
     obs (E, N, 2): own position minus own goal; action (E, N, 2) a velocity in [-1, 1]^2;
     reward -|obs| per agent; terminated once every point is within 0.1 of its goal;
-    truncated after 25 steps.  Same-step autoreset with the true last obs returned as final_obs.
+    truncated after 25 steps (with ``terminate=False`` only that).  Same-step autoreset with the true
+    last obs returned as final_obs.
     """
 
-    def __init__(self, e, n, seed):
-        self.e, self.n, self.rng = e, n, np.random.default_rng(seed)
+    def __init__(self, e, n, seed, terminate=True):
+        self.e, self.n, self.rng, self.terminate = e, n, np.random.default_rng(seed), terminate
         self.goal = np.stack([np.linspace(-0.5, 0.5, n), np.zeros(n)], -1)  # agent i's own goal
         self.x = self._start(e)
         self.t = np.zeros(e, int)
@@ -205,7 +206,7 @@ class PointReach:
         self.t += 1
         dist = np.linalg.norm(self.x - self.goal, axis=-1)
         reward = -dist
-        term = (dist < 0.1).all(-1)
+        term = (dist < 0.1).all(-1) & self.terminate
         trunc = ~term & (self.t >= 25)
         final = self.obs()
         ended = term | trunc
@@ -214,8 +215,8 @@ class PointReach:
         return self.obs(), reward, term, trunc, final
 
 
-def _episode_return(act, n_agents, episodes=32):
-    env = PointReach(episodes, n_agents, seed=123)
+def _episode_return(act, n_agents, episodes=32, terminate=True):
+    env = PointReach(episodes, n_agents, seed=123, terminate=terminate)
     obs, total, alive = env.obs(), np.zeros((episodes, n_agents)), np.ones(episodes, bool)
     for _ in range(25):
         obs, r, term, trunc, _ = env.step(act(obs))
@@ -296,3 +297,51 @@ def test_gail_ppo_reward_is_the_discriminator_logit_and_the_policy_saves(tmp_pat
     policy = load_policy(tmp_path / "policy.safetensors")
     np.testing.assert_allclose(policy.act(obs[0]), learner.act(obs, deterministic=True)[0], atol=1e-6)
     assert not np.allclose(learner.act(obs), learner.act(obs, deterministic=True))
+
+
+def _straight_to_goal(obs):
+    """PointReach's expert: full speed towards the goal, slowing for the last step."""
+    return -obs / np.maximum(np.linalg.norm(obs, axis=-1, keepdims=True), 0.2)
+
+
+def test_gail_ppo_learns_to_reach_goals_from_demonstrations_alone():
+    # GAIL+PPO never sees PointReach's reward: D's logit is its only signal.  It must come close to the
+    # expert whose (s, a) D was shown, from an untrained policy far from it.  The episodes run their
+    # 25 steps (no termination at the goal): a logit reward that is positive on average would teach
+    # an agent to put off a termination, whatever it meant (in the AUV tasks an episode ends only in
+    # failure, so there it is the right incentive).
+    torch.manual_seed(0)
+    e, n, t, low, high = 16, 2, 32, [-1.0, -1.0], [1.0, 1.0]
+    demo_env, expert = PointReach(e, n, seed=7, terminate=False), ReplayBuffer(20_000, n, 2, low, high)
+    obs = demo_env.obs()
+    for _ in range(100):  # 1600 expert steps, episodes ending at the goal or after 25 steps
+        a = _straight_to_goal(obs)
+        nxt, r, term, trunc, final = demo_env.step(a)
+        expert.add(obs, a, final, r, term)
+        obs = nxt
+    scaler = ObservationScaler(np.zeros(2), np.full(2, 0.6))
+    learner = GAILPPO(n, 2, low, high, scaler, GAILPPOConfig(
+        ppo=PPOConfig(hidden=64, layers=2, minibatch_size=128, lr=1e-3, rollout_steps=t),
+        # D must learn the direction of the action from the state, which takes it ~2000 steps on this
+        # task alone (with 4 steps an iteration it keeps to what states tell apart, and the policy drifts).
+        disc=DiscriminatorConfig(hidden=64, layers=2), disc_steps_per_iteration=50, disc_batch_size=128))
+
+    def greedy(o):
+        return learner.act(o, deterministic=True)
+
+    before, best = (_episode_return(p, n, terminate=False) for p in (greedy, _straight_to_goal))
+    env, roll = PointReach(e, n, seed=0, terminate=False), RolloutBuffer(t, e, n, 2)
+    obs = env.obs()
+    for _ in range(40):  # 40 x 32 x 16 = 20,480 env steps
+        roll.reset()
+        for _ in range(t):
+            actions, extras = learner.explore(obs)
+            nxt, _, term, trunc, final = env.step(actions)
+            roll.add(obs=obs, actions=actions, reward=np.zeros((e, n)), terminated=term, truncated=trunc,
+                     next_obs=final, **extras)
+            obs = nxt
+        stats = learner.update(roll, expert)
+    after = _episode_return(greedy, n, terminate=False)
+    assert before < -10 and best > -2.5, (before, best)
+    # (torch seeds 0, 1, 2 reach -3.5, -3.0, -3.2; the expert -1.7, the untrained policy about -21)
+    assert after > -6.0, (before, best, after, stats)

@@ -97,6 +97,25 @@ def test_the_ray_backend_gives_the_local_backends_csv(quick_fig7, tmp_path):
     assert _read(ray_out / "fig7.csv") == _read(out / "fig7.csv")
 
 
+def test_local_worker_processes_run_the_whole_quick_fig6_grid_into_one_csv(tmp_path):
+    # --workers 2: the runs go to two spawned processes; the CSV gathers every (algorithm, N, seed) of
+    # the grid, each run's rows as its own log.csv has them.
+    rows = reproduce("fig6", tmp_path, quick=True, workers=2, progress=False)
+    grid = plan("fig6", quick=True)
+    table = _read(tmp_path / "fig6.csv")
+    assert {(r["algorithm"], r["n_agents"], r["seed"]) for r in table} == {
+        (s.algorithm, str(s.n_agents), str(s.seed)) for s in grid}
+    assert len(table) == len(rows)
+    for spec in grid:
+        with open(tmp_path / "runs" / spec.name / "log.csv") as f:
+            log = [float(r["normalised_reward"]) for r in csv.DictReader(f)]
+        mine = [float(r["normalised_reward"]) for r in table
+                if (r["algorithm"], r["n_agents"], r["seed"]) == (spec.algorithm, str(spec.n_agents), str(spec.seed))]
+        assert mine == log and log, spec.name
+    md = [line for line in (tmp_path / "fig6.md").read_text().splitlines() if line.startswith("| ")]
+    assert {line.split("|")[1].strip() for line in md} >= {"MADAC", "MAIDAC", "GAIL+PPO"}
+
+
 def test_an_interrupted_demonstrations_file_is_recorded_again(tmp_path):
     """record_dataset leaves a valid file of the episodes done so far; an experiment must not
     train on it as if it were the whole recording."""
