@@ -9,6 +9,13 @@ def comparable(rows):
             for r in rows]
 
 
+def assert_same_arrays(a, b):
+    """Two checkpoints' arrays (name -> array) hold the same names and bit-identical values."""
+    assert a.keys() == b.keys()
+    for k in a:
+        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+
+
 def interrupted_then_resumed(monkeypatch, loop_module, start, resume, at_cut=None):
     """Call ``start()`` until ``loop_module.save_checkpoint`` has written its first checkpoint, as if Ctrl-C
     hit right then; call ``at_cut()`` (checks on the cut folder), then ``resume()`` and return what it returns

@@ -16,7 +16,7 @@ from fisher.learn.evaluate import NormalisedReward
 from fisher.learn.offline import OfflineConfig, train_offline
 from fisher.learn.sac import SAC, SACConfig
 from fisher.policies import make_policy
-from resume_check import comparable, interrupted_then_resumed
+from resume_check import assert_same_arrays, comparable, interrupted_then_resumed
 
 torch.set_num_threads(1)
 BOX = ([-1.0, -1.0], [1.0, 1.0])
@@ -170,9 +170,7 @@ def test_offline_resume_equals_uninterrupted_and_the_policy_loads_as_cql(dataset
     assert comparable(resumed) == comparable(full)
     a, _ = load_checkpoint(tmp_path / "full" / "checkpoint.safetensors", "offline-training")
     b, _ = load_checkpoint(tmp_path / "cut" / "checkpoint.safetensors", "offline-training")
-    assert a.keys() == b.keys()
-    for k in a:
-        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+    assert_same_arrays(a, b)
     policy = make_policy(f"cql:{tmp_path / 'full'}")
     assert policy.name.startswith("cql:") and policy.meta["algorithm"] == "cql"
     with pytest.raises(ValueError, match="not empty"):

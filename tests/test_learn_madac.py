@@ -15,7 +15,7 @@ from fisher.learn.policy import load_policy
 from fisher.learn.sac import SACConfig
 from fisher.learn.train import TrainConfig, train
 from fisher.policies import make_policy
-from resume_check import comparable, interrupted_then_resumed
+from resume_check import assert_same_arrays, comparable, interrupted_then_resumed
 
 REFERENCE = NormalisedReward(random=-3000.0, expert=-50.0)
 EXPERT_ACTION = [2.0, -0.5]  # far from the action box's centre [1.2, 0], where an untrained actor starts
@@ -99,9 +99,7 @@ def test_resume_equals_uninterrupted(constant_demos, tmp_path, monkeypatch, cent
     a, meta = load_checkpoint(tmp_path / "full" / "policy.safetensors", "policy")
     b, _ = load_checkpoint(tmp_path / "cut" / "policy.safetensors", "policy")
     assert meta["algorithm"] == ("madac" if centralised else "maidac")
-    assert a.keys() == b.keys()
-    for k in a:
-        np.testing.assert_array_equal(a[k], b[k])
+    assert_same_arrays(a, b)
 
 
 def test_a_run_folder_is_not_overwritten_and_demos_must_match(constant_demos, tmp_path):

@@ -10,7 +10,7 @@ from fisher.learn.evaluate import NormalisedReward, failure_reward
 from fisher.learn.sac import SACConfig
 from fisher.learn.sac_ctde import SACCTDE, CentralisedCriticSAC, SACCTDEConfig
 from fisher.learn.train import TrainConfig, config_from_json, config_to_json, train
-from resume_check import comparable, interrupted_then_resumed
+from resume_check import assert_same_arrays, comparable, interrupted_then_resumed
 
 LOW, HIGH = [0.0, -1.0], [2.4, 1.0]
 
@@ -129,5 +129,4 @@ def test_sac_ctde_trains_in_sim2_resumes_and_refuses_demonstrations(tmp_path, mo
     assert comparable(resumed) == comparable(rows)
     a, _ = load_checkpoint(tmp_path / "run" / "policy.safetensors", "policy")
     b, _ = load_checkpoint(tmp_path / "cut" / "policy.safetensors", "policy")
-    for k in a:
-        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+    assert_same_arrays(a, b)

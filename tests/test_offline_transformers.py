@@ -20,7 +20,7 @@ from fisher.learn.evaluate import NormalisedReward
 from fisher.learn.maigdt import MAIGDTConfig, MAIGDTOfflineConfig, load_maigdt
 from fisher.learn.offline import OfflineConfig, train_offline
 from fisher.policies import make_policy
-from resume_check import comparable, interrupted_then_resumed
+from resume_check import assert_same_arrays, comparable, interrupted_then_resumed
 
 torch.set_num_threads(1)
 REFERENCE = NormalisedReward(random=-3000.0, expert=-50.0)
@@ -87,9 +87,8 @@ def test_offline_transformer_resume_equals_uninterrupted(algorithm, datasets, tm
     assert comparable(resumed) == comparable(full)
     a, meta_a = load_checkpoint(tmp_path / "full" / "policy.safetensors", algorithm)
     b, _ = load_checkpoint(tmp_path / "cut" / "policy.safetensors", algorithm)
-    assert a.keys() == b.keys() and meta_a["updates"] == 4
-    for k in a:
-        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+    assert meta_a["updates"] == 4
+    assert_same_arrays(a, b)
 
 
 def test_maigdt_policy_file_carries_its_demonstration_and_runs_in_sim2(datasets, tmp_path):
@@ -282,8 +281,7 @@ def test_a_finished_run_extended_equals_a_longer_run(datasets, tmp_path, capsys)
     assert json.loads((tmp_path / "four" / "config.json").read_text())["offline"]["steps"] == 6
     a, _ = load_checkpoint(tmp_path / "six" / "policy.safetensors", "maigdt")
     b, _ = load_checkpoint(tmp_path / "four" / "policy.safetensors", "maigdt")
-    for k in a:
-        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+    assert_same_arrays(a, b)
     # Settings other than the budget stay refused on resume.
     assert main(["train", "maigdt", "--resume", str(tmp_path / "four"), "--seed", "3"]) == 2
     assert "--steps TOTAL" in capsys.readouterr().err
