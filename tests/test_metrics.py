@@ -230,3 +230,14 @@ def test_trajectory_legend_names_the_obstacles():
     assert "obstacle" in labels and any(label.startswith("avoidance ring") for label in labels)
     free = [t.get_text() for t in plot_trajectories(alternating_record()).get_legend().get_texts()]
     assert "obstacle" not in free  # nothing to name without obstacles
+
+
+def test_a_legend_below_sits_under_the_axes_and_a_bad_placement_is_refused():
+    rec = obstacle_record()
+    ax = plot_trajectories(rec, legend="below")
+    fig = ax.figure
+    fig.canvas.draw()
+    box = ax.get_legend().get_window_extent(fig.canvas.get_renderer())
+    assert box.y1 < ax.get_window_extent().y0  # wholly under the panel: it covers no path or obstacle
+    with pytest.raises(ValueError, match="legend must be 'inside' or 'below'"):
+        plot_trajectories(rec, legend="outside")

@@ -51,7 +51,8 @@ def save_figure(fig: Figure, path: str | os.PathLike, dpi: int = 150) -> Path:
 
 
 def plot_trajectories(records_or_record: EpisodeRecord | Sequence[EpisodeRecord], ax: Axes | None = None,
-                      labels: Sequence[str] | None = None, path: str | os.PathLike | None = None) -> Axes:
+                      labels: Sequence[str] | None = None, path: str | os.PathLike | None = None,
+                      legend: str = "inside") -> Axes:
     """Plot AUV and target paths in the x-y plane (m), like the paper's Fig. 5.
 
     One record: one colour per AUV (green, blue, then a cycle).  Several
@@ -59,12 +60,16 @@ def plot_trajectories(records_or_record: EpisodeRecord | Sequence[EpisodeRecord]
     as line style i, ``labels`` naming the records (default: their
     ``controller``).  The target path (pink) is drawn once, from the longest
     record; obstacles of all records once each, as grey discs with the dashed
-    avoidance ring r + 7.5 m.  Circles mark starts.
+    avoidance ring r + 7.5 m.  Circles mark starts.  ``legend``: "inside"
+    (where it covers least) or "below" (under the axes, clear of the paths:
+    for panels of a figure).
 
     If ``path`` is given the figure is saved there atomically.  Returns the
     axes; a figure created here is an Agg figure outside pyplot, so it needs no
     closing.
     """
+    if legend not in ("inside", "below"):
+        raise ValueError(f"plot_trajectories: legend must be 'inside' or 'below', not {legend!r}")
     records = [records_or_record] if isinstance(records_or_record, EpisodeRecord) else list(records_or_record)
     if not records:
         raise ValueError("plot_trajectories: needs at least one record")
@@ -106,7 +111,10 @@ def plot_trajectories(records_or_record: EpisodeRecord | Sequence[EpisodeRecord]
         handles += [Patch(facecolor="0.6", edgecolor="0.35", label="obstacle"),
                     Line2D([], [], color="0.35", linestyle="--", linewidth=0.9,
                            label=f"avoidance ring (+{AVOIDANCE_RING_M:g} m)")]
-    ax.legend(handles=handles, loc="best", fontsize="small")
+    if legend == "below":
+        ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2, fontsize="small")
+    else:
+        ax.legend(handles=handles, loc="best", fontsize="small")
     if path is not None:
         save_figure(ax.figure, path)
     return ax

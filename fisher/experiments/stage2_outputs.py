@@ -96,10 +96,11 @@ def _trajectory_figure(panels: list[tuple[str, list, list[str]]], path: Path, ti
         return
     cols = min(len(panels), 3)
     rows = int(math.ceil(len(panels) / cols))
-    fig = new_figure(figsize=(5.0 * cols, 4.6 * rows))
+    # constrained layout leaves room under each panel for its legend
+    fig = new_figure(figsize=(5.0 * cols, 6.4 * rows), layout="constrained")
     axes = fig.subplots(rows, cols, squeeze=False).ravel()
     for ax, (name, records, labels) in zip(axes, panels):
-        plot_trajectories(records, ax=ax, labels=labels)
+        plot_trajectories(records, ax=ax, labels=labels, legend="below")
         ax.set_title(name)
     for ax in axes[len(panels):]:
         ax.set_visible(False)
