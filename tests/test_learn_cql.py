@@ -89,6 +89,32 @@ def _q(model, obs, action):
     return model.critic(model.critic_input(obs, a)).min(dim=0).values.mean().item()
 
 
+def test_the_critic_loss_adds_five_times_the_gap_over_thirty_sampled_actions_per_state():
+    assert (CQLConfig().conservative_weight, CQLConfig().n_action_samples) == (5.0, 10)  # the CQL paper's
+    cql, sac = _pair()  # the defaults: weight 5, 10 samples of each of the three kinds
+    g = torch.Generator().manual_seed(2)
+    batch = {"obs": _states(g, 16), "next_obs": _states(g, 16), "actions": torch.rand(2, 16, 2, generator=g)}
+    reward, alpha = torch.rand(2, 16, generator=g), torch.full((2, 1), 0.1)
+    rows = []
+    critic = cql.critic
+
+    class Counting(torch.nn.Module):  # the number of (s, a) rows each critic call scores
+        def forward(self, x):
+            rows.append(x.shape[1])
+            return critic(x)
+    cql.critic = Counting()
+    torch.manual_seed(7)
+    loss, _, extra = cql.critic_loss(batch, reward, alpha)
+    cql.critic = critic
+    assert rows == [16, 3 * 10 * 16]  # the data's actions, then 10 uniform, 10 pi(s), 10 pi(s') per state
+    torch.manual_seed(7)  # the same draws: SAC's Bellman loss, then the gap, by hand from the pieces
+    bellman, q, _ = sac.critic_loss(batch, reward, alpha)
+    gap = cql.conservative_gap(batch["obs"], batch["next_obs"], q)
+    torch.testing.assert_close(loss, bellman + 5.0 * gap.sum())
+    assert extra["cql_penalty"] == pytest.approx(5.0 * gap.sum().item() / 2)
+    assert extra["bellman_loss"] == pytest.approx(bellman.item() / 2)
+
+
 def test_the_penalty_pushes_q_down_off_the_data_relative_to_the_data():
     cql, sac = _pair()
     g = torch.Generator().manual_seed(1)

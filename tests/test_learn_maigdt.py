@@ -337,3 +337,19 @@ def test_without_action_tokens_the_policy_reads_states_only_and_stays_causal(tmp
     np.testing.assert_allclose([p1.act(o) for o in obs], [p2.act(o) for o in obs], atol=1e-6)
     with pytest.raises(ValueError, match="action_tokens must be True or False"):
         MAIGDTConfig(action_tokens=1)
+
+
+def test_the_defaults_are_the_gdt_references_and_the_model_is_built_with_them():
+    cfg = MAIGDTConfig()
+    assert (cfg.context, cfg.layers, cfg.heads, cfg.embed, cfg.z_dim, cfg.dropout) == (20, 3, 1, 128, 16, 0.1)
+    assert (cfg.lr, cfg.weight_decay, cfg.batch_size, cfg.grad_clip) == (1e-4, 1e-4, 64, 0.25)
+    assert (cfg.history_weight, cfg.action_tokens) == (0.0, True)  # the paper's MAIGDT
+    model = MAIGDT(2, 12, [0.0, -1.0], [2.4, 1.0], ObservationScaler(np.zeros(12), np.ones(12)))
+    for trunk in (model.gpt, model.enc_gpt):  # policy transformer and hindsight encoder alike
+        assert len(trunk.blocks) == 3
+        assert all(b.attn.heads == 1 for b in trunk.blocks)
+        assert {m.p for m in trunk.modules() if isinstance(m, torch.nn.Dropout)} == {0.1}
+    assert model.emb_state.out_features == 128 and model.enc_head.out_features == 16
+    assert model.pos.num_embeddings == 20
+    (group,) = model.opt.param_groups
+    assert isinstance(model.opt, torch.optim.AdamW) and (group["lr"], group["weight_decay"]) == (1e-4, 1e-4)

@@ -328,3 +328,20 @@ def test_the_log_shows_every_evaluation_before_the_next_checkpoint(datasets, tmp
     with open(tmp_path / "r" / "log.csv") as f:
         assert [int(r["step"]) for r in csv.DictReader(f)] == [2, 4]
     assert (tmp_path / "r" / "curve.png").is_file() and not (tmp_path / "r" / "checkpoint.safetensors").exists()
+
+
+@pytest.mark.parametrize("algorithm", ["dt", "cql"])
+def test_cli_trains_shows_its_progress_and_extends_a_run(algorithm, datasets, tmp_path, capsys):
+    out = tmp_path / "run"
+    args = ["--steps", "2", "--eval-every", "2", "--checkpoint-every", "2", "--eval-episodes", "1", "--nominal"]
+    assert main(["train", algorithm, "--dataset", str(datasets[0]), *args, "--out", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert f"{algorithm} N=2 seed 0" in err and "2/2" in err  # the progress bar, to its end
+    for name in ("log.csv", "curve.png", "policy.safetensors", "checkpoint.safetensors", "config.json"):
+        assert (out / name).is_file(), name
+    # --resume with a larger --steps trains the same run on, from its step 2, to the new total.
+    assert main(["train", algorithm, "--resume", str(out), "--steps", "4"]) == 0
+    assert "4/4" in capsys.readouterr().err
+    with open(out / "log.csv") as f:
+        assert [int(r["step"]) for r in csv.DictReader(f)] == [2, 4]
+    make_policy(f"{algorithm}:{out}")  # the front door loads what the command wrote

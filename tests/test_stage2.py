@@ -107,6 +107,21 @@ def test_the_demonstrated_side_is_the_sign_of_the_winding(tmp_path):
     assert signs["2-cw"] < -math.pi / 2 and signs["2-ccw"] > math.pi / 2
 
 
+def test_the_winding_is_the_signed_angle_the_centroid_sweeps_round_the_first_obstacle():
+    class Path:  # the two fields winding_rad reads
+        def __init__(self, xy, obstacles):
+            self.auv_state = np.stack([xy + [0.0, 1.0], xy - [0.0, 1.0]], axis=1)  # two AUVs about the centroid
+            self.obstacles, self.n_obstacles = np.asarray(obstacles, float), len(obstacles)
+    x = np.linspace(-30.0, 30.0, 61)
+    over = np.stack([x, 20.0 - np.abs(x) / 3.0], axis=1)  # left to right above the obstacle at (0, 0)
+    assert winding_rad(Path(over, [[0.0, 0.0, 8.0]])) == pytest.approx(-(np.pi - 2 * np.arctan(10 / 30)))
+    assert winding_rad(Path(over * [1.0, -1.0], [[0.0, 0.0, 8.0]])) > 0  # below it: counter-clockwise
+    theta = np.linspace(0.0, 2 * np.pi, 50)
+    circle = np.stack([15 * np.cos(theta) + 5.0, 15 * np.sin(theta)], axis=1)  # a full CCW turn round (5, 0)
+    assert winding_rad(Path(circle, [[5.0, 0.0, 8.0], [-40.0, 0.0, 8.0]])) == pytest.approx(2 * np.pi)
+    assert winding_rad(Path(over, [])) == 0.0
+
+
 @pytest.fixture(scope="module")
 def quick_stage2(tmp_path_factory):
     """All five quick profiles in one folder, as a user sharing OUT would run them."""
@@ -160,6 +175,16 @@ def test_quick_figures_have_their_curves_and_sides(quick_stage2):
     assert {(r["task"], r["controller"]) for r in f9} == {(t, c) for t in ("2-cw", "2-ccw") for c in ("FISHER", "APF")}
     demo_side = {r["task"]: float(r["demonstration_winding_rad"]) for r in f9}
     assert demo_side["2-cw"] < 0 < demo_side["2-ccw"]
+    md = (out / "fig9.md").read_text().splitlines()
+    for task in ("2-cw", "2-ccw"):
+        # APF, evaluated on fresh layouts of the task, goes round on the task's side in every episode ...
+        apf = [float(r["winding_rad"]) for r in f9 if (r["task"], r["controller"]) == (task, "APF")]
+        assert apf and all(np.sign(w) == np.sign(demo_side[task]) for w in apf)
+        # ... and the table's "same side" count is FISHER's episodes whose sign is the demonstration's.
+        fisher = [float(r["winding_rad"]) for r in f9 if (r["task"], r["controller"]) == (task, "FISHER")]
+        same = sum(np.sign(w) == np.sign(demo_side[task]) for w in fisher)
+        (row,) = [line for line in md if line.startswith(f"| 2 | {task} |")]
+        assert f"| {same}/{len(fisher)} |" in row
     assert (out / "fig8_trajectories.png").is_file()
 
 
