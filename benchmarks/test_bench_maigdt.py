@@ -9,8 +9,11 @@ installed, so run both under the same load).
 Inference uses no key-value cache (z_t and the sliding window change every
 token each step): z_t of the whole demonstration is computed when the policy
 is built, and a control step is one batched pass of the policy (2K tokens)
-for the 4 AUVs, its last block for the last token only.  Threads: torch.set_num_threads(THREADS).
+for the 4 AUVs, its last block for the last token only.  Threads: torch.set_num_threads(THREADS),
+1 unless the environment sets FISHER_BENCH_THREADS (e.g. 2, for the issue's two-thread figure).
 """
+import os
+
 import numpy as np
 import pytest
 import torch
@@ -20,7 +23,7 @@ from fisher.learn.buffers import ObservationScaler, TrajectoryWindows
 from fisher.learn.dt import DecisionTransformer
 from fisher.learn.maigdt import MAIGDT, MAIGDTConfig, MAIGDTPolicy
 
-THREADS = 1
+THREADS = int(os.environ.get("FISHER_BENCH_THREADS", "1"))
 LOW, HIGH = [0.0, -1.0], [2.4, 1.0]
 N, D, T = 4, 20, 300  # N = 4: observation size 4N + 4
 
