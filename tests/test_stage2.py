@@ -546,3 +546,11 @@ def test_a_sub_optimal_dataset_is_recorded_with_the_shipped_sac_ctde_policy_wher
         collect_one(p.source_task(tmp_path, wrong), "sac-ctde", p.expert_label(wrong), dataclasses.asdict(wrong),
                     str(tmp_path / "wrong.npz"), 1)
     assert not (tmp_path / "wrong.npz").exists()
+
+
+def test_two_local_workers_give_the_one_worker_fig9(quick_stage2, tmp_path):
+    """Stage 2 on the process pool: source runs, datasets, the offline run and the evaluations as
+    tasks of two worker processes reach the CSV that one process wrote (the fixture's, fig9)."""
+    out, _ = quick_stage2
+    run_experiment("fig9", tmp_path / "pool", quick=True, workers=2, progress=False)
+    assert _read(tmp_path / "pool" / "fig9.csv") == _read(out / "fig9.csv")
