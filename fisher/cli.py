@@ -655,6 +655,8 @@ def cmd_reproduce(args) -> int:
         if given:
             raise UsageError(f"{flag}: MAIGDT's, an option of fig8, fig9, table2 and table3; {args.figure} "
                              "trains no MAIGDT")
+    if args.safety_filter:
+        raise UsageError(f"--safety-filter: an option of table2 and table3; {args.figure} has no FISHER rows")
     if args.shipped_sources:
         raise UsageError(f"--shipped-sources: an option of the stage-2 experiments (fig8, fig9, table2, table3, "
                          f"datasets); {args.figure} makes no datasets")
@@ -690,7 +692,7 @@ def _maigdt_options(args) -> dict:
 
 def _stage2_options(args) -> dict:
     """The stage-2 experiments' options beyond the budgets, as keyword arguments."""
-    return dict(_maigdt_options(args), shipped_sources=args.shipped_sources)
+    return dict(_maigdt_options(args), shipped_sources=args.shipped_sources, safety_filter=args.safety_filter)
 
 
 def _report(args) -> int:
@@ -710,7 +712,8 @@ def _report(args) -> int:
     wrong = [opt for opt, v in ((("--episodes", args.episodes), ("--bc-steps", args.bc_steps or None)) if stage2
                                 else (("--steps", args.steps), ("--history-weight", args.history_weight),
                                       ("--no-action-tokens", args.no_action_tokens or None),
-                                      ("--shipped-sources", args.shipped_sources or None)))
+                                      ("--shipped-sources", args.shipped_sources or None),
+                                      ("--safety-filter", args.safety_filter or None)))
              if v is not None]
     if wrong:
         raise UsageError(f"{', '.join(wrong)}: not an option of {args.figure}")
@@ -970,6 +973,10 @@ def build_parser() -> argparse.ArgumentParser:
                         "scenario and N ship one, instead of training that source run; the others train as usual "
                         "(the shipped MADAC ones are BC-term runs: give --bc-weight 0.4 for the same recipe). "
                         "Stamped on OUT")
+    r.add_argument("--safety-filter", action="store_true",
+                   help="table2, table3: every FISHER evaluation again with its actions through the CBF safety "
+                        "filter (policy cbf:SPEC: keeps each AUV 8.5 m from every obstacle's surface; not in the "
+                        "paper), as rows 'FISHER + CBF filter'")
     r.add_argument("--report", action="store_true",
                    help="only write NAME.csv/.md/.png from what is finished in OUT (runs, evaluations, datasets) of "
                         "an experiment folder, perhaps still being run by another process; trains nothing")

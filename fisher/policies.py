@@ -159,6 +159,14 @@ def _transformer(algorithm: str):
     return build
 
 
+def _cbf(arg, sim):
+    # Any other spec, its actions through the CBF safety filter (not in the paper).
+    from fisher.experts.safety import SafetyFilter
+    if arg.partition(":")[0] == "cbf":
+        raise ValueError(f"cbf:{arg}: the filter is applied once; give cbf:POLICY with POLICY not itself cbf")
+    return SafetyFilter(make_policy(arg, sim))
+
+
 register_policy(PolicyEntry("pursuit", _pursuit, ("sim1", "sim2"), None,
                             "pure pursuit of a slot beside the target; knows nothing of obstacles"))
 register_policy(PolicyEntry("apf", _apf, ("sim1", "sim2"), None,
@@ -182,3 +190,6 @@ register_policy(PolicyEntry("maigdt", _transformer("maigdt"), ("sim2",), "run",
                             "or 'pretrained'"))
 register_policy(PolicyEntry("dt", _transformer("dt"), ("sim2",), "run",
                             "Decision Transformer (offline) from a training run folder, at its stored target return"))
+register_policy(PolicyEntry("cbf", _cbf, ("sim2",), "policy",
+                            "another policy's actions through a control-barrier-function safety filter that keeps "
+                            "each AUV 8.5 m from every obstacle's surface (not in the paper), e.g. cbf:maigdt:RUN"))

@@ -37,6 +37,17 @@ def test_full_plans_hold_the_papers_grids():
         assert len({o.name for o in p.offline}) == len(p.offline)
         assert len({e.name for e in p.evals}) == len(p.evals)
         assert {(d.scenario, d.n_agents) for d in p.datasets} <= {(s.scenario, s.n_agents) for s in p.sources}
+    # The safety filter adds a filtered twin of every FISHER evaluation and changes nothing else.
+    t2f = plan("table2", safety_filter=True)
+    plain = {e.name for e in t2.evals}
+    twins = [e for e in t2f.evals if e.name not in plain]
+    assert {e.name for e in t2f.evals} >= plain and t2f.offline == t2.offline and t2f.sources == t2.sources
+    assert sorted((e.policy, e.condition, e.n_agents, e.seed) for e in twins) == sorted(
+        (e.policy, e.condition, e.n_agents, e.seed) for e in t2.evals if e.label == "FISHER")
+    assert all(e.safety_filter and e.label == "FISHER + CBF filter" and e.name.endswith("_cbf_5ep") for e in twins)
+    for bad in ("fig8", "fig9", "datasets"):
+        with pytest.raises(ValueError, match="safety_filter must be True or False"):
+            plan(bad, safety_filter=True)
     with pytest.raises(ValueError, match="agents must be a subset"):
         plan("table2", quick=True, agents=[3])
     with pytest.raises(ValueError, match="experiment must be one of"):
@@ -126,7 +137,8 @@ def test_the_winding_is_the_signed_angle_the_centroid_sweeps_round_the_first_obs
 def quick_stage2(tmp_path_factory):
     """All five quick profiles in one folder, as a user sharing OUT would run them."""
     out = tmp_path_factory.mktemp("stage2")
-    results = {name: run_experiment(name, out, quick=True, progress=False)
+    results = {name: run_experiment(name, out, quick=True, progress=False,
+                                    safety_filter=name in ("table2", "table3"))
                for name in ("table2", "table3", "fig9", "fig8", "datasets")}
     return out, results
 
@@ -141,7 +153,12 @@ def test_quick_tables_have_every_row_and_condition(quick_stage2):
     t2 = _read(out / "table2.csv")
     assert {(r["condition"], r["label"]) for r in t2} == {
         (c, lab) for c in ("nominal", "ekf", "current-2x")
-        for lab in ("APF", "SAC+CTDE (cooperative)", "SAC+CTDE (mixed)", "SAC+CTDE (split)", "FISHER")}
+        for lab in ("APF", "SAC+CTDE (cooperative)", "SAC+CTDE (mixed)", "SAC+CTDE (split)", "FISHER",
+                    "FISHER + CBF filter")}
+    # The filter's rows: the same models kept out of the danger zone, in every condition.
+    filtered = [r for r in t2 if r["label"] == "FISHER + CBF filter"]
+    assert all(float(r["danger_time_s"]) == 0.0 and float(r["min_obstacle_distance"]) > 8.0 for r in filtered)
+    assert "CBF filter (not in the paper)" in (out / "table2.md").read_text()
     assert all(r["n_agents"] == "2" and r["episodes"] == "1" for r in t2)
     # The conditions reach the environment: FISHER's inputs differ, so its path does.
     fisher = {r["condition"]: float(r["min_distance_mean"]) for r in t2 if r["label"] == "FISHER"}
@@ -154,9 +171,12 @@ def test_quick_tables_have_every_row_and_condition(quick_stage2):
     assert apf["ekf"]["min_distance_mean"] == apf["nominal"]["min_distance_mean"]
     assert not list((out / "evals").glob("apf_*_ekf_*.json"))
     t3 = _read(out / "table3.csv")
-    assert {(r["scenario"], r["label"]) for r in t3} == {(g, lab) for g in ("G1", "G2") for lab in ("APF", "FISHER")}
-    chosen = {r["scenario"]: r["demonstrations"] for r in t3 if r["label"] == "FISHER"}
+    assert {(r["scenario"], r["label"]) for r in t3} == {(g, lab) for g in ("G1", "G2")
+                                                         for lab in ("APF", "FISHER", "FISHER + CBF filter")}
+    chosen = {(r["scenario"], r["label"]): r["demonstrations"] for r in t3 if r["label"].startswith("FISHER")}
     assert all(c.split("/")[0] in TRAIN_SCENARIOS for c in chosen.values())  # only scenarios 1-5
+    for g in ("G1", "G2"):  # through the filter, the same choice of demonstration
+        assert chosen[(g, "FISHER + CBF filter")] == chosen[(g, "FISHER")]
     for name in ("table2", "table3", "fig8", "fig9"):
         assert (out / f"{name}.png").stat().st_size > 10_000
 
@@ -212,7 +232,7 @@ def test_report_rewrites_the_tables_from_the_finished_tasks_alone(quick_stage2, 
     for name in ("table2", "fig8", "datasets"):
         before = _read(out / f"{name}.csv")
         (out / f"{name}.csv").unlink()
-        assert report_experiment(name, out, quick=True) is not None
+        assert report_experiment(name, out, quick=True, safety_filter=name == "table2") is not None
         assert _read(out / f"{name}.csv") == before
     assert [p.stat().st_mtime_ns for p in evals] == stamps  # nothing evaluated again
     fresh = tmp_path / "fresh"
@@ -554,3 +574,11 @@ def test_two_local_workers_give_the_one_worker_fig9(quick_stage2, tmp_path):
     out, _ = quick_stage2
     run_experiment("fig9", tmp_path / "pool", quick=True, workers=2, progress=False)
     assert _read(tmp_path / "pool" / "fig9.csv") == _read(out / "fig9.csv")
+
+
+def test_the_safety_filter_option_is_refused_where_there_is_no_fisher_row_to_filter(tmp_path, capsys):
+    for figure, says in (("fig6", "--safety-filter: an option of table2 and table3"),
+                         ("fig8", "safety_filter must be True or False"),
+                         ("datasets", "safety_filter must be True or False")):
+        assert main(["reproduce", figure, "--quick", "--out", str(tmp_path / figure), "--safety-filter"]) == 2
+        assert says in capsys.readouterr().err and not (tmp_path / figure).exists()

@@ -140,12 +140,14 @@ class EvalSpec:
     seed: int | None = None  # the learner's training seed (None: an expert)
     demo: str | None = None
     episodes: int = 5
+    safety_filter: bool = False  # the policy's actions through fisher.experts.safety's CBF filter
 
     @property
     def name(self) -> str:
         who = self.policy.split(":")[-1]
         demo = f"_demo-{self.demo}" if self.demo else ""
-        return f"{who}_s{self.scenario}_n{self.n_agents}_{self.condition}{demo}_{self.episodes}ep"
+        cbf = "_cbf" if self.safety_filter else ""
+        return f"{who}_s{self.scenario}_n{self.n_agents}_{self.condition}{demo}{cbf}_{self.episodes}ep"
 
 
 @dataclass(frozen=True)
@@ -308,7 +310,7 @@ def _train_scenarios(quick: bool) -> tuple[str, ...]:
 
 def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weight: float = 0.0,
          algorithms=None, steps: int | None = None, history_weight: float = 0.0, action_tokens: bool = True,
-         shipped_sources: bool = False) -> Plan:
+         shipped_sources: bool = False, safety_filter: bool = False) -> Plan:
     """The tasks of ``experiment``; ``agents``/``seeds`` restrict its grid of N and training seeds,
     ``algorithms`` its learners (a subset of ``LEARNERS[experiment]``; the experts' rows stay);
     ``bc_weight``: the BC term of the MADAC source runs (not in the paper; 0: the paper's MADAC);
@@ -316,7 +318,9 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
     MAIGDT's history term (not in the paper; 0: the paper's loss); ``action_tokens``: MAIGDT's past
     actions in its history (True: the paper's); ``shipped_sources``: each dataset's source policy
     from the shipped file of its algorithm, scenario and N where one ships (``fisher/learn/pretrained``),
-    so that stage 2 needs no stage-1 training there; the other sources train as usual."""
+    so that stage 2 needs no stage-1 training there; the other sources train as usual;
+    ``safety_filter`` (table2, table3; not in the paper): each FISHER evaluation again with its actions
+    through the CBF safety filter (:mod:`fisher.experts.safety`), labelled "FISHER + CBF filter"."""
     if experiment not in STAGE2:
         raise ValueError(f"experiment must be one of {STAGE2}, got {experiment!r}")
     if steps is not None and (isinstance(steps, bool) or not isinstance(steps, int) or not 1 <= steps <= 10 ** 8):
@@ -336,6 +340,9 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
                          if a in DATASET_SOURCES.values())
         raise ValueError(f"shipped_sources: no dataset of {experiment} has a shipped source policy (shipped: "
                          f"{have})")
+    if not isinstance(safety_filter, bool) or (safety_filter and experiment not in ("table2", "table3")):
+        raise ValueError(f"safety_filter must be True or False (True: table2 and table3 only, whose scenarios have "
+                         f"obstacles and danger time), got {safety_filter!r} for {experiment}")
     if experiment == "datasets" and seeds is not None:
         raise ValueError(f"seeds (--seeds): datasets takes none, its source runs are seed 0; got {seeds!r}")
     ns, ss = _grid(experiment, quick, agents, seeds)
@@ -396,6 +403,9 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
                         offline.append(o)
                     evals.append(EvalSpec("FISHER", f"offline:{o.name}", g, n, seed=s, demo="choice",
                                           episodes=episodes))
+    if safety_filter:
+        evals += [dataclasses.replace(e, label=f"{e.label} + CBF filter", safety_filter=True)
+                  for e in evals if e.label == "FISHER"]
     datasets = list(dict.fromkeys(datasets + [d for o in offline for d in o.data]))
     shipped = tuple(d.name for d in datasets if shipped_source(d, shipped_sources) is not None)
     trained = [_source(d, quick, bc_weight) for d in datasets if d.name not in shipped]
@@ -482,6 +492,14 @@ def winding_rad(record) -> float:
 
 
 def _build_policy(spec: EvalSpec, out: Path):
+    policy = _unfiltered_policy(spec, out)
+    if spec.safety_filter:
+        from fisher.experts.safety import SafetyFilter
+        return SafetyFilter(policy)
+    return policy
+
+
+def _unfiltered_policy(spec: EvalSpec, out: Path):
     from fisher.policies import make_policy
     kind, _, name = spec.policy.partition(":")
     if kind == "mpc":
@@ -549,8 +567,11 @@ def _evaluate(spec: EvalSpec, out: Path, path: Path) -> dict:
             rec.save(folder / f"{spec.name}_first.npz")
         m = dict(metrics(rec), seed=EVAL_SEED + k, steps=rec.n_steps, ending=rec.termination_reason,
                  winding_rad=winding_rad(rec))
-        if getattr(policy, "chosen", None) is not None:
-            m["demonstration"] = policy.labels[policy.chosen]
+        chooser = getattr(policy, "policy", policy)  # through a safety filter, to the policy that chose
+        if getattr(chooser, "chosen", None) is not None:
+            m["demonstration"] = chooser.labels[chooser.chosen]
+        if getattr(policy, "interventions", None) is not None:
+            m["cbf_interventions"] = policy.interventions
         episodes.append(m)
     doc = {"spec": dataclasses.asdict(spec), "episodes": episodes}
     with atomic_write(path) as f:
@@ -573,16 +594,18 @@ def _phase(fn, tasks, backend, workers, address, desc, progress):
 def run_experiment(experiment: str, out, quick: bool = False, backend: str = "local", workers: int = 1,
                    address: str | None = None, agents=None, seeds=None, progress: bool = True,
                    bc_weight: float = 0.0, algorithms=None, steps: int | None = None,
-                   history_weight: float = 0.0, action_tokens: bool = True, shipped_sources: bool = False) -> dict:
+                   history_weight: float = 0.0, action_tokens: bool = True, shipped_sources: bool = False,
+                   safety_filter: bool = False) -> dict:
     """Run (or continue) a stage-2 experiment in folder ``out``; writes NAME.csv, NAME.md and NAME.png.
     ``bc_weight``: the BC term of the MADAC runs that make the expert datasets (not in the paper);
     ``steps``: gradient steps of the offline runs (default 20000; quick: 40); ``history_weight``:
     MAIGDT's history term (not in the paper; its runs are named for it and share the folder);
     ``action_tokens`` False: MAIGDT without past actions (not in the paper; named and shared alike);
-    ``shipped_sources``: the datasets from the shipped source policies where they exist.
+    ``shipped_sources``: the datasets from the shipped source policies where they exist;
+    ``safety_filter``: FISHER's evaluations also through the CBF safety filter (table2, table3).
     Returns {"offline": {run name: log rows}, "evals": {eval name: doc}, "plan": Plan}."""
     p = plan(experiment, quick, agents, seeds, bc_weight, algorithms, steps, history_weight, action_tokens,
-             shipped_sources)
+             shipped_sources, safety_filter)
     check_backend(backend, workers, address)
     out = Path(out).resolve()  # the paths stored in run configs do not depend on how OUT was typed
     p = in_folder(p, out)
@@ -623,20 +646,23 @@ def run_experiment(experiment: str, out, quick: bool = False, backend: str = "lo
               "evals": {e.name: doc for e, doc in zip(p.evals, docs)}}
     from fisher.experiments import stage2_outputs
     full = in_folder(plan(experiment, quick, bc_weight=bc_weight, steps=steps, history_weight=history_weight,
-                          action_tokens=action_tokens, shipped_sources=shipped_sources), out)
+                          action_tokens=action_tokens, shipped_sources=shipped_sources,
+                          safety_filter=safety_filter), out)
     stage2_outputs.write(experiment, out, completed(out, full, result), quick)
     return result
 
 
 def report_experiment(experiment: str, out, quick: bool = False, bc_weight: float = 0.0,
                       steps: int | None = None, history_weight: float = 0.0,
-                      action_tokens: bool = True, shipped_sources: bool = False) -> dict | None:
+                      action_tokens: bool = True, shipped_sources: bool = False,
+                      safety_filter: bool = False) -> dict | None:
     """Write NAME.csv, NAME.md and NAME.png from the tasks of ``experiment`` done in ``out`` and return
     what they show (as :func:`completed`); trains and evaluates nothing, and writes nothing (None)
     where nothing the outputs show is done yet."""
     out = Path(out).resolve()
     full = in_folder(plan(experiment, quick, bc_weight=bc_weight, steps=steps, history_weight=history_weight,
-                          action_tokens=action_tokens, shipped_sources=shipped_sources), out)
+                          action_tokens=action_tokens, shipped_sources=shipped_sources,
+                          safety_filter=safety_filter), out)
     shown = completed(out, full, {"offline": {}, "evals": {}})
     p = shown["plan"]
     done = {"fig8": bool(p.offline), "fig9": any(e.label == "FISHER" for e in p.evals),

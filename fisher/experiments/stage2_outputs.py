@@ -228,6 +228,15 @@ def _fig9(out: Path, result: dict, quick: bool) -> None:
                        f"fig9: the model follows the demonstration it is given{_note(quick, p)}")
 
 
+def _filter_note(p) -> str:
+    """What the tables say of their "+ CBF filter" rows, where they have some."""
+    if not any(e.safety_filter for e in p.evals):
+        return ""
+    return (" FISHER + CBF filter (not in the paper): the same models and demonstrations, their actions through the "
+            "control-barrier-function safety filter of fisher.experts.safety, which keeps each AUV 8.5 m from every "
+            "obstacle's surface and reads the true obstacle positions and current, as the experts do.")
+
+
 def _table2(out: Path, result: dict, quick: bool) -> None:
     p, docs = result["plan"], result["evals"]
     rows = controller_rows([docs[e.name] for e in p.evals], ("condition", "n_agents", "label"))
@@ -250,7 +259,7 @@ def _table2(out: Path, result: dict, quick: bool) -> None:
                  "MAIGDT's training seeds on datasets from one MADAC run (seed 0) per scenario; SAC+CTDE's are "
                  "whole online runs. The metrics are over the steps each episode ran: rows whose full "
                  "episodes are fewer than their episodes include episodes that ended early (collision or "
-                 "target lost).")
+                 "target lost)." + _filter_note(p))
     _write_text(out / "table2.md", "\n".join(parts) + "\n")
     panels = []
     for n in sorted({e.n_agents for e in p.evals}):
@@ -277,7 +286,7 @@ def _table3(out: Path, result: dict, quick: bool) -> None:
     _write_text(out / "table3.md", f"# Table III: generalisation to G1 and G2{_note(quick, p)}\n\n{text}\n\n"
                 "FISHER conditioned per episode on the APF demonstration of scenarios 1-5 whose obstacle chart is "
                 "nearest (fisher.learn.demo_choice); chosen demonstrations (scenario/seed x episodes):\n\n"
-                f"{used}\n")
+                f"{used}\n" + (f"\n{_filter_note(p).strip()}\n" if _filter_note(p) else ""))
     panels = []
     for g in ("G1", "G2"):
         for n in sorted({e.n_agents for e in p.evals}):

@@ -1,0 +1,147 @@
+"""A control-barrier-function (CBF) safety filter: any policy's actions, kept out of the danger zone.
+
+Not in the paper.  The filter changes a policy's commanded (v_des, w_des) as little as it can
+so that every AUV stays ``keep_m`` from every obstacle's surface (the danger zone of the
+metrics is 8 m).  Per AUV, in the style of the unicycle CBF-QP of Ames et al. (2019):
+
+* a point ``lookahead_m`` ahead of the AUV, q = p + l (cos psi, sin psi), whose velocity the
+  commands set directly: q' = G(psi) u + c, G = [[cos psi, -l sin psi], [sin psi, l cos psi]],
+  u = (v, w), c the ocean current (m/s);
+* per obstacle j (centre c_j, radius r_j) the barrier h_j = |q - c_j| - r_j - keep_m - l, so
+  h_j >= 0 keeps p itself keep_m from the surface (|p - c_j| >= |q - c_j| - l);
+* the condition dh_j/dt >= -alpha h_j, linear in u: n_j . (G u + c) >= -alpha h_j with n_j the
+  unit vector from c_j to q;
+* u = argmin ((v - v_ref)/v_range)^2 + ((w - w_ref)/w_range)^2 over the action box and those
+  half-planes: a 2-D quadratic programme solved exactly by enumerating its candidate optima.
+  If the half-planes and the box have no common point, the point of the box that violates the
+  worst of them least.
+
+The model is kinematic: the AUV's sway and the low-level controller's lag are not in G, which
+is why ``keep_m`` has a margin over 8 m and alpha is small (the approach speed allowed near
+the boundary, alpha h, is then small, and the lag has little to overshoot with).
+"""
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class SafetyFilterConfig:
+    """keep_m: distance (m) from each obstacle's surface the AUVs keep (> 0; the danger zone is
+    8 m); lookahead_m: the controlled point's distance ahead of the AUV (m, > 0); rate_per_s: the
+    barrier's decay rate alpha (1/s, > 0); influence_m: obstacles whose barrier exceeds this
+    (m, > 0) are left out, as their condition cannot bind at the AUVs' speeds."""
+
+    keep_m: float = 8.5
+    lookahead_m: float = 0.5
+    rate_per_s: float = 0.3
+    influence_m: float = 30.0
+
+    def __post_init__(self):
+        for name in ("keep_m", "lookahead_m", "rate_per_s", "influence_m"):
+            value = getattr(self, name)
+            if not isinstance(value, (int, float)) or isinstance(value, bool) or not np.isfinite(value) or value <= 0:
+                raise ValueError(f"SafetyFilterConfig.{name} must be a finite number > 0, got {value!r}")
+
+
+def barrier_rows(auv_state: np.ndarray, obstacles: np.ndarray, current_xy, config: SafetyFilterConfig):
+    """The CBF half-planes of each AUV: A (N, M, 2), b (N, M) with A u >= b required, and h (N, M) m.
+
+    auv_state (N, 6) [x_m, y_m, psi_rad, ...]; obstacles (M, 3) [cx_m, cy_m, radius_m];
+    current_xy (2,) m/s.  Rows of obstacles beyond ``influence_m`` get A = 0, b = -inf (no bound).
+    """
+    ahead, alpha = config.lookahead_m, config.rate_per_s
+    psi = auv_state[:, 2]
+    heading = np.stack([np.cos(psi), np.sin(psi)], axis=1)  # (N, 2)
+    normal = np.stack([-np.sin(psi), np.cos(psi)], axis=1)
+    q = auv_state[:, :2] + ahead * heading
+    rel = q[:, None, :] - obstacles[None, :, :2]  # (N, M, 2)
+    dist = np.maximum(np.hypot(rel[..., 0], rel[..., 1]), 1e-9)
+    n = rel / dist[..., None]
+    h = dist - obstacles[None, :, 2] - config.keep_m - ahead
+    A = np.stack([(n * heading[:, None, :]).sum(-1), ahead * (n * normal[:, None, :]).sum(-1)], axis=-1)
+    b = -alpha * h - n @ np.asarray(current_xy, float)
+    far = h > config.influence_m
+    A[far], b[far] = 0.0, -np.inf
+    return A, b, h
+
+
+def nearest_safe_action(u_ref, A, b, low, high) -> np.ndarray:
+    """argmin ((u - u_ref) / (high - low))^2 summed, subject to A u >= b and low <= u <= high.
+
+    u_ref (2,), A (M, 2), b (M,), low, high (2,).  Exact: a 2-D QP's optimum is u_ref clipped,
+    its projection onto one constraint's line or box edge, or a vertex of two of them; every
+    candidate is formed and the cheapest feasible one returned.  None feasible: the candidate
+    whose worst violation (in units of |A_i|) is least.
+    """
+    u_ref, low, high = (np.asarray(x, float) for x in (u_ref, low, high))
+    scale = high - low
+    keep = np.isfinite(b)
+    A, b = np.asarray(A, float)[keep], np.asarray(b, float)[keep]
+    # Every line: the constraints' a.u = b and the box's four edges.
+    lines = [(a, bi) for a, bi in zip(A, b) if np.hypot(*a) > 1e-12]
+    lines += [(np.array([1.0, 0.0]), low[0]), (np.array([1.0, 0.0]), high[0]),
+              (np.array([0.0, 1.0]), low[1]), (np.array([0.0, 1.0]), high[1])]
+    candidates = [np.clip(u_ref, low, high)]
+    for a, bi in lines:  # projection in the scaled metric: u = u_ref + t S^2 a
+        sa = scale * scale * a
+        candidates.append(u_ref + (bi - a @ u_ref) / (a @ sa) * sa)
+    for (a1, b1), (a2, b2) in itertools.combinations(lines, 2):
+        m = np.array([a1, a2])
+        if abs(np.linalg.det(m)) > 1e-12:
+            candidates.append(np.linalg.solve(m, [b1, b2]))
+    cand = np.array(candidates)
+    norms = np.maximum(np.hypot(A[:, 0], A[:, 1]), 1e-12) if len(A) else np.ones(0)
+    in_box = np.all((cand >= low - 1e-9) & (cand <= high + 1e-9), axis=1)
+    violation = np.max((b[None, :] - cand @ A.T) / norms, axis=1, initial=0.0)
+    cost = (((cand - u_ref) / scale) ** 2).sum(axis=1)
+    feasible = in_box & (violation <= 1e-9)
+    if feasible.any():
+        best = np.flatnonzero(feasible)[np.argmin(cost[feasible])]
+    else:
+        boxed = np.flatnonzero(in_box)
+        best = boxed[np.argmin(violation[boxed] + 1e-12 * cost[boxed])]
+    return np.clip(cand[best], low, high)
+
+
+class SafetyFilter:
+    """``policy`` whose actions pass through the CBF filter (see the module docstring).
+
+    A policy of the protocol (``name``, ``reset(env)``, ``act(obs, world)``), named
+    ``POLICY+cbf``.  It reads the true world state (AUV poses, obstacles, current), as the
+    APF and MPC experts do.  ``interventions`` counts the AUV-steps whose action it changed.
+    """
+
+    def __init__(self, policy, config: SafetyFilterConfig = SafetyFilterConfig()):
+        self.policy, self.config = policy, config
+        self.name = f"{getattr(policy, 'name', 'policy')}+cbf"
+        self.interventions = 0
+
+    def reset(self, env) -> None:
+        self.policy.reset(env)
+        space = env.action_space(env.possible_agents[0])
+        self._low, self._high = np.asarray(space.low, float), np.asarray(space.high, float)
+        self.interventions = 0
+
+    def act(self, obs: np.ndarray, world) -> np.ndarray:
+        """(N, 2) actions: the policy's, changed where a barrier condition would fail."""
+        u = np.clip(np.asarray(self.policy.act(obs, world), float), self._low, self._high)
+        if not len(world.obstacles):
+            return u
+        A, b, _ = barrier_rows(world.auv_state, world.obstacles, world.current_xy, self.config)
+        out = u.copy()
+        for i in range(len(u)):
+            if np.any(A[i] @ u[i] < b[i]):
+                out[i] = nearest_safe_action(u[i], A[i], b[i], self._low, self._high)
+                self.interventions += 1
+        return out
+
+    def episode_extras(self) -> dict[str, np.ndarray]:
+        """The wrapped policy's extras and ``cbf_interventions`` (1,): AUV-steps changed this episode."""
+        from fisher.protocol import episode_extras
+        extras = episode_extras(self.policy)
+        extras["cbf_interventions"] = np.array([self.interventions])
+        return extras
