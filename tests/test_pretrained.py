@@ -48,10 +48,15 @@ def test_the_command_line_runs_learned_policies_on_one_torch_thread():
         torch.set_num_threads(before)
 
 
-def test_shipped_maigdt_tracks_with_the_demonstration_it_carries():
+@pytest.mark.parametrize("n_agents", [2, 3, pytest.param(4, marks=pytest.mark.xfail(
+    strict=True, reason="the shipped N = 4 model (3000 steps) closes in on the target: 8.3 +- 3.0 m in "
+                        "fisher/learn/pretrained/README.md; 4.5 m on this layout"))])
+def test_shipped_maigdt_tracks_with_the_demonstration_it_carries(n_agents):
     from fisher.eval.metrics import metrics
     policy = make_policy("maigdt:pretrained")
-    rec = rollout(make_env("1", 2, sim="sim2", randomize=True), policy, seed=100_000)
+    rec = rollout(make_env("1", n_agents, sim="sim2", randomize=True), policy, seed=100_000)
     assert rec.controller == "maigdt:pretrained" and rec.termination_reason == "time_limit"
     m = metrics(rec)
     assert 10.0 < m["min_distance_mean"] < 14.0 and m["danger_time_s"] == 0.0  # the expert keeps 12 m
+    # The team stays linked as the expert's does: lambda about 50 N (Table I's lambda_0 = 50 N).
+    assert m["consistency_mean"] > 45.0 * n_agents
