@@ -10,7 +10,8 @@ from scipy.optimize import minimize
 
 from fisher.data.rollout import rollout
 from fisher.eval.metrics import metrics
-from fisher.experts.safety import SafetyFilter, SafetyFilterConfig, barrier_rows, nearest_safe_action
+from fisher.experts.safety import (SafetyFilter, SafetyFilterConfig, barrier_rows, nearest_safe_action,
+                                   separation_rows)
 from fisher.policies import make_policy
 from fisher.sim.env import make_env
 
@@ -77,6 +78,57 @@ def test_the_barrier_is_zero_at_the_keep_distance_and_its_rows_are_its_rate_of_c
     # Far obstacles bind nothing.
     A_far, b_far, _ = barrier_rows(state, np.array([[200.0, 0.0, 8.0]]), [0.0, 0.0], cfg)
     assert np.all(A_far == 0) and np.all(b_far == -np.inf)
+
+
+def test_the_separation_rows_are_the_gaps_rate_of_change_with_the_other_auv_going_on():
+    cfg = SafetyFilterConfig(separation_m=3.0, lookahead_m=0.5, rate_per_s=0.3)
+    # Head on: AUV 0 at x = 0 heading +x, AUV 1 at x = 4 heading -x; their look-ahead points are 3 m apart.
+    state = np.array([[0.0, 0.0, 0.0, 0, 0, 0], [4.0, 0.0, np.pi, 0, 0, 0]])
+    still = np.zeros((2, 2))
+    A, b, h = separation_rows(state, still, [0.0, 0.0], cfg)
+    assert h[0, 1] == pytest.approx(0.0) and np.all(b.diagonal() == -np.inf)
+    np.testing.assert_allclose(A[0, 1], [-1.0, 0.0], atol=1e-12)  # closing in at v
+    # The other going on towards AUV 0 at 1 m/s: AUV 0 must back off at 1 m/s, which v >= 0 cannot.
+    _, b_moving, _ = separation_rows(state, np.array([[0.0, 0.0], [-1.0, 0.0]]), [0.0, 0.0], cfg)
+    assert b_moving[0, 1] == pytest.approx(1.0)
+    # Finite difference along AUV 0's u = (v, w), AUV 1 still.
+    u, dt = np.array([1.1, -0.6]), 1e-6
+    moved = state.copy()
+    moved[0, :3] = [u[0] * dt, 0.0, u[1] * dt]
+    _, _, h1 = separation_rows(moved, still, [0.0, 0.0], cfg)
+    assert (h1[0, 1] - h[0, 1]) / dt == pytest.approx(A[0, 1] @ u, abs=1e-5)
+
+
+def test_the_filter_holds_two_auvs_driven_at_each_other_apart():
+    class HeadOn:
+        name = "head-on"
+
+        def reset(self, env):
+            pass
+
+        def act(self, obs, world):
+            return np.array([[2.4, 0.0], [2.4, 0.0]])
+
+    class World:
+        auv_state = np.array([[0.0, 0.0, 0.0, 2.0, 0, 0], [6.0, 0.0, np.pi, 2.0, 0, 0]])
+        auv_vel_xy = np.zeros((2, 2))
+        obstacles = np.zeros((0, 3))
+        current_xy = np.zeros(2)
+
+    class Env:
+        possible_agents = ["auv_0", "auv_1"]
+
+        @staticmethod
+        def action_space(agent):
+            from gymnasium.spaces import Box
+            return Box(LOW.astype(np.float32), HIGH.astype(np.float32))
+
+    f = SafetyFilter(HeadOn())
+    f.reset(Env())
+    u = f.act(None, World())
+    A, b, _ = separation_rows(World.auv_state, World.auv_vel_xy, World.current_xy, f.config)
+    assert np.all(np.einsum("ikd,id->ik", A, u) >= b - 1e-9)  # every pair's condition holds
+    assert np.all(u[:, 0] < 2.4) and f.interventions == 2  # both slowed, as little as the condition needs
 
 
 def test_the_filter_keeps_a_policy_blind_to_obstacles_out_of_the_danger_zone():

@@ -11,11 +11,15 @@ metrics is 8 m).  Per AUV, in the style of the unicycle CBF-QP of Ames et al. (2
   h_j >= 0 keeps p itself keep_m from the surface (|p - c_j| >= |q - c_j| - l);
 * the condition dh_j/dt >= -alpha h_j, linear in u: n_j . (G u + c) >= -alpha h_j with n_j the
   unit vector from c_j to q;
+* per other AUV k the barrier h_k = |q - q_k| - separation_m on the two look-ahead points,
+  with AUV k taken to go on at its present over-ground velocity v_k (each AUV filters itself
+  only, so both of a pair keep the gap: n_k . (G u + c - v_k) >= -alpha h_k);
 * u = argmin ((v - v_ref)/v_range)^2 + ((w - w_ref)/w_range)^2 over the action box and those
   half-planes: a 2-D quadratic programme solved exactly by enumerating its candidate optima.
   If the half-planes and the box have no common point, the point of the box that violates the
   worst of them least.
 
+That the filter changes each AUV's action alone is what lets it wrap a decentralised policy.
 The model is kinematic: the AUV's sway and the low-level controller's lag are not in G, which
 is why ``keep_m`` has a margin over 8 m and alpha is small (the approach speed allowed near
 the boundary, alpha h, is then small, and the lag has little to overshoot with).
@@ -31,17 +35,19 @@ import numpy as np
 @dataclass(frozen=True)
 class SafetyFilterConfig:
     """keep_m: distance (m) from each obstacle's surface the AUVs keep (> 0; the danger zone is
-    8 m); lookahead_m: the controlled point's distance ahead of the AUV (m, > 0); rate_per_s: the
-    barrier's decay rate alpha (1/s, > 0); influence_m: obstacles whose barrier exceeds this
-    (m, > 0) are left out, as their condition cannot bind at the AUVs' speeds."""
+    8 m); separation_m: distance (m, > 0) between the look-ahead points of two AUVs (they have
+    collided at 1 m); lookahead_m: the controlled point's distance ahead of the AUV (m, > 0);
+    rate_per_s: the barrier's decay rate alpha (1/s, > 0); influence_m: barriers that exceed
+    this (m, > 0) are left out, as their condition cannot bind at the AUVs' speeds."""
 
     keep_m: float = 8.5
+    separation_m: float = 3.0
     lookahead_m: float = 0.5
     rate_per_s: float = 0.3
     influence_m: float = 30.0
 
     def __post_init__(self):
-        for name in ("keep_m", "lookahead_m", "rate_per_s", "influence_m"):
+        for name in ("keep_m", "separation_m", "lookahead_m", "rate_per_s", "influence_m"):
             value = getattr(self, name)
             if not isinstance(value, (int, float)) or isinstance(value, bool) or not np.isfinite(value) or value <= 0:
                 raise ValueError(f"SafetyFilterConfig.{name} must be a finite number > 0, got {value!r}")
@@ -66,6 +72,27 @@ def barrier_rows(auv_state: np.ndarray, obstacles: np.ndarray, current_xy, confi
     b = -alpha * h - n @ np.asarray(current_xy, float)
     far = h > config.influence_m
     A[far], b[far] = 0.0, -np.inf
+    return A, b, h
+
+
+def separation_rows(auv_state: np.ndarray, auv_vel_xy: np.ndarray, current_xy, config: SafetyFilterConfig):
+    """The AUV-to-AUV half-planes of each AUV: A (N, N, 2), b (N, N) with A u >= b required, and
+    h (N, N) m; row (i, k) keeps AUV i's look-ahead point ``separation_m`` from AUV k's, taking k to
+    go on at its over-ground velocity auv_vel_xy[k] (N, 2) m/s.  The diagonal and pairs beyond
+    ``influence_m`` bind nothing (A = 0, b = -inf)."""
+    ahead, alpha = config.lookahead_m, config.rate_per_s
+    psi = auv_state[:, 2]
+    heading = np.stack([np.cos(psi), np.sin(psi)], axis=1)
+    normal = np.stack([-np.sin(psi), np.cos(psi)], axis=1)
+    q = auv_state[:, :2] + ahead * heading
+    rel = q[:, None, :] - q[None, :, :]  # (N, N, 2): from k to i
+    dist = np.maximum(np.hypot(rel[..., 0], rel[..., 1]), 1e-9)
+    n = rel / dist[..., None]
+    h = dist - config.separation_m
+    A = np.stack([(n * heading[:, None, :]).sum(-1), ahead * (n * normal[:, None, :]).sum(-1)], axis=-1)
+    b = -alpha * h - n @ np.asarray(current_xy, float) + (n * np.asarray(auv_vel_xy, float)[None, :, :]).sum(-1)
+    off = (h > config.influence_m) | np.eye(len(q), dtype=bool)
+    A[off], b[off] = 0.0, -np.inf
     return A, b, h
 
 
@@ -108,7 +135,8 @@ def nearest_safe_action(u_ref, A, b, low, high) -> np.ndarray:
 
 
 class SafetyFilter:
-    """``policy`` whose actions pass through the CBF filter (see the module docstring).
+    """``policy`` whose actions pass through the CBF filter (see the module docstring): clear of the
+    obstacles and of the other AUVs.
 
     A policy of the protocol (``name``, ``reset(env)``, ``act(obs, world)``), named
     ``POLICY+cbf``.  It reads the true world state (AUV poses, obstacles, current), as the
@@ -129,9 +157,10 @@ class SafetyFilter:
     def act(self, obs: np.ndarray, world) -> np.ndarray:
         """(N, 2) actions: the policy's, changed where a barrier condition would fail."""
         u = np.clip(np.asarray(self.policy.act(obs, world), float), self._low, self._high)
-        if not len(world.obstacles):
-            return u
-        A, b, _ = barrier_rows(world.auv_state, world.obstacles, world.current_xy, self.config)
+        A, b, _ = separation_rows(world.auv_state, world.auv_vel_xy, world.current_xy, self.config)
+        if len(world.obstacles):
+            A_o, b_o, _ = barrier_rows(world.auv_state, world.obstacles, world.current_xy, self.config)
+            A, b = np.concatenate([A, A_o], axis=1), np.concatenate([b, b_o], axis=1)
         out = u.copy()
         for i in range(len(u)):
             if np.any(A[i] @ u[i] < b[i]):
