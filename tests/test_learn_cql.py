@@ -199,6 +199,11 @@ def test_offline_resume_equals_uninterrupted_and_the_policy_loads_as_cql(dataset
     assert_same_arrays(a, b)
     policy = make_policy(f"cql:{tmp_path / 'full'}")
     assert policy.name.startswith("cql:") and policy.meta["algorithm"] == "cql"
+    # Saved and loaded, the actors act as the trained ones did: the file's policy, rolled out one episode
+    # at a time, scores the return the run logged for its last evaluation (its actors, batched).
+    from fisher.learn.evaluate import policy_returns
+    again = policy_returns(policy, cfg.scenario, cfg.n_agents, cfg.env_config(), cfg.eval_seeds())
+    assert float(np.mean(again)) == pytest.approx(full[-1]["eval_return"], rel=1e-9)
     with pytest.raises(ValueError, match="not empty"):
         train_offline(learner, cfg, [dataset], tmp_path / "full", reference=REFERENCE, progress=False)
     with pytest.raises(ValueError, match="2 AUVs"):
