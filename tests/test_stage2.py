@@ -279,7 +279,7 @@ def test_rerunning_reads_everything_back(quick_stage2):
     ckpts = sorted((out / "runs").glob("*/checkpoint.safetensors")) + sorted((out / "evals").glob("*.json"))
     stamps = [p.stat().st_mtime_ns for p in ckpts]
     before = _read(out / "table2.csv")
-    run_experiment("table2", out, quick=True, progress=False)
+    run_experiment("table2", out, quick=True, progress=False, safety_filter=True)  # as the fixture ran it
     assert [p.stat().st_mtime_ns for p in ckpts] == stamps
     assert _read(out / "table2.csv") == before
 
@@ -287,7 +287,7 @@ def test_rerunning_reads_everything_back(quick_stage2):
 def test_a_call_for_part_of_the_grid_writes_the_whole_table_done_so_far(quick_stage2):
     out, _ = quick_stage2
     before = _read(out / "table2.csv")
-    result = run_experiment("table2", out, quick=True, progress=False, algorithms=["sac-ctde"])
+    result = run_experiment("table2", out, quick=True, progress=False, algorithms=["sac-ctde"], safety_filter=True)
     assert not result["plan"].offline  # this call's own tasks: no FISHER
     assert _read(out / "table2.csv") == before  # the table still has FISHER's rows, done before
 
