@@ -286,7 +286,7 @@ def _table3(out: Path, result: dict, quick: bool) -> None:
     _write_text(out / "table3.md", f"# Table III: generalisation to G1 and G2{_note(quick, p)}\n\n{text}\n\n"
                 "FISHER conditioned per episode on the APF demonstration of scenarios 1-5 whose obstacle chart is "
                 "nearest (fisher.learn.demo_choice); chosen demonstrations (scenario/seed x episodes):\n\n"
-                f"{used}\n" + (f"\n{_filter_note(p).strip()}\n" if _filter_note(p) else ""))
+                f"{used}\n" + (f"\n{filtered}\n" if (filtered := _filter_note(p).strip()) else ""))
     panels = []
     for g in ("G1", "G2"):
         for n in sorted({e.n_agents for e in p.evals}):

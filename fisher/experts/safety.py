@@ -53,23 +53,32 @@ class SafetyFilterConfig:
                 raise ValueError(f"SafetyFilterConfig.{name} must be a finite number > 0, got {value!r}")
 
 
+def _look_ahead(auv_state: np.ndarray, ahead: float):
+    """Each AUV's look-ahead point q (N, 2) m and G (N, 2, 2), q' = G u + current for u = (v, w)."""
+    psi = auv_state[:, 2]
+    c, s = np.cos(psi), np.sin(psi)
+    q = auv_state[:, :2] + ahead * np.stack([c, s], axis=1)
+    return q, np.stack([np.stack([c, -ahead * s], axis=1), np.stack([s, ahead * c], axis=1)], axis=1)
+
+
+def _away(q: np.ndarray, points: np.ndarray):
+    """Distance (N, M) m and unit vector (N, M, 2) from each of ``points`` (M, 2) to each q (N, 2)."""
+    rel = q[:, None, :] - points[None, :, :]
+    dist = np.maximum(np.hypot(rel[..., 0], rel[..., 1]), 1e-9)
+    return dist, rel / dist[..., None]
+
+
 def barrier_rows(auv_state: np.ndarray, obstacles: np.ndarray, current_xy, config: SafetyFilterConfig):
     """The CBF half-planes of each AUV: A (N, M, 2), b (N, M) with A u >= b required, and h (N, M) m.
 
     auv_state (N, 6) [x_m, y_m, psi_rad, ...]; obstacles (M, 3) [cx_m, cy_m, radius_m];
     current_xy (2,) m/s.  Rows of obstacles beyond ``influence_m`` get A = 0, b = -inf (no bound).
     """
-    ahead, alpha = config.lookahead_m, config.rate_per_s
-    psi = auv_state[:, 2]
-    heading = np.stack([np.cos(psi), np.sin(psi)], axis=1)  # (N, 2)
-    normal = np.stack([-np.sin(psi), np.cos(psi)], axis=1)
-    q = auv_state[:, :2] + ahead * heading
-    rel = q[:, None, :] - obstacles[None, :, :2]  # (N, M, 2)
-    dist = np.maximum(np.hypot(rel[..., 0], rel[..., 1]), 1e-9)
-    n = rel / dist[..., None]
-    h = dist - obstacles[None, :, 2] - config.keep_m - ahead
-    A = np.stack([(n * heading[:, None, :]).sum(-1), ahead * (n * normal[:, None, :]).sum(-1)], axis=-1)
-    b = -alpha * h - n @ np.asarray(current_xy, float)
+    q, G = _look_ahead(auv_state, config.lookahead_m)
+    dist, n = _away(q, obstacles[:, :2])
+    h = dist - obstacles[None, :, 2] - config.keep_m - config.lookahead_m
+    A = np.einsum("imd,idk->imk", n, G)
+    b = -config.rate_per_s * h - n @ np.asarray(current_xy, float)
     far = h > config.influence_m
     A[far], b[far] = 0.0, -np.inf
     return A, b, h
@@ -80,17 +89,12 @@ def separation_rows(auv_state: np.ndarray, auv_vel_xy: np.ndarray, current_xy, c
     h (N, N) m; row (i, k) keeps AUV i's look-ahead point ``separation_m`` from AUV k's, taking k to
     go on at its over-ground velocity auv_vel_xy[k] (N, 2) m/s.  The diagonal and pairs beyond
     ``influence_m`` bind nothing (A = 0, b = -inf)."""
-    ahead, alpha = config.lookahead_m, config.rate_per_s
-    psi = auv_state[:, 2]
-    heading = np.stack([np.cos(psi), np.sin(psi)], axis=1)
-    normal = np.stack([-np.sin(psi), np.cos(psi)], axis=1)
-    q = auv_state[:, :2] + ahead * heading
-    rel = q[:, None, :] - q[None, :, :]  # (N, N, 2): from k to i
-    dist = np.maximum(np.hypot(rel[..., 0], rel[..., 1]), 1e-9)
-    n = rel / dist[..., None]
+    q, G = _look_ahead(auv_state, config.lookahead_m)
+    dist, n = _away(q, q)  # (i, k): from k's point to i's
     h = dist - config.separation_m
-    A = np.stack([(n * heading[:, None, :]).sum(-1), ahead * (n * normal[:, None, :]).sum(-1)], axis=-1)
-    b = -alpha * h - n @ np.asarray(current_xy, float) + (n * np.asarray(auv_vel_xy, float)[None, :, :]).sum(-1)
+    A = np.einsum("ikd,idj->ikj", n, G)
+    b = (-config.rate_per_s * h - n @ np.asarray(current_xy, float)
+         + (n * np.asarray(auv_vel_xy, float)[None, :, :]).sum(-1))
     off = (h > config.influence_m) | np.eye(len(q), dtype=bool)
     A[off], b[off] = 0.0, -np.inf
     return A, b, h
