@@ -60,3 +60,19 @@ def test_shipped_maigdt_tracks_with_the_demonstration_it_carries(n_agents):
     assert 10.0 < m["min_distance_mean"] < 14.0 and m["danger_time_s"] == 0.0  # the expert keeps 12 m
     # The team stays linked as the expert's does: lambda about 50 N (Table I's lambda_0 = 50 N).
     assert m["consistency_mean"] > 45.0 * n_agents
+
+
+def test_the_cw_task_reads_scenario_2s_files_because_it_is_scenario_2s_layout():
+    from fisher.learn.pretrained import SAME_LAYOUT, pretrained_path
+    from fisher.sim.scenarios import get_scenario, scenario_to_dict
+
+    for alias, scenario in SAME_LAYOUT.items():
+        a, b = scenario_to_dict(get_scenario(alias)), scenario_to_dict(get_scenario(scenario))
+        for d in (a, b):
+            d.pop("name"), d.pop("description", None)
+        assert a == b  # the alias holds only while the two layouts are one
+        assert pretrained_path("madac", alias, 2) == pretrained_path("madac", scenario, 2)
+    assert pretrained_path("madac", "2-ccw", 2).name == "madac_s2-ccw_n2.safetensors"  # the mirror is not scenario 2
+    policy = make_policy("madac:pretrained")
+    policy.reset(make_env("2-cw", 2, sim="sim2", seed=0))
+    assert policy._policy.meta["scenario"] == "2"

@@ -18,7 +18,14 @@ def pretrained_folder() -> Path:
     return Path(str(resources.files("fisher.learn") / "pretrained"))
 
 
+# Built-in scenarios that are one layout under two names (fisher/sim/scenario_data: the same JSON but
+# for name and description): Fig. 10's CW task is scenario 2 as drawn, so scenario 2's files are its files.
+SAME_LAYOUT = {"2-cw": "2"}
+
+
 def pretrained_path(algorithm: str, scenario: str, n_agents: int) -> Path:
+    """Where the shipped ``algorithm`` file for ``scenario`` and N would be (``"2-cw"``: scenario 2's)."""
+    scenario = SAME_LAYOUT.get(str(scenario), str(scenario))
     return pretrained_folder() / f"{algorithm}_s{scenario}_n{int(n_agents)}.safetensors"
 
 
