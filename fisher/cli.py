@@ -447,12 +447,13 @@ def _check_train_options(args) -> None:
     given = sorted((d for d in known if getattr(args, d) is not None and getattr(args, d) is not False), key=_flag)
     if args.resume:
         data = [d for d in ("demos", "dataset", "demo") if d in TRAIN_OPTIONS[args.algorithm]]  # its files, moved
-        longer = ["steps"] if "steps" in TRAIN_OPTIONS[args.algorithm] else []  # offline: a longer budget
+        # Offline: a longer budget, and another checkpoint interval (it does not change the run).
+        longer = ["steps", "checkpoint_every"] if "steps" in TRAIN_OPTIONS[args.algorithm] else []
         extra = [d for d in given if d not in data + longer]
         if extra:
             raise UsageError(f"{', '.join(map(_flag, extra))}: a resumed run keeps the settings it was started with "
                              f"(its config.json); give only --resume RUN [{' '.join(_flag(d) + ' FILE' for d in data)}"
-                             f" if moved]{' [--steps TOTAL]' if longer else ''} [--quiet]")
+                             f" if moved]{' [--steps TOTAL] [--checkpoint-every STEPS]' if longer else ''} [--quiet]")
     else:
         allowed = set(_TRAIN_COMMON) | set(TRAIN_OPTIONS[args.algorithm])
         extra = [d for d in given if d not in allowed]
@@ -574,8 +575,12 @@ def cmd_train_offline(args) -> int:
             except ValueError as e:
                 raise UsageError(f"--steps {args.steps} on --resume (the run's new total): {e}") from None
             print(f"  and on to {args.steps} gradient steps (was {total})")
+        every = meta["config"]["offline"]["eval_every"]
+        if args.checkpoint_every is not None and args.checkpoint_every % every:
+            raise UsageError(f"--checkpoint-every ({args.checkpoint_every}) on --resume must be a multiple of the "
+                             f"run's evaluation interval ({every} steps)")
         rows = offline.train_offline(moved, None, args.dataset, run, resume=True, progress=not args.quiet,
-                                     extend_to=args.steps)
+                                     extend_to=args.steps, checkpoint_every=args.checkpoint_every)
         return _report_offline(rows, run)
     if not args.out or not args.dataset:
         raise UsageError(f"a new {args.algorithm} run needs --dataset FILE (one or more) and --out RUN "
@@ -912,7 +917,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="evaluation layouts (default 5)")
     t.add_argument("--checkpoint-every", type=_int_in("--checkpoint-every", 1, 10 ** 6),
                    help="episodes between checkpoints, a multiple of --eval-every (default: the first multiple "
-                        "from 10; offline: gradient steps, from 5000)")
+                        "from 10; offline: gradient steps, from 5000, and with --resume a new interval)")
     t.add_argument("--threads", type=_int_in("--threads", 1, 65), help="torch threads (default 1)")
     t.add_argument("--hidden", type=_int_in("--hidden", 8, 4097), help="hidden units of every MLP (default 128)")
     t.add_argument("--nominal", action="store_true", help="train on the nominal layout (default: randomised)")

@@ -345,3 +345,49 @@ def test_cli_trains_shows_its_progress_and_extends_a_run(algorithm, datasets, tm
     with open(out / "log.csv") as f:
         assert [int(r["step"]) for r in csv.DictReader(f)] == [2, 4]
     make_policy(f"{algorithm}:{out}")  # the front door loads what the command wrote
+
+
+def test_a_run_resumed_at_another_checkpoint_interval_ends_as_the_uninterrupted_run(datasets, tmp_path, monkeypatch,
+                                                                                    capsys):
+    """How often the state is saved is not a setting of the run: an experiment that now saves every
+    evaluation goes on with a folder that saved less often, and the run ends where it would have."""
+    from fisher.learn.offline import finished_rows, train_offline_to_end
+    learner, files = LEARNER_CFGS["maigdt"], [datasets[0]]
+    full = train_offline(learner, _cfg(steps=8, checkpoint_every=4), files, tmp_path / "full", reference=REFERENCE,
+                         progress=False)
+    real_save, saved_at = offline_module.save_checkpoint, []
+
+    def save_then_interrupt(path, arrays, meta):
+        real_save(path, arrays, meta)
+        raise KeyboardInterrupt
+    monkeypatch.setattr(offline_module, "save_checkpoint", save_then_interrupt)
+    with pytest.raises(KeyboardInterrupt):  # stopped at its first checkpoint, step 4 of 8
+        train_offline(learner, _cfg(steps=8, checkpoint_every=4), files, tmp_path / "run", reference=REFERENCE,
+                      progress=False)
+
+    def recording_save(path, arrays, meta):
+        saved_at.append((meta["counters"]["steps"], meta["config"]["offline"]["checkpoint_every"]))
+        return real_save(path, arrays, meta)
+    monkeypatch.setattr(offline_module, "save_checkpoint", recording_save)
+    rows = train_offline_to_end(learner, _cfg(steps=8, checkpoint_every=2), files, tmp_path / "run", REFERENCE)
+    assert comparable(rows) == comparable(full)
+    # The new interval is recorded at once, then used: saves at steps 4 (the record), 6 and 8.
+    assert saved_at == [(4, 2), (6, 2), (8, 2)]
+    assert json.loads((tmp_path / "run" / "config.json").read_text())["offline"]["checkpoint_every"] == 2
+    # Either interval reads the finished run back; other settings still do not.
+    for every in (2, 4):
+        assert comparable(finished_rows(tmp_path / "run", learner, _cfg(steps=8, checkpoint_every=every))) == \
+            comparable(full)
+    assert finished_rows(tmp_path / "run", learner, _cfg(steps=8, checkpoint_every=2, eval_every=1)) is None
+    with pytest.raises(ValueError, match="checkpoint_every continues a run"):
+        train_offline(learner, _cfg(), files, tmp_path / "new", reference=REFERENCE, progress=False,
+                      checkpoint_every=2)
+    with pytest.raises(ValueError, match=r"checkpoint_every \(3\) must be a multiple of eval_every \(2\)"):
+        train_offline(None, None, None, tmp_path / "run", resume=True, progress=False, checkpoint_every=3)
+    # The command line: --checkpoint-every on --resume, checked against the run's evaluation interval.
+    assert main(["train", "maigdt", "--resume", str(tmp_path / "run"), "--checkpoint-every", "3"]) == 2
+    assert "multiple of the run's evaluation interval (2 steps)" in capsys.readouterr().err
+    assert main(["train", "maigdt", "--resume", str(tmp_path / "run"), "--steps", "10", "--checkpoint-every", "4",
+                 "--quiet"]) == 0
+    _, meta = load_checkpoint(tmp_path / "run" / "checkpoint.safetensors", offline_module.CHECKPOINT_KIND)
+    assert meta["config"]["offline"]["checkpoint_every"] == 4 and meta["counters"]["steps"] == 10

@@ -465,7 +465,7 @@ def _offline_configs(spec: OfflineSpec, quick: bool, demo_path: str | None, step
         raise ValueError(f"offline algorithm must be maigdt or cql here, got {spec.algorithm!r}")
     every = 20 if quick else 1000
     cfg = OfflineConfig(scenario=spec.scenario, n_agents=spec.n_agents, steps=offline_steps(quick, steps),
-                        seed=spec.seed, eval_every=every, checkpoint_every=every if quick else 5000,
+                        seed=spec.seed, eval_every=every, checkpoint_every=every,
                         eval_episodes=1 if quick else 5)
     return learner, cfg
 

@@ -148,11 +148,14 @@ def file_fields(learner_cfg) -> tuple[str, ...]:
 
 
 def settings_json(learner_cfg, cfg: OfflineConfig) -> dict:
-    """:func:`config_to_json` with each file location replaced by whether it is given: what must
-    agree between a run folder and a wish to continue it (the files are checked by content)."""
+    """:func:`config_to_json` with each file location replaced by whether it is given, and without
+    ``checkpoint_every``: what must agree between a run folder and a wish to continue it (the files
+    are checked by content; how often the state is saved does not change the run, as a resumed run
+    ends where an uninterrupted one does)."""
     doc = config_to_json(learner_cfg, cfg)
     for name in file_fields(learner_cfg):
         doc["learner"][name] = None if doc["learner"][name] is None else "<a file>"
+    del doc["offline"]["checkpoint_every"]
     return doc
 
 
@@ -298,7 +301,8 @@ def check_extend_to(meta: dict, extend_to) -> None:
 
 def train_offline(learner_cfg, cfg: OfflineConfig | None, dataset_paths, out,
                   reference: NormalisedReward | None = None, resume: bool = False,
-                  progress: bool = True, extend_to: int | None = None) -> list[dict]:
+                  progress: bool = True, extend_to: int | None = None,
+                  checkpoint_every: int | None = None) -> list[dict]:
     """Train (or, with ``resume``, continue) an offline run in folder ``out``; returns the log rows.
 
     ``learner_cfg`` picks the algorithm (:func:`algorithm_of`, e.g. a :class:`CQLConfig`);
@@ -311,11 +315,13 @@ def train_offline(learner_cfg, cfg: OfflineConfig | None, dataset_paths, out,
     demonstration, checked by what the learner takes from it).  ``extend_to`` (resume only): a
     new total of gradient steps, at least the run's, for a run that should go on for longer; its
     steps done must be on the evaluation grid (so the extended log is a longer run's), and the
-    checkpoint and config.json say the new budget at once.
+    checkpoint and config.json say the new budget at once.  ``checkpoint_every`` (resume only): a
+    new checkpoint interval in gradient steps, a multiple of the run's ``eval_every``.
     """
     out = Path(out)
-    if extend_to is not None and not resume:
-        raise ValueError("extend_to continues a run: give it with resume=True")
+    for name, value in (("extend_to", extend_to), ("checkpoint_every", checkpoint_every)):
+        if value is not None and not resume:
+            raise ValueError(f"{name} continues a run: give it with resume=True")
     paths = _as_paths(dataset_paths)
     if resume:
         arrays, meta = load_checkpoint(out / CHECKPOINT_FILE, CHECKPOINT_KIND)
@@ -334,6 +340,10 @@ def train_offline(learner_cfg, cfg: OfflineConfig | None, dataset_paths, out,
         if extend_to is not None:
             check_extend_to(meta, extend_to)
             cfg = dataclasses.replace(cfg, steps=extend_to)
+        if checkpoint_every is not None and checkpoint_every != cfg.checkpoint_every:
+            cfg = dataclasses.replace(cfg, checkpoint_every=checkpoint_every)  # __post_init__ checks the value
+        else:
+            checkpoint_every = None  # nothing new to record
         stored = meta["datasets"]
         paths = paths or [Path(d["path"]) for d in stored]
         if len(paths) != len(stored):
@@ -365,7 +375,8 @@ def train_offline(learner_cfg, cfg: OfflineConfig | None, dataset_paths, out,
         doc = dict(config_to_json(learner_cfg, cfg), derived=run.learner.summary())
         write_json(doc, out / "config.json")
     run.datasets = [{"path": str(p.resolve()), "sha256": file_digest(p)} for p in paths]
-    if extend_to is not None:  # the new budget, in the checkpoint first (what resume reads), then config.json
+    if extend_to is not None or checkpoint_every is not None:
+        # The new budget or interval, in the checkpoint first (what resume reads), then config.json.
         save_checkpoint(out / CHECKPOINT_FILE, *run.state())
         write_json(dict(config_to_json(learner_cfg, cfg), derived=run.learner.summary()), out / "config.json")
     bar = tqdm(total=cfg.steps, initial=min(run.steps, cfg.steps), disable=not progress,
@@ -402,7 +413,8 @@ def train_offline_to_end(learner_cfg, cfg: OfflineConfig, dataset_paths, out, re
         check_same_config(settings_json(*config_from_json(meta["config"])), settings_json(learner_cfg, cfg), out)
         if _finished(meta):
             return meta["rows"]
-        return train_offline(learner_cfg, None, dataset_paths, out, resume=True, progress=progress)
+        return train_offline(learner_cfg, None, dataset_paths, out, resume=True, progress=progress,
+                             checkpoint_every=cfg.checkpoint_every)
     clear_unstarted_run(out)
     return train_offline(learner_cfg, cfg, dataset_paths, out, reference=reference, progress=progress)
 
