@@ -11,6 +11,9 @@ per run (Ray is an optional extra: ``pip install -e ".[ray]"``).
 from __future__ import annotations
 
 import multiprocessing
+import os
+import threading
+import time
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 
@@ -44,10 +47,22 @@ def map_runs(fn: Callable, tasks: Sequence[tuple], backend: str = "local", worke
             yield k, fn(*task)
     else:
         ctx = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=min(workers, max(len(tasks), 1)), mp_context=ctx) as pool:
+        with ProcessPoolExecutor(max_workers=min(workers, max(len(tasks), 1)), mp_context=ctx,
+                                 initializer=_exit_with_parent, initargs=(os.getpid(),)) as pool:
             futures = {pool.submit(fn, *task): k for k, task in enumerate(tasks)}
             for f in as_completed(futures):
                 yield futures[f], f.result()
+
+
+def _exit_with_parent(parent_pid: int) -> None:
+    """Worker initializer: end this worker within a second of its experiment's process going (killed
+    with SIGTERM or SIGKILL, which skip the pool's shutdown), instead of training on unwatched and
+    holding its run's lock. The run keeps its last checkpoint: checkpoints are written atomically."""
+    def watch():
+        while os.getppid() == parent_pid:
+            time.sleep(0.5)
+        os._exit(1)
+    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
 
 
 def _ray(fn: Callable, tasks: Sequence[tuple], address: str | None) -> Iterator[tuple[int, object]]:
