@@ -498,10 +498,15 @@ def test_shipped_sources_record_the_expert_datasets_with_the_shipped_policies(tm
     assert run.name in {s.name for s in q.sources} and q.shipped(p.datasets[0]) is not None
 
 
-def test_shipped_sources_train_what_does_not_ship_and_refuse_an_experiment_with_none():
+def test_shipped_sources_train_what_does_not_ship_and_refuse_an_experiment_with_none(tmp_path, monkeypatch):
     p = plan("datasets", agents=[4], shipped_sources=True, algorithms=["madac"])
     shipped = {d.scenario for d in p.datasets if p.shipped(d)}
     assert shipped and {s.scenario for s in p.sources} == {d.scenario for d in p.datasets} - shipped
+    # fig9's 2-cw datasets come from scenario 2's shipped MADAC files (one layout); its 2-ccw sources train.
+    f9 = plan("fig9", shipped_sources=True)
+    assert {(d.scenario, d.n_agents) for d in f9.datasets if f9.shipped(d)} == {("2-cw", 2), ("2-cw", 4)}
+    assert {(s.scenario, s.n_agents) for s in f9.sources} == {("2-ccw", 2), ("2-ccw", 4)}
+    monkeypatch.setattr("fisher.learn.pretrained.pretrained_folder", lambda: tmp_path)  # nothing ships
     with pytest.raises(ValueError, match="no dataset of fig9 has a shipped source policy"):
         plan("fig9", shipped_sources=True)
 
