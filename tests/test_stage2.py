@@ -205,6 +205,11 @@ def test_quick_figures_have_their_curves_and_sides(quick_stage2):
         same = sum(np.sign(w) == np.sign(demo_side[task]) for w in fisher)
         (row,) = [line for line in md if line.startswith(f"| 2 | {task} |")]
         assert f"| {same}/{len(fisher)} |" in row
+        # ... beside FISHER's mean danger time and its full-length episodes, from the same episodes.
+        eps = [r for r in f9 if (r["task"], r["controller"]) == (task, "FISHER")]
+        danger = np.mean([float(r["danger_time_s"]) for r in eps])
+        full = sum(r["ending"] == "time_limit" for r in eps)
+        assert f"| {same}/{len(fisher)} | {danger:.2f} | {full}/{len(eps)} |" in row
     assert (out / "fig8_trajectories.png").is_file()
 
 

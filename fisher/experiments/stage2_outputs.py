@@ -193,7 +193,8 @@ def _fig9(out: Path, result: dict, quick: bool) -> None:
     from fisher.experiments.stage2 import _demo_file, winding_rad
     p, docs = result["plan"], result["evals"]
     rows, table = [], ["| N | task | demonstration E(min-d) /m | demonstration side | FISHER E(min-d) /m | "
-                       "difference /m | same side (episodes) | APF E(min-d) /m |", "|---|---|---|---|---|---|---|---|"]
+                       "difference /m | same side (episodes) | FISHER danger time /s | FISHER full episodes | "
+                       "APF E(min-d) /m |", "|---|---|---|---|---|---|---|---|---|---|"]
     panels = []
     for n in sorted({e.n_agents for e in p.evals}):
         for task in ("2-cw", "2-ccw"):
@@ -207,9 +208,13 @@ def _fig9(out: Path, result: dict, quick: bool) -> None:
             per_seed = [_mean_std(ep["min_distance_mean"] for ep in d["episodes"])[0] for d in fisher]
             same = [np.sign(ep["winding_rad"]) == d_side for d in fisher for ep in d["episodes"]]
             f_mean, f_std = _mean_std(per_seed)
+            episodes = [ep for d in fisher for ep in d["episodes"]]
+            danger = np.mean([ep["danger_time_s"] for ep in episodes])
+            full = sum(ep["ending"] == "time_limit" for ep in episodes)
             a_mean, a_std = _mean_std(ep["min_distance_mean"] for d in apf for ep in d["episodes"])
             table.append(f"| {n} | {task} | {d_min:.2f} | {'CW' if d_side < 0 else 'CCW'} | {_fmt(f_mean, f_std)} "
-                         f"| {abs(f_mean - d_min):.2f} | {sum(same)}/{len(same)} | {_fmt(a_mean, a_std)} |")
+                         f"| {abs(f_mean - d_min):.2f} | {sum(same)}/{len(same)} | {danger:.2f} | "
+                         f"{full}/{len(episodes)} | {_fmt(a_mean, a_std)} |")
             for d in fisher + apf:
                 for ep in d["episodes"]:
                     rows.append(dict(experiment="fig9", n_agents=n, task=task, controller=d["spec"]["label"],
@@ -222,8 +227,9 @@ def _fig9(out: Path, result: dict, quick: bool) -> None:
                            ["demonstration (APF)", f"FISHER (seed {first.seed})"]))
     write_csv(rows, out / "fig9.csv")
     _write_text(out / "fig9.md", f"# Fig. 9: CW and CCW with one MAIGDT per N{_note(quick, p)}\n\n" + "\n".join(table)
-                + "\n\nFISHER: mean +- std over training seeds; side: the sign of the angle the team's centroid "
-                  "sweeps round the obstacle (CW negative).\n")
+                + "\n\nFISHER: mean +- std over training seeds (danger time: the mean over all its episodes; full: "
+                  "episodes that ran to the time limit); side: the sign of the angle the team's centroid sweeps round "
+                  "the obstacle (CW negative).\n")
     _trajectory_figure(panels, out / "fig9.png",
                        f"fig9: the model follows the demonstration it is given{_note(quick, p)}")
 
