@@ -322,7 +322,7 @@ def train_offline(learner_cfg, cfg: OfflineConfig | None, dataset_paths, out,
     for name, value in (("extend_to", extend_to), ("checkpoint_every", checkpoint_every)):
         if value is not None and not resume:
             raise ValueError(f"{name} continues a run: give it with resume=True")
-    paths = _as_paths(dataset_paths)
+    paths, new_interval = _as_paths(dataset_paths), False
     if resume:
         arrays, meta = load_checkpoint(out / CHECKPOINT_FILE, CHECKPOINT_KIND)
         moved, (learner_cfg, cfg) = learner_cfg, config_from_json(meta["config"])
@@ -340,10 +340,9 @@ def train_offline(learner_cfg, cfg: OfflineConfig | None, dataset_paths, out,
         if extend_to is not None:
             check_extend_to(meta, extend_to)
             cfg = dataclasses.replace(cfg, steps=extend_to)
-        if checkpoint_every is not None and checkpoint_every != cfg.checkpoint_every:
+        new_interval = checkpoint_every is not None and checkpoint_every != cfg.checkpoint_every
+        if new_interval:
             cfg = dataclasses.replace(cfg, checkpoint_every=checkpoint_every)  # __post_init__ checks the value
-        else:
-            checkpoint_every = None  # nothing new to record
         stored = meta["datasets"]
         paths = paths or [Path(d["path"]) for d in stored]
         if len(paths) != len(stored):
@@ -375,7 +374,7 @@ def train_offline(learner_cfg, cfg: OfflineConfig | None, dataset_paths, out,
         doc = dict(config_to_json(learner_cfg, cfg), derived=run.learner.summary())
         write_json(doc, out / "config.json")
     run.datasets = [{"path": str(p.resolve()), "sha256": file_digest(p)} for p in paths]
-    if extend_to is not None or checkpoint_every is not None:
+    if extend_to is not None or new_interval:
         # The new budget or interval, in the checkpoint first (what resume reads), then config.json.
         save_checkpoint(out / CHECKPOINT_FILE, *run.state())
         write_json(dict(config_to_json(learner_cfg, cfg), derived=run.learner.summary()), out / "config.json")
