@@ -308,6 +308,7 @@ def cmd_evaluate(args) -> int:
 
     import numpy as np
 
+    from fisher.eval.metrics import metrics
     from fisher.learn.evaluate import NormalisedReward, episode_outcomes, random_returns
 
     out = Path(args.out) if args.out else None
@@ -320,8 +321,8 @@ def cmd_evaluate(args) -> int:
     progress = not args.quiet
     cfg = env.config
     rand = random_returns(scenario, args.agents, cfg, seeds)
-    ref_out = episode_outcomes(expert, scenario, args.agents, cfg, seeds, progress, f"expert {args.expert}")
-    pol_out = episode_outcomes(policy, scenario, args.agents, cfg, seeds, progress, spec)
+    ref_out = episode_outcomes(expert, scenario, args.agents, cfg, seeds, progress, f"expert {args.expert}", metrics)
+    pol_out = episode_outcomes(policy, scenario, args.agents, cfg, seeds, progress, spec, metrics)
     try:
         ref = NormalisedReward(float(rand.mean()), float(np.mean([o["return"] for o in ref_out])))
     except ValueError as e:
@@ -329,10 +330,13 @@ def cmd_evaluate(args) -> int:
     score = ref([o["return"] for o in pol_out])
     print(f"{spec} on {scenario.name}, N = {args.agents}, seeds {seeds.start}..{seeds.stop - 1} "
           f"({'nominal' if args.nominal else 'randomised'} layouts)")
-    print(f"{'seed':>8} {'steps':>11} {'ending':<16} {'return':>9} {'expert':>9}")
+    # E(min-d) and danger time beside the expert's: two of Table II's metrics (all six go to --out).
+    print(f"{'seed':>8} {'steps':>11} {'ending':<16} {'return':>9} {'expert':>9} {'E(min-d)/m':>11} {'expert':>7} "
+          f"{'danger/s':>9} {'expert':>7}")
     for o, e in zip(pol_out, ref_out):
         print(f"{o['seed']:>8} {o['steps']:>5}/{o['max_steps']:<5} {o['reason']:<16} {o['return']:>9.1f} "
-              f"{e['return']:>9.1f}")
+              f"{e['return']:>9.1f} {o['min_distance_mean']:>11.2f} {e['min_distance_mean']:>7.2f} "
+              f"{o['danger_time_s']:>9.2f} {e['danger_time_s']:>7.2f}")
     ends = [o["reason"] for o in pol_out]
     print(f"normalised reward {score:.3f} (return {np.mean([o['return'] for o in pol_out]):.1f}; random "
           f"{ref.random:.1f}, expert {ref.expert:.1f}); endings: "

@@ -78,7 +78,15 @@ def test_evaluate_reports_each_episode_against_the_expert_on_the_same_seeds(run_
     cfg = config_with_overrides("sim2", {"randomize": True})
     expected = policy_returns(make_policy("apf"), "1", 2, cfg, [11, 12])
     np.testing.assert_allclose([e["return"] for e in doc["expert_episodes"]], expected)
-    assert "normalised reward" in capsys.readouterr().out
+    # Each episode carries the six metrics of its record (APF is deterministic: the same episode again).
+    from fisher.data.rollout import rollout
+    from fisher.eval.metrics import metrics
+    from fisher.sim.env import make_env
+    again = metrics(rollout(make_env("1", 2, randomize=True), make_policy("apf"), seed=12))
+    assert {k: doc["expert_episodes"][1][k] for k in again} == pytest.approx(again)
+    assert set(again) <= set(doc["episodes"][0])
+    printed = capsys.readouterr().out
+    assert "normalised reward" in printed and f"{doc['episodes'][1]['danger_time_s']:.2f}" in printed
     for extra, message in [(["--agents", "3"], "N = 2"), (["--out", str(tmp_path / "x.txt")], ".json"),
                            (["--expert", "nope"], "--expert")]:
         assert main(["evaluate", "--policy", str(run_folder), "--episodes", "1", *extra]) == 2, extra

@@ -107,10 +107,12 @@ def random_returns(scenario, n_agents: int, config, seeds, rng_seed: int = 0, re
 
 
 def episode_outcomes(policy, scenario, n_agents: int, config, seeds, progress: bool = False,
-                     label: str = "") -> list[dict]:
+                     label: str = "", describe=None) -> list[dict]:
     """How each episode of any policy ends: one :func:`~fisher.data.rollout.rollout` per seed
     in a TrackingEnv of ``config``; per episode a dict of ``seed``, ``steps``, ``max_steps``,
-    ``reason`` (the termination reason) and ``return`` (the horizon return)."""
+    ``reason`` (the termination reason) and ``return`` (the horizon return).  ``describe``:
+    a function of the episode's record whose dict joins its entry (the command line passes
+    :func:`fisher.eval.metrics.metrics`, which this layer may not import)."""
     from tqdm.auto import tqdm
 
     env = TrackingEnv(scenario, n_agents, config)
@@ -118,7 +120,7 @@ def episode_outcomes(policy, scenario, n_agents: int, config, seeds, progress: b
     for s in tqdm([int(s) for s in seeds], disable=not progress, desc=label or None, unit="episode"):
         rec = rollout(env, policy, seed=s)
         out.append({"seed": s, "steps": rec.n_steps, "max_steps": env.max_steps, "reason": rec.termination_reason,
-                    "return": record_return(rec, env.max_steps)})
+                    "return": record_return(rec, env.max_steps), **(describe(rec) if describe else {})})
     return out
 
 
