@@ -365,16 +365,24 @@ def cmd_collect(args) -> int:
         raise UsageError(f"--out {args.out!r} exists; choose a new file (datasets are not overwritten)")
     scenario = _check_scenario(args.scenario)
     spec, policy, env = _check_learned_policy(args, scenario)
+    labels = None
+    if args.label_with:  # DAgger: the policy drives, --label-with's actions are recorded
+        from fisher.experts.dagger import Relabelled
+        labeller = _check_policy("--label-with", args.label_with.strip(), "sim2")
+        _check_fits("--label-with", args.label_with, labeller, env)
+        policy, spec, labels = Relabelled(policy, labeller), f"{spec} labelled by {args.label_with.strip()}", \
+            "expert_action"
     seeds = range(args.seed, args.seed + args.episodes)
     try:
         # Rewritten after every episode, as fisher demos: an interrupt keeps the episodes done.
         ds = record_dataset(env, policy, seeds, scenario=scenario.name, expert=spec, randomize=not args.nominal,
-                            path=out, progress=not args.quiet, check=_ended_badly)
+                            path=out, progress=not args.quiet, check=_ended_badly, labels=labels)
     except (KeyboardInterrupt, RunError):
         _report_kept(out, None)
         raise
     ends = [r.termination_reason for r in ds.episodes]
-    print(f"wrote {out}: {len(ds.episodes)} episodes of {spec} (deterministic actions), "
+    how = "deterministic actions" if labels is None else "recorded actions: the labeller's; applied ones in extras"
+    print(f"wrote {out}: {len(ds.episodes)} episodes of {spec} ({how}), "
           f"{sum(r.n_steps for r in ds.episodes)} steps; endings: "
           + ", ".join(f"{ends.count(e)} {e}" for e in sorted(set(ends))))
     return EXIT_OK
@@ -856,6 +864,9 @@ def build_parser() -> argparse.ArgumentParser:
     o.add_argument("--episodes", type=_episodes, default=10)
     o.add_argument("--seed", type=_seed, default=0, help="first episode seed; episode k uses seed + k")
     o.add_argument("--nominal", action="store_true", help="no randomisation (default: randomised for diversity)")
+    o.add_argument("--label-with", metavar="SPEC",
+                   help="DAgger (not in the paper): --policy drives and each visited state is recorded with this "
+                        "controller's action (e.g. cbf:madac:pretrained); the applied actions go to the extras")
     o.add_argument("--out", required=True, help="the dataset file to write (.npz; refused if it exists)")
     o.add_argument("--quiet", action="store_true")
     o.set_defaults(func=cmd_collect)

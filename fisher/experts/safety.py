@@ -152,6 +152,12 @@ class SafetyFilter:
         self.name = f"{getattr(policy, 'name', 'policy')}+cbf"
         self.interventions = 0
 
+    def check_env(self, env) -> None:
+        """The wrapped policy's own check that it fits ``env`` (a learned policy's N and sizes), if it has one."""
+        check = getattr(self.policy, "check_env", None)
+        if check is not None:
+            check(env)
+
     def reset(self, env) -> None:
         self.policy.reset(env)
         space = env.action_space(env.possible_agents[0])

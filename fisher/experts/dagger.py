@@ -1,0 +1,56 @@
+"""DAgger relabelling (Ross, Gordon and Bagnell, 2011, "A reduction of imitation learning and
+structured prediction to no-regret online learning").
+
+A policy trained on an expert's episodes is only ever shown the expert's states; where its
+own errors take it (too close to an obstacle, say) the data are silent.  :class:`Relabelled`
+lets the learned policy drive and asks a second controller, the labeller, what it would do
+in every state the learner visits; :func:`fisher.data.dataset.record_dataset` with
+``labels="expert_action"`` records those answers as the dataset's actions.  Retraining on the
+original data plus these episodes is one DAgger iteration (with the learner's mixing weight
+beta = 0: the learner's action is always the one applied).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from fisher.protocol import episode_extras
+
+
+class Relabelled:
+    """``driver`` acts; ``labeller``'s action at each visited state is kept as the label.
+
+    Both see the same observations and world state at every step; the labeller's action
+    is never applied, so its own internal state (a tracker's plan, a filter's memory)
+    follows the driver's episode.  The labels are clipped to the env's action box, as the
+    env clips an applied action.
+    """
+
+    def __init__(self, driver, labeller):
+        for role, pol in (("driver", driver), ("labeller", labeller)):
+            if not (callable(getattr(pol, "act", None)) and callable(getattr(pol, "reset", None))):
+                raise TypeError(f"{role} must be a policy (reset(env), act(obs, world)), got {type(pol).__name__}")
+        self.driver, self.labeller = driver, labeller
+        self.name = f"{getattr(driver, 'name', 'driver')}-labelled-by-{getattr(labeller, 'name', 'labeller')}"
+        self._labels: list[np.ndarray] = []
+
+    def reset(self, env) -> None:
+        self.driver.reset(env)
+        self.labeller.reset(env)
+        space = env.action_space(env.possible_agents[0])
+        self._low, self._high = np.asarray(space.low, float), np.asarray(space.high, float)
+        self._labels = []
+
+    def act(self, obs: np.ndarray, world) -> np.ndarray:
+        """(N, 2) the driver's action; the labeller's (N, 2), clipped to the box, is stored."""
+        label = np.asarray(self.labeller.act(obs, world), float)
+        action = np.asarray(self.driver.act(obs, world), float)
+        if label.shape != action.shape:
+            raise ValueError(f"labeller's action has shape {label.shape}, the driver's {action.shape}")
+        self._labels.append(np.clip(label, self._low, self._high))
+        return action
+
+    def episode_extras(self) -> dict[str, np.ndarray]:
+        """The driver's extras and ``expert_action`` (T, N, 2), the labeller's action at each step."""
+        extras = episode_extras(self.driver)
+        extras["expert_action"] = np.stack(self._labels) if self._labels else np.zeros((0, 0, 2))
+        return extras

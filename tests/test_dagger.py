@@ -1,0 +1,69 @@
+"""DAgger relabelling: the learner drives, another controller's actions are the labels."""
+import numpy as np
+import pytest
+
+from fisher import make_env
+from fisher.data.dataset import load_dataset, record_dataset
+from fisher.data.rollout import rollout
+from fisher.experts.dagger import Relabelled
+from fisher.experts.pursuit import PursuitPolicy
+
+
+class _Constant:
+    """The same action for every AUV at every step (outside the box when asked)."""
+
+    def __init__(self, action):
+        self.name, self.action, self.resets = "constant", np.asarray(action, float), 0
+
+    def reset(self, env):
+        self.resets += 1
+        self.n = len(env.possible_agents)
+
+    def act(self, obs, world):
+        return np.tile(self.action, (self.n, 1))
+
+
+def test_the_driver_moves_the_episode_and_the_labeller_names_the_actions():
+    env = make_env("1", 2, sim="sim1", randomize=True)
+    space = env.action_space(env.possible_agents[0])
+    labeller = _Constant([99.0, -99.0])  # far outside the box: the labels are clipped to it
+    ds = record_dataset(env, Relabelled(PursuitPolicy(), labeller), [5], scenario="1", expert="x", randomize=True,
+                        progress=False, labels="expert_action")
+    rec = ds.episodes[0]
+    plain = rollout(make_env("1", 2, sim="sim1", randomize=True), PursuitPolicy(), seed=5, record_observations=True)
+    # The episode is the driver's own: same length, same states, same applied actions.
+    assert rec.n_steps == plain.n_steps and labeller.resets == 1
+    np.testing.assert_allclose(rec.extras["observations"], plain.extras["observations"])
+    np.testing.assert_allclose(rec.extras["applied_action"], plain.actions)
+    np.testing.assert_allclose(rec.actions, np.broadcast_to([space.high[0], space.low[1]], rec.actions.shape))
+
+
+def test_a_labeller_of_another_shape_or_a_non_policy_is_refused():
+    pol = Relabelled(PursuitPolicy(), _Constant([0.5, 0.0, 1.0]))
+    with pytest.raises(ValueError, match=r"labeller's action has shape \(2, 3\), the driver's \(2, 2\)"):
+        rollout(make_env("1", 2, sim="sim1"), pol, seed=0)
+    with pytest.raises(TypeError, match="labeller must be a policy"):
+        Relabelled(PursuitPolicy(), object())
+
+
+def test_the_command_line_relabels_a_learned_policys_episode(tmp_path):
+    from fisher.cli import main
+    args = ["collect", "--policy", "madac:pretrained", "--scenario", "1", "--agents", "2", "--episodes", "1",
+            "--seed", "7", "--quiet", "--out"]
+    assert main(args + [str(tmp_path / "self.npz"), "--label-with", "madac:pretrained"]) == 0
+    assert main(args + [str(tmp_path / "pursuit.npz"), "--label-with", "pursuit"]) == 0
+    same = load_dataset(tmp_path / "self.npz").episodes[0]
+    other = load_dataset(tmp_path / "pursuit.npz").episodes[0]
+    # Labelled by itself, a deterministic policy's labels are what it applied ...
+    np.testing.assert_allclose(same.actions, same.extras["applied_action"], atol=1e-6)
+    # ... and another labeller changes the labels, not the episode.
+    np.testing.assert_allclose(other.extras["observations"], same.extras["observations"])
+    assert np.abs(other.actions - other.extras["applied_action"]).mean() > 0.05
+
+
+def test_a_bad_labeller_is_refused_before_any_file(tmp_path):
+    from fisher.cli import main
+    out = tmp_path / "x.npz"
+    code = main(["collect", "--policy", "madac:pretrained", "--scenario", "1", "--agents", "2", "--episodes", "1",
+                 "--label-with", "no-such-controller", "--out", str(out), "--quiet"])
+    assert code != 0 and not out.exists()
