@@ -155,3 +155,14 @@ def test_bad_settings_are_refused():
         make_policy("cbf")
     with pytest.raises(ValueError, match="policy must be one of"):
         SafetyFilter(make_policy("cbf:nonsense"))
+
+
+def test_a_filtered_learned_policy_is_checked_against_the_env_as_the_policy_alone():
+    """cbf:madac:pretrained for a scenario and N with no shipped weights is refused before any episode,
+    with the policy's own message, as madac:pretrained alone is."""
+    from fisher.cli import main
+    alone = main(["evaluate", "--policy", "madac:pretrained", "--scenario", "1", "--agents", "5", "--episodes", "1",
+                  "--quiet"])
+    filtered = main(["evaluate", "--policy", "cbf:madac:pretrained", "--scenario", "1", "--agents", "5",
+                     "--episodes", "1", "--quiet"])
+    assert alone == filtered == 2
