@@ -9,8 +9,7 @@ import json
 from pathlib import Path
 
 from fisher.data.rollout import rollout
-from fisher.eval.metrics import metrics
-from fisher.experiments.stage2 import EVAL_SEED, winding_rad
+from fisher.experiments.stage2 import EVAL_SEED, condition_overrides, episode_row
 from fisher.policies import make_policy, one_inference_thread
 from fisher.sim.env import make_env
 
@@ -23,15 +22,14 @@ args = parser.parse_args()
 if not Path(args.run).is_dir():
     parser.error(f"run {args.run!r}: not a folder")
 one_inference_thread()
-env = make_env("4", args.agents, sim="sim2", randomize=True)
+env = make_env("4", args.agents, sim="sim2", **condition_overrides("nominal"))
 doc = {}
 for label, spec in (("alone", f"maigdt:{args.run}"), ("cbf", f"cbf:maigdt:{args.run}")):
     policy = make_policy(spec)
     rows = []
     for k in range(args.episodes):
         rec = rollout(env, policy, seed=EVAL_SEED + k)
-        rows.append(dict(metrics(rec), seed=EVAL_SEED + k, steps=rec.n_steps, ending=rec.termination_reason,
-                         winding_rad=winding_rad(rec)))
+        rows.append(episode_row(rec, EVAL_SEED + k))
         print(label, rows[-1]["seed"], rows[-1]["ending"], round(rows[-1]["min_distance_mean"], 2),
               round(rows[-1]["danger_time_s"], 2), flush=True)
     doc[label] = rows

@@ -550,9 +550,16 @@ def evaluate_one(spec_doc: dict, out_dir: str) -> dict:
         return _evaluate(spec, out, path)
 
 
+def episode_row(record, seed: int) -> dict:
+    """One evaluated episode as the experiments store it: the six metrics of ``record``, its seed,
+    steps, ending and winding angle (rad) round the nearest obstacle."""
+    from fisher.eval.metrics import metrics
+    return dict(metrics(record), seed=seed, steps=record.n_steps, ending=record.termination_reason,
+                winding_rad=winding_rad(record))
+
+
 def _evaluate(spec: EvalSpec, out: Path, path: Path) -> dict:
     from fisher.data.rollout import rollout
-    from fisher.eval.metrics import metrics
     from fisher.sim.env import make_env
     from fisher.sim.record import atomic_write
     folder = path.parent
@@ -565,8 +572,7 @@ def _evaluate(spec: EvalSpec, out: Path, path: Path) -> dict:
         rec = rollout(env, policy, seed=EVAL_SEED + k)
         if k == 0:
             rec.save(folder / f"{spec.name}_first.npz")
-        m = dict(metrics(rec), seed=EVAL_SEED + k, steps=rec.n_steps, ending=rec.termination_reason,
-                 winding_rad=winding_rad(rec))
+        m = episode_row(rec, EVAL_SEED + k)
         chooser = getattr(policy, "policy", policy)  # through a safety filter, to the policy that chose
         if getattr(chooser, "chosen", None) is not None:
             m["demonstration"] = chooser.labels[chooser.chosen]
