@@ -672,8 +672,9 @@ def cmd_reproduce(args) -> int:
         if given:
             raise UsageError(f"{flag}: MAIGDT's, an option of fig8, fig9, table2 and table3; {args.figure} "
                              "trains no MAIGDT")
-    if args.safety_filter:
-        raise UsageError(f"--safety-filter: an option of table2 and table3; {args.figure} has no FISHER rows")
+    for flag, given in (("--safety-filter", args.safety_filter), ("--dagger", args.dagger is not None)):
+        if given:
+            raise UsageError(f"{flag}: an option of table2 and table3; {args.figure} has no FISHER rows")
     if args.shipped_sources:
         raise UsageError(f"--shipped-sources: an option of the stage-2 experiments (fig8, fig9, table2, table3, "
                          f"datasets); {args.figure} makes no datasets")
@@ -709,7 +710,8 @@ def _maigdt_options(args) -> dict:
 
 def _stage2_options(args) -> dict:
     """The stage-2 experiments' options beyond the budgets, as keyword arguments."""
-    return dict(_maigdt_options(args), shipped_sources=args.shipped_sources, safety_filter=args.safety_filter)
+    return dict(_maigdt_options(args), shipped_sources=args.shipped_sources, safety_filter=args.safety_filter,
+                dagger=args.dagger or 0)
 
 
 def _report(args) -> int:
@@ -730,7 +732,8 @@ def _report(args) -> int:
                                 else (("--steps", args.steps), ("--history-weight", args.history_weight),
                                       ("--no-action-tokens", args.no_action_tokens or None),
                                       ("--shipped-sources", args.shipped_sources or None),
-                                      ("--safety-filter", args.safety_filter or None)))
+                                      ("--safety-filter", args.safety_filter or None),
+                                      ("--dagger", args.dagger)))
              if v is not None]
     if wrong:
         raise UsageError(f"{', '.join(wrong)}: not an option of {args.figure}")
@@ -997,6 +1000,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="table2, table3: every FISHER evaluation again with its actions through the CBF safety "
                         "filter (policy cbf:SPEC: keeps each AUV 8.5 m from every obstacle's surface; not in the "
                         "paper), as rows 'FISHER + CBF filter'")
+    r.add_argument("--dagger", type=_int_in("--dagger", 0, 6), metavar="K",
+                   help="table2, table3: K DAgger iterations of each FISHER model (0-5; not in the paper): the "
+                        "model drives 20 scenario-4 layouts, each state labelled with its own action through the "
+                        "CBF filter, and is trained afresh on all the data; the last as rows 'FISHER + DAgger'")
     r.add_argument("--report", action="store_true",
                    help="only write NAME.csv/.md/.png from what is finished in OUT (runs, evaluations, datasets) of "
                         "an experiment folder, perhaps still being run by another process; trains nothing")

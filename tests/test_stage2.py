@@ -592,3 +592,89 @@ def test_the_safety_filter_option_is_refused_where_there_is_no_fisher_row_to_fil
                          ("datasets", "safety_filter must be True or False")):
         assert main(["reproduce", figure, "--quick", "--out", str(tmp_path / figure), "--safety-filter"]) == 2
         assert says in capsys.readouterr().err and not (tmp_path / figure).exists()
+
+
+def test_dagger_iterations_chain_each_model_to_the_last_and_are_refused_elsewhere(capsys, tmp_path):
+    from fisher.experiments.stage2 import DAGGER_SEED, DAGGER_SEED_STRIDE, dagger_identity
+    t2, t2d = plan("table2", agents=[2], seeds=[1]), plan("table2", agents=[2], seeds=[1], dagger=2)
+    assert {e.name for e in t2.evals} < {e.name for e in t2d.evals} and t2.offline[0] == t2d.offline[0]
+    runs = [o for o in t2d.offline if o.algorithm == "maigdt"]
+    assert [o.dagger for o in runs] == [0, 1, 2] and len({o.name for o in runs}) == 3
+    assert all(o.data == runs[0].data for o in runs)  # the same expert data; the relabelled files come on top
+    assert runs[2].dagger_datasets() == [f"dagger{j}_{runs[0].name}.npz" for j in (1, 2)]
+    # Iteration j's episodes are driven (and labelled) by iteration j - 1's model, on layouts of their own.
+    which = [dagger_identity(runs[2], j, quick=False) for j in (1, 2)]
+    assert [w["expert"].split(" ")[0] for w in which] == [f"maigdt:{runs[0].name}", f"maigdt:{runs[1].name}"]
+    second = DAGGER_SEED + DAGGER_SEED_STRIDE
+    assert [w["seeds"] for w in which] == [range(DAGGER_SEED, DAGGER_SEED + 20), range(second, second + 20)]
+    dagger_rows = [e for e in t2d.evals if e.label == "FISHER + DAgger"]
+    assert {e.policy for e in dagger_rows} == {f"offline:{runs[2].name}"}  # only the last iteration is a row
+    assert {e.condition for e in dagger_rows} == {"nominal", "ekf", "current-2x"}
+    t3d = plan("table3", agents=[2], seeds=[1], dagger=2)
+    assert {o.name for o in t3d.offline} == {o.name for o in runs}  # table3 evaluates table2's models
+    assert {(e.scenario, e.demo) for e in t3d.evals if e.label == "FISHER + DAgger"} == {("G1", "choice"),
+                                                                                         ("G2", "choice")}
+    for kwargs, says in ((dict(experiment="fig8", dagger=1), "dagger: an option of table2 and table3"),
+                         (dict(experiment="table2", dagger=6), r"dagger must be an integer in \[0, 5\]"),
+                         (dict(experiment="table2", dagger=True), "dagger must be an integer"),
+                         (dict(experiment="table2", dagger=1, algorithms=["sac-ctde"]), "trains none")):
+        with pytest.raises(ValueError, match=says):
+            plan(**kwargs)
+    for figure, says in (("fig6", "--dagger: an option of table2 and table3"),
+                         ("fig9", "dagger: an option of table2 and table3")):
+        assert main(["reproduce", figure, "--quick", "--out", str(tmp_path / figure), "--dagger", "1"]) == 2
+        assert says in capsys.readouterr().err and not (tmp_path / figure).exists()
+    with pytest.raises(SystemExit):
+        main(["reproduce", "table2", "--quick", "--out", str(tmp_path / "t2"), "--dagger", "6"])
+    assert "--dagger must be an integer in [0, 6)" in capsys.readouterr().err and not (tmp_path / "t2").exists()
+
+
+def test_a_dagger_iteration_relabels_the_models_episodes_and_trains_on_them(quick_stage2, tmp_path, monkeypatch):
+    import shutil
+
+    import fisher.experts.safety
+    from fisher.experiments.stage2 import dagger_identity
+    from fisher.learn.offline import resume_info
+    from fisher.learn.runfiles import file_digest
+
+    class HalvingFilter:  # stands in for the CBF filter, so that every label shows where it came from
+        def __init__(self, policy):
+            self.policy = policy
+
+        def reset(self, env):
+            self.policy.reset(env)
+
+        def act(self, obs, world):
+            return 0.5 * np.asarray(self.policy.act(obs, world))
+
+    monkeypatch.setattr(fisher.experts.safety, "SafetyFilter", HalvingFilter)  # the task runs in this process
+    out = tmp_path / "stage2"  # a copy: the module's folder keeps the tables the other tests read
+    shutil.copytree(quick_stage2[0], out)
+    before = {p.name: p.stat().st_mtime_ns for p in (out / "evals").glob("*.json")}
+    result = run_experiment("table2", out, quick=True, progress=False, algorithms=["maigdt"], safety_filter=True,
+                            dagger=1)
+    base, last = [o for o in result["plan"].offline]
+    assert (base.dagger, last.dagger) == (0, 1)
+    # The first model and its evaluations are the folder's, not made again.
+    assert all((out / "evals" / name).stat().st_mtime_ns == t for name, t in before.items())
+    data = out / "datasets" / last.dagger_datasets()[0]
+    ds = load_dataset(data)
+    which = dagger_identity(last, 1, quick=True)
+    assert [r.seed for r in ds.episodes] == list(which["seeds"]) and ds.metadata["expert"] == which["expert"]
+    rec = ds.episodes[0]
+    labels, applied = rec.actions, rec.extras["applied_action"]
+    assert labels.shape == applied.shape and np.all((labels >= [0.0, -1.0]) & (labels <= [2.4, 1.0]))  # the box
+    # The labeller is the driving model itself through the filter: a second copy of the same model, fed
+    # the same history, whose every action the stand-in filter halves.
+    np.testing.assert_allclose(labels, 0.5 * applied, atol=1e-6)
+    # The DAgger run trained on the expert datasets and on exactly these episodes.
+    digests = [d["sha256"] for d in resume_info(out / "runs" / last.name)["datasets"]]
+    assert digests == [file_digest(out / "datasets" / f"{d.name}.npz") for d in last.data] + [file_digest(data)]
+    t2 = _read(out / "table2.csv")
+    labelled = {(r["condition"], r["label"]) for r in t2}
+    assert {(c, lab) for c in ("nominal", "ekf", "current-2x")
+            for lab in ("FISHER + DAgger", "FISHER + DAgger + CBF filter")} <= labelled
+    assert "FISHER + DAgger (not in the paper)" in (out / "table2.md").read_text()
+    stamps = {p: p.stat().st_mtime_ns for p in [data, *(out / "runs" / last.name).iterdir()]}
+    run_experiment("table2", out, quick=True, progress=False, algorithms=["maigdt"], safety_filter=True, dagger=1)
+    assert all(p.stat().st_mtime_ns == t for p, t in stamps.items())  # continued: nothing redone

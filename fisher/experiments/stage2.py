@@ -38,6 +38,14 @@ interrupted experiment continues where it stopped, and experiments sharing an
 4. evaluations (``OUT/evals/NAME.json`` and the first episode's record): the
    six metrics per episode on randomised layouts, seeds from 400000.
 
+With ``dagger`` = K (table2, table3; not in the paper) phase 3 is followed by K DAgger
+iterations (:mod:`fisher.experts.dagger`): in iteration k each FISHER model of iteration
+k - 1 drives 20 randomised scenario-4 layouts (seeds 310000 + 10000 (k - 1) on), every
+visited state labelled with the same model's action through the CBF safety filter
+(``OUT/datasets/daggerK_RUN.npz``), and a model is trained afresh on its data and all the
+relabelled episodes so far (``OUT/runs/RUN_daggerK``).  The last iteration's models are
+evaluated as the rows "FISHER + DAgger".
+
 Outputs: ``OUT/NAME.csv``, ``OUT/NAME.md`` (the table, laid out like the
 paper's), ``OUT/NAME.png`` (fig8's curves; the tables' and fig9's
 trajectories; the datasets' E(min-distance) per scenario).  ``--quick`` shrinks every budget (tiny networks, one or two
@@ -68,6 +76,9 @@ CONDITIONS = ("nominal", "ekf", "current-2x")  # table2: nominal, EKF target, tw
 # APF and MPC read the true world state, so the EKF changes nothing of theirs: their EKF row is the nominal one.
 EXPERT_CONDITIONS = ("nominal", "current-2x")
 DATASET_SEED, EVAL_SEED = 300_000, 400_000
+# DAgger's layouts: iteration k records seeds DAGGER_SEED + DAGGER_SEED_STRIDE (k - 1) on, apart from the
+# datasets' and the evaluations' seeds for up to MAX_DAGGER iterations.
+DAGGER_SEED, DAGGER_SEED_STRIDE, MAX_DAGGER = 310_000, 10_000, 5
 OFFLINE_STEPS = 20_000  # gradient steps of an offline run (the paper gives none; --steps changes it)
 SAC_SETTINGS = ("cooperative", "mixed", "split")
 
@@ -114,6 +125,7 @@ class OfflineSpec:
     seed: int
     history_weight: float = 0.0  # maigdt: MAIGDTConfig.history_weight (not in the paper)
     action_tokens: bool = True  # maigdt: MAIGDTConfig.action_tokens (False: not in the paper)
+    dagger: int = 0  # maigdt: the DAgger iterations behind this run (not in the paper; 0: none)
 
     @property
     def name(self) -> str:
@@ -121,8 +133,15 @@ class OfflineSpec:
         scen = "+".join(d.scenario for d in self.data if d.kind == kinds[0])
         hw = f"_hw{self.history_weight:g}" if self.history_weight else ""
         na = "" if self.action_tokens else "_noact"
+        dg = f"_dagger{self.dagger}" if self.dagger else ""
         return (f"{self.algorithm}_{'+'.join(kinds)}_s{scen}_on{self.scenario}_n{self.n_agents}_seed{self.seed}"
-                f"{hw}{na}")
+                f"{hw}{na}{dg}")
+
+    def dagger_datasets(self) -> list[str]:
+        """The file names (in OUT/datasets) of the relabelled episodes this run trains on besides
+        ``data``: iteration j's (j = 1..dagger), driven by the run of iteration j - 1."""
+        base = dataclasses.replace(self, dagger=0).name
+        return [f"dagger{j}_{base}.npz" for j in range(1, self.dagger + 1)]
 
 
 @dataclass(frozen=True)
@@ -164,6 +183,7 @@ class Plan:
     # it share a folder's source runs and datasets.
     history_weight: float = 0.0
     action_tokens: bool = True  # MAIGDT's, named like history_weight
+    dagger: int = 0  # DAgger iterations of the FISHER models (table2, table3), named like history_weight
     # The datasets' sources from the shipped policies where (algorithm, scenario, N) ships one (not trained)...
     shipped_sources: bool = False
     # ... except these datasets (names), whose source run the folder already holds (:func:`in_folder`).
@@ -289,10 +309,28 @@ def _grid(experiment: str, quick: bool, agents, seeds):
     return ([n for n in grid_n if agents is None or n in agents], [s for s in grid_s if seeds is None or s in seeds])
 
 
-def _fisher(n: int, seed: int, quick: bool, history_weight: float = 0.0, action_tokens: bool = True) -> OfflineSpec:
-    """FISHER's stage 2 for tables II and III: MAIGDT on the expert datasets of scenarios 1-5."""
-    return OfflineSpec("maigdt", tuple(DataSpec("expert", s, n) for s in _train_scenarios(quick)), "4", n, seed,
-                       history_weight, action_tokens)
+def _fisher(n: int, seed: int, quick: bool, history_weight: float = 0.0, action_tokens: bool = True,
+            dagger: int = 0) -> list[OfflineSpec]:
+    """FISHER's stage 2 for tables II and III: MAIGDT on the expert datasets of scenarios 1-5, then
+    each of ``dagger`` DAgger iterations' runs (the last is the one evaluated)."""
+    o = OfflineSpec("maigdt", tuple(DataSpec("expert", s, n) for s in _train_scenarios(quick)), "4", n, seed,
+                    history_weight, action_tokens)
+    return [dataclasses.replace(o, dagger=k) for k in range(dagger + 1)]
+
+
+def check_dagger(dagger, experiment: str) -> int:
+    """The DAgger iterations as an int, or a ValueError naming the parameter and its range."""
+    if isinstance(dagger, bool) or not isinstance(dagger, int) or not 0 <= dagger <= MAX_DAGGER:
+        raise ValueError(f"dagger must be an integer in [0, {MAX_DAGGER}], got {dagger!r}")
+    if dagger and experiment not in ("table2", "table3"):
+        raise ValueError(f"dagger: an option of table2 and table3 (their FISHER models), got {dagger} for "
+                         f"{experiment}")
+    return dagger
+
+
+def dagger_episodes(quick: bool) -> int:
+    """Relabelled episodes per model per DAgger iteration (quick: 1)."""
+    return 1 if quick else 20
 
 
 def check_history_weight(history_weight) -> float:
@@ -310,7 +348,7 @@ def _train_scenarios(quick: bool) -> tuple[str, ...]:
 
 def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weight: float = 0.0,
          algorithms=None, steps: int | None = None, history_weight: float = 0.0, action_tokens: bool = True,
-         shipped_sources: bool = False, safety_filter: bool = False) -> Plan:
+         shipped_sources: bool = False, safety_filter: bool = False, dagger: int = 0) -> Plan:
     """The tasks of ``experiment``; ``agents``/``seeds`` restrict its grid of N and training seeds,
     ``algorithms`` its learners (a subset of ``LEARNERS[experiment]``; the experts' rows stay);
     ``bc_weight``: the BC term of the MADAC source runs (not in the paper; 0: the paper's MADAC);
@@ -320,7 +358,9 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
     from the shipped file of its algorithm, scenario and N where one ships (``fisher/learn/pretrained``),
     so that stage 2 needs no stage-1 training there; the other sources train as usual;
     ``safety_filter`` (table2, table3; not in the paper): each FISHER evaluation again with its actions
-    through the CBF safety filter (:mod:`fisher.experts.safety`), labelled "FISHER + CBF filter"."""
+    through the CBF safety filter (:mod:`fisher.experts.safety`), labelled "FISHER + CBF filter";
+    ``dagger`` (table2, table3; not in the paper): that many DAgger iterations of each FISHER model,
+    the last evaluated as "FISHER + DAgger" beside "FISHER"."""
     if experiment not in STAGE2:
         raise ValueError(f"experiment must be one of {STAGE2}, got {experiment!r}")
     if steps is not None and (isinstance(steps, bool) or not isinstance(steps, int) or not 1 <= steps <= 10 ** 8):
@@ -343,6 +383,10 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
     if not isinstance(safety_filter, bool) or (safety_filter and experiment not in ("table2", "table3")):
         raise ValueError(f"safety_filter must be True or False (True: table2 and table3 only, whose scenarios have "
                          f"obstacles and danger time), got {safety_filter!r} for {experiment}")
+    dagger = check_dagger(dagger, experiment)
+    if dagger and algorithms is not None and "maigdt" not in algorithms:
+        raise ValueError(f"dagger: iterations of the FISHER (maigdt) models, but algorithms {sorted(algorithms)} "
+                         "trains none")
     if experiment == "datasets" and seeds is not None:
         raise ValueError(f"seeds (--seeds): datasets takes none, its source runs are seed 0; got {seeds!r}")
     ns, ss = _grid(experiment, quick, agents, seeds)
@@ -389,29 +433,37 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
                         evals += [EvalSpec(f"SAC+CTDE ({setting})", f"run:{spec.name}", "4", 2, cond, s,
                                            episodes=episodes) for cond in conditions]
             for s in (ss if "maigdt" in learners else ()):
-                o = _fisher(n, s, quick, hw, na)
-                offline.append(o)
-                evals += [EvalSpec("FISHER", f"offline:{o.name}", "4", n, cond, s, demo="4", episodes=episodes)
-                          for cond in conditions]
+                runs = _fisher(n, s, quick, hw, na, dagger)
+                offline += runs
+                for label, o in _fisher_rows(runs):
+                    evals += [EvalSpec(label, f"offline:{o.name}", "4", n, cond, s, demo="4", episodes=episodes)
+                              for cond in conditions]
     else:  # table3
         for n in ns:
             for g in ("G1", "G2"):
                 evals.append(EvalSpec("APF", "apf", g, n, episodes=episodes))
                 for s in ss:
-                    o = _fisher(n, s, quick, hw, na)
-                    if o not in offline:
-                        offline.append(o)
-                    evals.append(EvalSpec("FISHER", f"offline:{o.name}", g, n, seed=s, demo="choice",
-                                          episodes=episodes))
+                    runs = _fisher(n, s, quick, hw, na, dagger)
+                    offline += [o for o in runs if o not in offline]
+                    evals += [EvalSpec(label, f"offline:{o.name}", g, n, seed=s, demo="choice", episodes=episodes)
+                              for label, o in _fisher_rows(runs)]
     if safety_filter:
         evals += [dataclasses.replace(e, label=f"{e.label} + CBF filter", safety_filter=True)
-                  for e in evals if e.label == "FISHER"]
+                  for e in evals if e.label in FISHER_LABELS]
     datasets = list(dict.fromkeys(datasets + [d for o in offline for d in o.data]))
     shipped = tuple(d.name for d in datasets if shipped_source(d, shipped_sources) is not None)
     trained = [_source(d, quick, bc_weight) for d in datasets if d.name not in shipped]
     sources = list({r.name: r for r in trained + sources}.values())
     return Plan(experiment, quick, tuple(sources), tuple(datasets), tuple(offline), tuple(evals), bc_weight,
-                offline_steps(quick, steps), hw, na, shipped_sources, shipped_names=shipped)
+                offline_steps(quick, steps), hw, na, dagger, shipped_sources, shipped_names=shipped)
+
+
+FISHER_LABELS = ("FISHER", "FISHER + DAgger")
+
+
+def _fisher_rows(runs: list[OfflineSpec]) -> list[tuple[str, OfflineSpec]]:
+    """The evaluated FISHER models of one (N, seed): the paper's and, with DAgger, its last iteration."""
+    return [("FISHER", runs[0])] + ([("FISHER + DAgger", runs[-1])] if len(runs) > 1 else [])
 
 
 # --------------------------------------------------------------------------------------------------
@@ -447,6 +499,40 @@ def collect_one(source: str, algorithm: str, expert: str, data_doc: dict, path: 
         one_inference_thread()
         record_dataset(env, policy, which["seeds"], scenario=d.scenario, expert=expert, randomize=True, path=p,
                        progress=False)
+    return path
+
+
+def dagger_identity(spec: OfflineSpec, iteration: int, quick: bool) -> dict:
+    """What a complete relabelled dataset of DAgger ``iteration`` (1..spec.dagger) for ``spec``'s
+    model holds (:func:`fisher.data.dataset.holds_episodes`'s arguments)."""
+    driver = dataclasses.replace(spec, dagger=iteration - 1).name
+    start, episodes = DAGGER_SEED + DAGGER_SEED_STRIDE * (iteration - 1), dagger_episodes(quick)
+    return dict(episodes=episodes, seeds=range(start, start + episodes), scenario=spec.scenario,
+                n_agents=spec.n_agents, expert=f"maigdt:{driver} labelled by cbf:maigdt:{driver}")
+
+
+def collect_dagger_one(run_dir: str, which: dict, path: str) -> str:
+    """Record one DAgger iteration's episodes (skipped when ``path`` already holds them all): the
+    MAIGDT run in ``run_dir`` drives, conditioned on the demonstration its run carries, on the
+    randomised layouts of ``which["seeds"]``; each visited state is labelled with the same model's
+    action through the CBF safety filter (:class:`fisher.experts.dagger.Relabelled`), which differs
+    from the applied one only where a barrier condition would fail."""
+    from fisher.data.dataset import holds_episodes, record_dataset
+    from fisher.experiments.locks import task_lock
+    from fisher.experts.dagger import Relabelled
+    from fisher.experts.safety import SafetyFilter
+    from fisher.policies import make_policy, one_inference_thread
+    from fisher.sim.env import make_env
+    which = dict(which, seeds=range(*which["seeds"]))
+    p = Path(path)
+    with task_lock(p):
+        if holds_episodes(p, **which):
+            return path
+        env = make_env(which["scenario"], which["n_agents"], sim="sim2", randomize=True)
+        policy = Relabelled(make_policy(f"maigdt:{run_dir}"), SafetyFilter(make_policy(f"maigdt:{run_dir}")))
+        one_inference_thread()
+        record_dataset(env, policy, which["seeds"], scenario=which["scenario"], expert=which["expert"],
+                       randomize=True, path=p, progress=False, labels="expert_action")
     return path
 
 
@@ -589,6 +675,11 @@ def _evaluate(spec: EvalSpec, out: Path, path: Path) -> dict:
 # Running an experiment.
 
 
+def _range_doc(which: dict) -> dict:
+    """``which`` with its seeds as [start, stop] (a task's arguments travel as JSON-like values)."""
+    return dict(which, seeds=[which["seeds"].start, which["seeds"].stop])
+
+
 def _phase(fn, tasks, backend, workers, address, desc, progress):
     results = [None] * len(tasks)
     for k, res in tqdm(map_runs(fn, tasks, backend, workers, address), total=len(tasks), desc=desc,
@@ -601,17 +692,18 @@ def run_experiment(experiment: str, out, quick: bool = False, backend: str = "lo
                    address: str | None = None, agents=None, seeds=None, progress: bool = True,
                    bc_weight: float = 0.0, algorithms=None, steps: int | None = None,
                    history_weight: float = 0.0, action_tokens: bool = True, shipped_sources: bool = False,
-                   safety_filter: bool = False) -> dict:
+                   safety_filter: bool = False, dagger: int = 0) -> dict:
     """Run (or continue) a stage-2 experiment in folder ``out``; writes NAME.csv, NAME.md and NAME.png.
     ``bc_weight``: the BC term of the MADAC runs that make the expert datasets (not in the paper);
     ``steps``: gradient steps of the offline runs (default 20000; quick: 40); ``history_weight``:
     MAIGDT's history term (not in the paper; its runs are named for it and share the folder);
     ``action_tokens`` False: MAIGDT without past actions (not in the paper; named and shared alike);
     ``shipped_sources``: the datasets from the shipped source policies where they exist;
-    ``safety_filter``: FISHER's evaluations also through the CBF safety filter (table2, table3).
+    ``safety_filter``: FISHER's evaluations also through the CBF safety filter (table2, table3);
+    ``dagger``: DAgger iterations of each FISHER model (table2, table3; rows "FISHER + DAgger").
     Returns {"offline": {run name: log rows}, "evals": {eval name: doc}, "plan": Plan}."""
     p = plan(experiment, quick, agents, seeds, bc_weight, algorithms, steps, history_weight, action_tokens,
-             shipped_sources, safety_filter)
+             shipped_sources, safety_filter, dagger)
     check_backend(backend, workers, address)
     out = Path(out).resolve()  # the paths stored in run configs do not depend on how OUT was typed
     p = in_folder(p, out)
@@ -638,22 +730,33 @@ def run_experiment(experiment: str, out, quick: bool = False, backend: str = "lo
     data_tasks = [(p.source_task(out, d), DATASET_SOURCES[d.kind], p.expert_label(d), dataclasses.asdict(d),
                    str(out / "datasets" / f"{d.name}.npz"), episodes) for d in p.datasets]
     _phase(collect_one, data_tasks, backend, workers, address, "datasets", progress)
-    offline_tasks = []
-    for o in p.offline:
-        ref_spec = RunSpec("stage2", "madac", o.scenario, o.n_agents, 0, n_demos, quick, 1)
-        demo = str(_demo_file(out, o.scenario, o.n_agents)) if o.algorithm == "maigdt" else None
-        paths = [str(out / "datasets" / f"{d.name}.npz") for d in o.data]
-        offline_tasks.append((dataclasses.asdict(o), quick, str(out / "runs" / o.name), paths, demo,
-                              _reference(out, ref_spec), p.steps))
-    logs = _phase(offline_one, offline_tasks, backend, workers, address, "offline runs", progress)
+    logs = {}
+    for k in range(p.dagger + 1):  # the offline runs, then each DAgger iteration's data and runs
+        runs = [o for o in p.offline if o.dagger == k]
+        if k:
+            tasks = [(str(out / "runs" / dataclasses.replace(o, dagger=k - 1).name),
+                      _range_doc(dagger_identity(o, k, quick)), str(out / "datasets" / o.dagger_datasets()[-1]))
+                     for o in runs]
+            _phase(collect_dagger_one, tasks, backend, workers, address, f"DAgger {k} data", progress)
+        offline_tasks = []
+        for o in runs:
+            ref_spec = RunSpec("stage2", "madac", o.scenario, o.n_agents, 0, n_demos, quick, 1)
+            demo = str(_demo_file(out, o.scenario, o.n_agents)) if o.algorithm == "maigdt" else None
+            paths = [str(out / "datasets" / f"{d.name}.npz") for d in o.data]
+            paths += [str(out / "datasets" / f) for f in o.dagger_datasets()]
+            offline_tasks.append((dataclasses.asdict(o), quick, str(out / "runs" / o.name), paths, demo,
+                                  _reference(out, ref_spec), p.steps))
+        desc = f"DAgger {k} runs" if k else "offline runs"
+        logs |= dict(zip([o.name for o in runs],
+                         _phase(offline_one, offline_tasks, backend, workers, address, desc, progress)))
     docs = _phase(evaluate_one, [(dataclasses.asdict(e), str(out)) for e in p.evals], backend, workers, address,
                   "evaluations", progress)
-    result = {"plan": p, "offline": {o.name: rows for o, rows in zip(p.offline, logs)},
+    result = {"plan": p, "offline": logs,
               "evals": {e.name: doc for e, doc in zip(p.evals, docs)}}
     from fisher.experiments import stage2_outputs
     full = in_folder(plan(experiment, quick, bc_weight=bc_weight, steps=steps, history_weight=history_weight,
                           action_tokens=action_tokens, shipped_sources=shipped_sources,
-                          safety_filter=safety_filter), out)
+                          safety_filter=safety_filter, dagger=dagger), out)
     stage2_outputs.write(experiment, out, completed(out, full, result), quick)
     return result
 
@@ -661,14 +764,14 @@ def run_experiment(experiment: str, out, quick: bool = False, backend: str = "lo
 def report_experiment(experiment: str, out, quick: bool = False, bc_weight: float = 0.0,
                       steps: int | None = None, history_weight: float = 0.0,
                       action_tokens: bool = True, shipped_sources: bool = False,
-                      safety_filter: bool = False) -> dict | None:
+                      safety_filter: bool = False, dagger: int = 0) -> dict | None:
     """Write NAME.csv, NAME.md and NAME.png from the tasks of ``experiment`` done in ``out`` and return
     what they show (as :func:`completed`); trains and evaluates nothing, and writes nothing (None)
     where nothing the outputs show is done yet."""
     out = Path(out).resolve()
     full = in_folder(plan(experiment, quick, bc_weight=bc_weight, steps=steps, history_weight=history_weight,
                           action_tokens=action_tokens, shipped_sources=shipped_sources,
-                          safety_filter=safety_filter), out)
+                          safety_filter=safety_filter, dagger=dagger), out)
     shown = completed(out, full, {"offline": {}, "evals": {}})
     p = shown["plan"]
     done = {"fig8": bool(p.offline), "fig9": any(e.label == "FISHER" for e in p.evals),

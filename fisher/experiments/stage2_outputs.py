@@ -243,6 +243,19 @@ def _filter_note(p) -> str:
             "obstacle's surface and reads the true obstacle positions and current, as the experts do.")
 
 
+def _dagger_note(p) -> str:
+    """What the tables say of their "FISHER + DAgger" rows, where they have some."""
+    if not any(e.label.startswith("FISHER + DAgger") for e in p.evals):
+        return ""
+    from fisher.experiments.stage2 import DAGGER_SEED, DAGGER_SEED_STRIDE, dagger_episodes
+    return (f" FISHER + DAgger (not in the paper): each FISHER model after {p.dagger} DAgger iteration"
+            f"{'s' if p.dagger > 1 else ''}. In iteration k the previous model drives {dagger_episodes(p.quick)} "
+            f"randomised scenario-4 layouts (seeds {DAGGER_SEED} + {DAGGER_SEED_STRIDE} (k - 1) on), each visited "
+            "state labelled with its own action through the CBF filter, and MAIGDT is trained afresh, with the "
+            "same settings, on the expert datasets and all the relabelled episodes so far. The filter acts only "
+            "while collecting: these rows run the model alone.")
+
+
 def _table2(out: Path, result: dict, quick: bool) -> None:
     p, docs = result["plan"], result["evals"]
     rows = controller_rows([docs[e.name] for e in p.evals], ("condition", "n_agents", "label"))
@@ -265,7 +278,7 @@ def _table2(out: Path, result: dict, quick: bool) -> None:
                  "MAIGDT's training seeds on datasets from one MADAC run (seed 0) per scenario; SAC+CTDE's are "
                  "whole online runs. The metrics are over the steps each episode ran: rows whose full "
                  "episodes are fewer than their episodes include episodes that ended early (collision or "
-                 "target lost)." + _filter_note(p))
+                 "target lost)." + _filter_note(p) + _dagger_note(p))
     _write_text(out / "table2.md", "\n".join(parts) + "\n")
     panels = []
     for n in sorted({e.n_agents for e in p.evals}):
@@ -292,7 +305,7 @@ def _table3(out: Path, result: dict, quick: bool) -> None:
     _write_text(out / "table3.md", f"# Table III: generalisation to G1 and G2{_note(quick, p)}\n\n{text}\n\n"
                 "FISHER conditioned per episode on the APF demonstration of scenarios 1-5 whose obstacle chart is "
                 "nearest (fisher.learn.demo_choice); chosen demonstrations (scenario/seed x episodes):\n\n"
-                f"{used}\n" + (f"\n{filtered}\n" if (filtered := _filter_note(p).strip()) else ""))
+                f"{used}\n" + (f"\n{notes}\n" if (notes := (_filter_note(p) + _dagger_note(p)).strip()) else ""))
     panels = []
     for g in ("G1", "G2"):
         for n in sorted({e.n_agents for e in p.evals}):
