@@ -769,7 +769,7 @@ def _reproduce_stage2(args) -> int:
     if stage1_only:
         takes = "--agents, --algorithms, --bc-weight, --shipped-sources" if args.figure == "datasets" else \
             "--agents, --seeds, --algorithms, --bc-weight, --steps, --history-weight, --no-action-tokens, " \
-            "--shipped-sources"
+            "--shipped-sources" + (", --safety-filter, --dagger" if args.figure in ("table2", "table3") else "")
         raise UsageError(f"{', '.join(stage1_only)}: options of fig6/fig7 only; {args.figure} takes --quick, "
                          f"{takes}, --backend, --workers, --address")
     try:
