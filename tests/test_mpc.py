@@ -300,7 +300,8 @@ def test_distributed_mode_avoids_collisions_through_the_gap():
 
 
 def test_sqpmethod_is_selectable():
-    rec, worst = _episode("1", 2, check=True, duration_s=8.0, solver="sqpmethod")
+    # Iteration limits only, as the other solver-selection tests: a deadline cut on a loaded machine is a failure.
+    rec, worst = _episode("1", 2, check=True, duration_s=8.0, solver="sqpmethod", solve_time_fraction=None)
     assert rec.termination_reason == "time_limit"
     assert rec.extras["solver_failures"].sum() == 0
     assert worst["input"] == 0.0
