@@ -33,7 +33,7 @@ from fisher.learn.names import ALGORITHMS as TRAIN_ALGORITHMS
 from fisher.learn.names import CRITICS
 from fisher.learn.names import OFFLINE as OFFLINE_ALGORITHMS
 from fisher.experiments.names import EXPERIMENTS as REPRODUCIBLE
-from fisher.experiments.names import STAGE2
+from fisher.experiments.names import DAGGER_EPISODES, DAGGER_EPISODES_QUICK, MAX_DAGGER, STAGE2
 from fisher.learn.runfiles import MAX_RUN_SEED
 from fisher.sim.batch import MAX_SEED
 from fisher.sim.names import REWARD_SETTINGS, SIMS
@@ -370,8 +370,10 @@ def cmd_collect(args) -> int:
         from fisher.experts.dagger import Relabelled
         labeller = _check_policy("--label-with", args.label_with.strip(), "sim2")
         _check_fits("--label-with", args.label_with, labeller, env)
-        policy, spec, labels = Relabelled(policy, labeller), f"{spec} labelled by {args.label_with.strip()}", \
-            "expert_action"
+        # A demonstration-conditioned driver's demonstration goes with each episode: training reads z from it.
+        conditioning = getattr(policy, "demo", None)
+        policy, spec, labels = Relabelled(policy, labeller, conditioning), \
+            f"{spec} labelled by {args.label_with.strip()}", "expert_action"
     seeds = range(args.seed, args.seed + args.episodes)
     try:
         # Rewritten after every episode, as fisher demos: an interrupt keeps the episodes done.
@@ -1000,10 +1002,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="table2, table3: every FISHER evaluation again with its actions through the CBF safety "
                         "filter (policy cbf:SPEC: keeps each AUV 8.5 m from every obstacle's surface; not in the "
                         "paper), as rows 'FISHER + CBF filter'")
-    r.add_argument("--dagger", type=_int_in("--dagger", 0, 6), metavar="K",
-                   help="table2, table3: K DAgger iterations of each FISHER model (0-5; not in the paper): the "
-                        "model drives 20 scenario-4 layouts, each state labelled with its own action through the "
-                        "CBF filter, and is trained afresh on all the data; the last as rows 'FISHER + DAgger'")
+    r.add_argument("--dagger", type=_int_in("--dagger", 0, MAX_DAGGER + 1), metavar="K",
+                   help=f"table2, table3: K DAgger iterations of each FISHER model (0-{MAX_DAGGER}; not in the "
+                        f"paper): the model drives {DAGGER_EPISODES} scenario-4 layouts (quick: "
+                        f"{DAGGER_EPISODES_QUICK}), each state labelled with its own action through the CBF filter, "
+                        "and is trained afresh on all the data; the last as rows 'FISHER + DAgger (K = K)'")
     r.add_argument("--report", action="store_true",
                    help="only write NAME.csv/.md/.png from what is finished in OUT (runs, evaluations, datasets) of "
                         "an experiment folder, perhaps still being run by another process; trains nothing")

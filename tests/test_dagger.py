@@ -67,3 +67,32 @@ def test_a_bad_labeller_is_refused_before_any_file(tmp_path):
     code = main(["collect", "--policy", "madac:pretrained", "--scenario", "1", "--agents", "2", "--episodes", "1",
                  "--label-with", "no-such-controller", "--out", str(out), "--quiet"])
     assert code != 0 and not out.exists()
+
+
+def test_a_conditioned_drivers_demonstration_goes_with_every_episode_and_survives_the_file(tmp_path):
+    """What a demonstration-conditioned driver read is stored per episode (and read back), so that
+    training on the labels can condition on it; a malformed one is refused before any episode."""
+    demo = np.random.default_rng(0).normal(size=(30, 2, 4)).astype(np.float32)
+    env = make_env("1", 2, sim="sim1", randomize=True)
+    ds = record_dataset(env, Relabelled(PursuitPolicy(), PursuitPolicy(), conditioning=demo), [3, 4], scenario="1",
+                        expert="x", randomize=True, progress=False, labels="expert_action", path=tmp_path / "d.npz")
+    for rec in ds.episodes + load_dataset(tmp_path / "d.npz").episodes:
+        np.testing.assert_array_equal(rec.extras["hindsight_observations"], demo)
+    plain = record_dataset(env, Relabelled(PursuitPolicy(), PursuitPolicy()), [3], scenario="1", expert="x",
+                           randomize=True, progress=False, labels="expert_action")
+    assert "hindsight_observations" not in plain.episodes[0].extras
+    for bad in (demo[0], demo[:1], np.full_like(demo, np.nan)):
+        with pytest.raises(ValueError, match="conditioning must be finite states"):
+            Relabelled(PursuitPolicy(), PursuitPolicy(), conditioning=bad)
+
+
+def test_the_command_line_stores_a_maigdt_drivers_demonstration(tmp_path):
+    from fisher.cli import main
+    from fisher.policies import make_policy
+    out = tmp_path / "m.npz"
+    assert main(["collect", "--policy", "maigdt:pretrained", "--scenario", "1", "--agents", "2", "--episodes", "1",
+                 "--label-with", "pursuit", "--quiet", "--out", str(out)]) == 0
+    rec = load_dataset(out).episodes[0]
+    shipped = make_policy("maigdt:pretrained")
+    shipped.check_env(make_env("1", 2, sim="sim2"))
+    np.testing.assert_array_equal(rec.extras["hindsight_observations"], shipped.demo)

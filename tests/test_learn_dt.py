@@ -59,8 +59,9 @@ def test_loss_ignores_padding():
              "actions": torch.rand(3, 6, 2, generator=g), "timesteps": torch.arange(6).expand(3, 6),
              "agent": torch.tensor([0, 1, 0]), "mask": torch.tensor([[True] * 6, [True] * 2 + [False] * 4,
                                                                       [True] * 4 + [False] * 2])}
+    batch["history_actions"] = torch.rand(3, 6, 2, generator=g)
     base = model.evaluate_loss(batch)
-    for k in ("returns_to_go", "states", "actions"):
+    for k in ("returns_to_go", "states", "actions", "history_actions"):
         b2 = dict(batch)
         b2[k] = batch[k].clone()
         b2[k][1, 2:] = 50.0  # padding of window 1

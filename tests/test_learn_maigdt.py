@@ -188,6 +188,44 @@ def test_training_and_execution_windows_give_the_same_z():
     assert hindsight_window(demo[:, 0], T - 1, K)[1].sum() == 2
 
 
+def test_an_episode_recorded_under_a_demonstration_trains_on_the_drivers_inputs():
+    """A DAgger episode (labels in ``actions``, the applied actions and the driver's demonstration in
+    its extras): its windows' z input is the demonstration's window the driving policy read at each
+    step, also past the demonstration's end and for an episode longer than it, and its action tokens
+    are the applied actions; the labels stay the targets."""
+    K, T, T_demo = 5, 14, 9  # the episode runs past the demonstration's end
+    model = _model()
+    rng = np.random.default_rng(3)
+    demo = rng.normal(size=(T_demo + 1, 2, 3)).astype(np.float32)
+    own = rng.normal(size=(T + 1, 2, 3)).astype(np.float32)
+    labels, applied = rng.uniform(0, 1, (T, 2, 2)).astype(np.float32), rng.uniform(0, 1, (T, 2, 2)).astype(np.float32)
+
+    class Rec:
+        extras = {"observations": own, "rewards_all_settings": np.zeros((T, 3, 2)), "applied_action": applied,
+                  "hindsight_observations": demo}
+        actions = labels
+    wins = TrajectoryWindows(Dataset([Rec()], {"n_agents": 2, "obs_dim": 3}), context=K)
+    pol = MAIGDTPolicy(model, demo)
+    for t in (0, 4, T_demo - 2, T_demo - 1, T_demo, T - 1):
+        w = [wins.window(0, i, t) for i in range(2)]
+        h, m = pol.hindsight(t)
+        assert np.array_equal(np.stack([x["hindsight"] for x in w]), h.numpy()), t
+        assert np.array_equal(np.stack([x["hindsight_mask"] for x in w]), m.numpy()), t
+        L = min(t + 1, K)
+        assert np.array_equal(w[1]["history_actions"][:L], applied[t - L + 1:t + 1, 1])
+        assert np.array_equal(w[1]["actions"][:L], labels[t - L + 1:t + 1, 1])
+        assert np.array_equal(w[0]["states"][:L], own[t - L + 1:t + 1, 0])  # the states stay the episode's
+    # Without the extra the window is the episode's own future, as for expert data.
+    plain = dict(Rec.extras)
+    del plain["hindsight_observations"]
+    Rec.extras = plain
+    wins = TrajectoryWindows(Dataset([Rec()], {"n_agents": 2, "obs_dim": 3}), context=K)
+    assert np.array_equal(wins.window(0, 0, 3)["hindsight"], own[3:3 + K, 0])
+    Rec.extras = dict(plain, hindsight_observations=demo[:, :1])  # one AUV's states for a two-AUV episode
+    with pytest.raises(ValueError, match="hindsight_observations"):
+        TrajectoryWindows(Dataset([Rec()], {"n_agents": 2, "obs_dim": 3}), context=K)
+
+
 def test_maigdt_imitates_a_synthetic_expert_and_acts_in_sim2(demos, tmp_path):
     torch.manual_seed(0)
     cfg = MAIGDTConfig(context=8, layers=2, embed=64, z_dim=8, dropout=0.0, lr=1e-3, batch_size=64)

@@ -595,7 +595,8 @@ def test_the_safety_filter_option_is_refused_where_there_is_no_fisher_row_to_fil
 
 
 def test_dagger_iterations_chain_each_model_to_the_last_and_are_refused_elsewhere(capsys, tmp_path):
-    from fisher.experiments.stage2 import DAGGER_SEED, DAGGER_SEED_STRIDE, dagger_identity
+    from fisher.experiments.stage2 import (DAGGER_SEED, DAGGER_SEED_STRIDE, DATASET_SEED, EVAL_SEED, MAX_DAGGER,
+                                           dagger_episodes, dagger_identity, dagger_label, dataset_episodes)
     t2, t2d = plan("table2", agents=[2], seeds=[1]), plan("table2", agents=[2], seeds=[1], dagger=2)
     assert {e.name for e in t2.evals} < {e.name for e in t2d.evals} and t2.offline[0] == t2d.offline[0]
     runs = [o for o in t2d.offline if o.algorithm == "maigdt"]
@@ -603,17 +604,24 @@ def test_dagger_iterations_chain_each_model_to_the_last_and_are_refused_elsewher
     assert all(o.data == runs[0].data for o in runs)  # the same expert data; the relabelled files come on top
     assert runs[2].dagger_datasets() == [f"dagger{j}_{runs[0].name}.npz" for j in (1, 2)]
     # Iteration j's episodes are driven (and labelled) by iteration j - 1's model, on layouts of their own.
-    which = [dagger_identity(runs[2], j, quick=False) for j in (1, 2)]
-    assert [w["expert"].split(" ")[0] for w in which] == [f"maigdt:{runs[0].name}", f"maigdt:{runs[1].name}"]
+    which = [dagger_identity(r, quick=False, driver_digest=f"{j}" * 64) for j, r in enumerate(runs[1:])]
+    assert [w["expert"].split(" ")[0] for w in which] == [f"maigdt:{runs[0].name}@{'0' * 12}",
+                                                          f"maigdt:{runs[1].name}@{'1' * 12}"]
     second = DAGGER_SEED + DAGGER_SEED_STRIDE
     assert [w["seeds"] for w in which] == [range(DAGGER_SEED, DAGGER_SEED + 20), range(second, second + 20)]
-    dagger_rows = [e for e in t2d.evals if e.label == "FISHER + DAgger"]
+    with pytest.raises(ValueError, match="no DAgger iteration"):
+        dagger_identity(runs[0], quick=False, driver_digest="0" * 64)
+    # Every iteration's layouts lie between the datasets' and the evaluations' seeds, apart from each other.
+    for quick in (False, True):
+        assert DATASET_SEED + dataset_episodes(quick) <= DAGGER_SEED and dagger_episodes(quick) <= DAGGER_SEED_STRIDE
+        assert DAGGER_SEED + DAGGER_SEED_STRIDE * (MAX_DAGGER - 1) + dagger_episodes(quick) <= EVAL_SEED
+    dagger_rows = [e for e in t2d.evals if e.label == dagger_label(2) == "FISHER + DAgger (K = 2)"]
     assert {e.policy for e in dagger_rows} == {f"offline:{runs[2].name}"}  # only the last iteration is a row
     assert {e.condition for e in dagger_rows} == {"nominal", "ekf", "current-2x"}
     t3d = plan("table3", agents=[2], seeds=[1], dagger=2)
     assert {o.name for o in t3d.offline} == {o.name for o in runs}  # table3 evaluates table2's models
-    assert {(e.scenario, e.demo) for e in t3d.evals if e.label == "FISHER + DAgger"} == {("G1", "choice"),
-                                                                                         ("G2", "choice")}
+    assert {(e.scenario, e.demo) for e in t3d.evals if e.label == dagger_label(2)} == {("G1", "choice"),
+                                                                                       ("G2", "choice")}
     for kwargs, says in ((dict(experiment="fig8", dagger=1), "dagger: an option of table2 and table3"),
                          (dict(experiment="table2", dagger=6), r"dagger must be an integer in \[0, 5\]"),
                          (dict(experiment="table2", dagger=True), "dagger must be an integer"),
@@ -629,12 +637,14 @@ def test_dagger_iterations_chain_each_model_to_the_last_and_are_refused_elsewher
     assert "--dagger must be an integer in [0, 6)" in capsys.readouterr().err and not (tmp_path / "t2").exists()
 
 
-def test_a_dagger_iteration_relabels_the_models_episodes_and_trains_on_them(quick_stage2, tmp_path, monkeypatch):
+def test_dagger_iterations_relabel_each_models_episodes_and_train_on_them(quick_stage2, tmp_path, monkeypatch):
     import shutil
 
     import fisher.experts.safety
-    from fisher.experiments.stage2 import dagger_identity
+    from fisher.experiments.stage2 import dagger_identity, dagger_label
+    from fisher.learn.maigdt import load_maigdt_policy
     from fisher.learn.offline import resume_info
+    from fisher.learn.policy import POLICY_FILE
     from fisher.learn.runfiles import file_digest
 
     class HalvingFilter:  # stands in for the CBF filter, so that every label shows where it came from
@@ -647,34 +657,58 @@ def test_a_dagger_iteration_relabels_the_models_episodes_and_trains_on_them(quic
         def act(self, obs, world):
             return 0.5 * np.asarray(self.policy.act(obs, world))
 
+    def check_iteration(k, driver):
+        """Iteration k's file: on its layouts, driven by the policy file ``driver``, labelled by its filtered
+        copy, with the demonstration the driver read."""
+        ds = load_dataset(files[k - 1])
+        which = dagger_identity(runs[k], quick=True, driver_digest=file_digest(driver))
+        assert [r.seed for r in ds.episodes] == list(which["seeds"]) and ds.metadata["expert"] == which["expert"]
+        rec = ds.episodes[0]
+        labels, applied = rec.actions, rec.extras["applied_action"]
+        assert labels.shape == applied.shape and np.all((labels >= [0.0, -1.0]) & (labels <= [2.4, 1.0]))  # the box
+        # A second copy of the same model, fed the same history, whose every action the stand-in filter halves.
+        np.testing.assert_allclose(labels, 0.5 * applied, atol=1e-6)
+        # Replayed on the episode's observations the driver gives the applied actions; the other models do not.
+        obs, steps = rec.extras["observations"], min(6, len(applied))
+        for path in [driver] + [out / "runs" / o.name / POLICY_FILE for o in runs]:
+            pol = load_maigdt_policy(path)
+            pol.reset(None)
+            acts = np.array([pol.act(obs[t]) for t in range(steps)])
+            assert np.allclose(acts, applied[:steps], atol=1e-5) == (file_digest(path) == file_digest(driver))
+            if file_digest(path) == file_digest(driver):
+                np.testing.assert_array_equal(rec.extras["hindsight_observations"], pol.demo)
+
     monkeypatch.setattr(fisher.experts.safety, "SafetyFilter", HalvingFilter)  # the task runs in this process
     out = tmp_path / "stage2"  # a copy: the module's folder keeps the tables the other tests read
     shutil.copytree(quick_stage2[0], out)
     before = {p.name: p.stat().st_mtime_ns for p in (out / "evals").glob("*.json")}
     result = run_experiment("table2", out, quick=True, progress=False, algorithms=["maigdt"], safety_filter=True,
-                            dagger=1)
-    base, last = [o for o in result["plan"].offline]
-    assert (base.dagger, last.dagger) == (0, 1)
+                            dagger=2)
+    runs = list(result["plan"].offline)
+    assert [o.dagger for o in runs] == [0, 1, 2]
     # The first model and its evaluations are the folder's, not made again.
     assert all((out / "evals" / name).stat().st_mtime_ns == t for name, t in before.items())
-    data = out / "datasets" / last.dagger_datasets()[0]
-    ds = load_dataset(data)
-    which = dagger_identity(last, 1, quick=True)
-    assert [r.seed for r in ds.episodes] == list(which["seeds"]) and ds.metadata["expert"] == which["expert"]
-    rec = ds.episodes[0]
-    labels, applied = rec.actions, rec.extras["applied_action"]
-    assert labels.shape == applied.shape and np.all((labels >= [0.0, -1.0]) & (labels <= [2.4, 1.0]))  # the box
-    # The labeller is the driving model itself through the filter: a second copy of the same model, fed
-    # the same history, whose every action the stand-in filter halves.
-    np.testing.assert_allclose(labels, 0.5 * applied, atol=1e-6)
-    # The DAgger run trained on the expert datasets and on exactly these episodes.
-    digests = [d["sha256"] for d in resume_info(out / "runs" / last.name)["datasets"]]
-    assert digests == [file_digest(out / "datasets" / f"{d.name}.npz") for d in last.data] + [file_digest(data)]
+    files = [out / "datasets" / f for f in runs[2].dagger_datasets()]
+    for k in (1, 2):
+        check_iteration(k, out / "runs" / runs[k - 1].name / POLICY_FILE)
+        # Iteration k's run trained on the expert datasets and on the relabelled files 1 .. k.
+        digests = [d["sha256"] for d in resume_info(out / "runs" / runs[k].name)["datasets"]]
+        assert digests == [file_digest(out / "datasets" / f"{d.name}.npz") for d in runs[k].data] + \
+            [file_digest(f) for f in files[:k]]
     t2 = _read(out / "table2.csv")
     labelled = {(r["condition"], r["label"]) for r in t2}
     assert {(c, lab) for c in ("nominal", "ekf", "current-2x")
-            for lab in ("FISHER + DAgger", "FISHER + DAgger + CBF filter")} <= labelled
-    assert "FISHER + DAgger (not in the paper)" in (out / "table2.md").read_text()
-    stamps = {p: p.stat().st_mtime_ns for p in [data, *(out / "runs" / last.name).iterdir()]}
-    run_experiment("table2", out, quick=True, progress=False, algorithms=["maigdt"], safety_filter=True, dagger=1)
+            for lab in (dagger_label(2), f"{dagger_label(2)} + CBF filter")} <= labelled
+    assert not any(lab == dagger_label(1) for _, lab in labelled)  # only the last iteration is a row
+    assert "FISHER + DAgger (K = 2; not in the paper)" in (out / "table2.md").read_text()
+    stamps = {p: p.stat().st_mtime_ns for p in [*files, *(out / "runs" / runs[2].name).iterdir()]}
+    run_experiment("table2", out, quick=True, progress=False, algorithms=["maigdt"], safety_filter=True, dagger=2)
     assert all(p.stat().st_mtime_ns == t for p, t in stamps.items())  # continued: nothing redone
+    # Iteration 2's driver changed since its episodes were recorded (here: given the first model's weights).
+    # Its episodes are recorded again by the new driver, and iteration 2's finished run, trained on the old
+    # ones, is refused rather than read back as the result of the new data.
+    shutil.copyfile(out / "runs" / runs[0].name / POLICY_FILE, out / "runs" / runs[1].name / POLICY_FILE)
+    with pytest.raises(ValueError, match="trained on other data"):
+        run_experiment("table2", out, quick=True, progress=False, algorithms=["maigdt"], dagger=2)
+    assert files[0].stat().st_mtime_ns == stamps[files[0]] and files[1].stat().st_mtime_ns != stamps[files[1]]
+    check_iteration(2, out / "runs" / runs[1].name / POLICY_FILE)

@@ -40,11 +40,12 @@ interrupted experiment continues where it stopped, and experiments sharing an
 
 With ``dagger`` = K (table2, table3; not in the paper) phase 3 is followed by K DAgger
 iterations (:mod:`fisher.experts.dagger`): in iteration k each FISHER model of iteration
-k - 1 drives 20 randomised scenario-4 layouts (seeds 310000 + 10000 (k - 1) on), every
+k - 1 drives 20 randomised scenario-4 layouts (seeds 310000 + 10000 (k - 1) .. + 19), every
 visited state labelled with the same model's action through the CBF safety filter
-(``OUT/datasets/daggerK_RUN.npz``), and a model is trained afresh on its data and all the
-relabelled episodes so far (``OUT/runs/RUN_daggerK``).  The last iteration's models are
-evaluated as the rows "FISHER + DAgger".
+(``OUT/datasets/daggerK_RUN.npz``, with the demonstration the driver was conditioned on), and a
+model is trained afresh on its data and all the relabelled episodes so far
+(``OUT/runs/RUN_daggerK``).  The last iteration's models are evaluated as the rows
+"FISHER + DAgger (K = k)".
 
 Outputs: ``OUT/NAME.csv``, ``OUT/NAME.md`` (the table, laid out like the
 paper's), ``OUT/NAME.png`` (fig8's curves; the tables' and fig9's
@@ -63,7 +64,7 @@ from tqdm.auto import tqdm
 
 from fisher.experiments.backends import check_backend, map_runs
 from fisher.experiments.folder import stamp_folder
-from fisher.experiments.names import STAGE2
+from fisher.experiments.names import DAGGER_EPISODES, DAGGER_EPISODES_QUICK, MAX_DAGGER, STAGE2
 from fisher.experiments.reproduce import (RunSpec, _demos, _reference, check_bc_weight, folder_settings, full_demos,
                                           run_one)
 
@@ -78,7 +79,7 @@ EXPERT_CONDITIONS = ("nominal", "current-2x")
 DATASET_SEED, EVAL_SEED = 300_000, 400_000
 # DAgger's layouts: iteration k records seeds DAGGER_SEED + DAGGER_SEED_STRIDE (k - 1) on, apart from the
 # datasets' and the evaluations' seeds for up to MAX_DAGGER iterations.
-DAGGER_SEED, DAGGER_SEED_STRIDE, MAX_DAGGER = 310_000, 10_000, 5
+DAGGER_SEED, DAGGER_SEED_STRIDE = 310_000, 10_000
 OFFLINE_STEPS = 20_000  # gradient steps of an offline run (the paper gives none; --steps changes it)
 SAC_SETTINGS = ("cooperative", "mixed", "split")
 
@@ -329,8 +330,8 @@ def check_dagger(dagger, experiment: str) -> int:
 
 
 def dagger_episodes(quick: bool) -> int:
-    """Relabelled episodes per model per DAgger iteration (quick: 1)."""
-    return 1 if quick else 20
+    """Relabelled episodes per model per DAgger iteration."""
+    return DAGGER_EPISODES_QUICK if quick else DAGGER_EPISODES
 
 
 def check_history_weight(history_weight) -> float:
@@ -360,7 +361,7 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
     ``safety_filter`` (table2, table3; not in the paper): each FISHER evaluation again with its actions
     through the CBF safety filter (:mod:`fisher.experts.safety`), labelled "FISHER + CBF filter";
     ``dagger`` (table2, table3; not in the paper): that many DAgger iterations of each FISHER model,
-    the last evaluated as "FISHER + DAgger" beside "FISHER"."""
+    the last evaluated as "FISHER + DAgger (K = dagger)" beside "FISHER"."""
     if experiment not in STAGE2:
         raise ValueError(f"experiment must be one of {STAGE2}, got {experiment!r}")
     if steps is not None and (isinstance(steps, bool) or not isinstance(steps, int) or not 1 <= steps <= 10 ** 8):
@@ -449,7 +450,7 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
                               for label, o in _fisher_rows(runs)]
     if safety_filter:
         evals += [dataclasses.replace(e, label=f"{e.label} + CBF filter", safety_filter=True)
-                  for e in evals if e.label in FISHER_LABELS]
+                  for e in evals if e.policy.startswith("offline:maigdt")]
     datasets = list(dict.fromkeys(datasets + [d for o in offline for d in o.data]))
     shipped = tuple(d.name for d in datasets if shipped_source(d, shipped_sources) is not None)
     trained = [_source(d, quick, bc_weight) for d in datasets if d.name not in shipped]
@@ -458,12 +459,14 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
                 offline_steps(quick, steps), hw, na, dagger, shipped_sources, shipped_names=shipped)
 
 
-FISHER_LABELS = ("FISHER", "FISHER + DAgger")
+def dagger_label(k: int) -> str:
+    """The row label of FISHER's models after k DAgger iterations."""
+    return f"FISHER + DAgger (K = {k})"
 
 
 def _fisher_rows(runs: list[OfflineSpec]) -> list[tuple[str, OfflineSpec]]:
     """The evaluated FISHER models of one (N, seed): the paper's and, with DAgger, its last iteration."""
-    return [("FISHER", runs[0])] + ([("FISHER + DAgger", runs[-1])] if len(runs) > 1 else [])
+    return [("FISHER", runs[0])] + ([(dagger_label(runs[-1].dagger), runs[-1])] if len(runs) > 1 else [])
 
 
 # --------------------------------------------------------------------------------------------------
@@ -502,38 +505,58 @@ def collect_one(source: str, algorithm: str, expert: str, data_doc: dict, path: 
     return path
 
 
-def dagger_identity(spec: OfflineSpec, iteration: int, quick: bool) -> dict:
-    """What a complete relabelled dataset of DAgger ``iteration`` (1..spec.dagger) for ``spec``'s
-    model holds (:func:`fisher.data.dataset.holds_episodes`'s arguments)."""
-    driver = dataclasses.replace(spec, dagger=iteration - 1).name
-    start, episodes = DAGGER_SEED + DAGGER_SEED_STRIDE * (iteration - 1), dagger_episodes(quick)
+def dagger_identity(spec: OfflineSpec, quick: bool, driver_digest: str) -> dict:
+    """What a complete relabelled dataset of ``spec``'s newest DAgger iteration (k = spec.dagger)
+    holds (:func:`fisher.data.dataset.holds_episodes`'s arguments): the episodes of iteration k's
+    layouts, driven by the model of iteration k - 1 whose policy file has ``driver_digest``."""
+    k = spec.dagger
+    if k < 1:
+        raise ValueError(f"dagger_identity: {spec.name} is no DAgger iteration (dagger = {k})")
+    driver = dataclasses.replace(spec, dagger=k - 1).name
+    start, episodes = DAGGER_SEED + DAGGER_SEED_STRIDE * (k - 1), dagger_episodes(quick)
     return dict(episodes=episodes, seeds=range(start, start + episodes), scenario=spec.scenario,
-                n_agents=spec.n_agents, expert=f"maigdt:{driver} labelled by cbf:maigdt:{driver}")
+                n_agents=spec.n_agents, expert=f"maigdt:{driver}@{driver_digest[:12]} labelled by cbf:maigdt:{driver}")
 
 
-def collect_dagger_one(run_dir: str, which: dict, path: str) -> str:
-    """Record one DAgger iteration's episodes (skipped when ``path`` already holds them all): the
-    MAIGDT run in ``run_dir`` drives, conditioned on the demonstration its run carries, on the
-    randomised layouts of ``which["seeds"]``; each visited state is labelled with the same model's
-    action through the CBF safety filter (:class:`fisher.experts.dagger.Relabelled`), which differs
-    from the applied one only where a barrier condition would fail."""
+def _offline_spec(doc: dict) -> OfflineSpec:
+    return OfflineSpec(**dict(doc, data=tuple(DataSpec(**d) for d in doc["data"])))
+
+
+def collect_dagger_one(spec_doc: dict, quick: bool, out: str) -> str:
+    """Record the relabelled episodes of the newest DAgger iteration k of the run ``spec_doc``
+    (``OUT/datasets/daggerK_RUN.npz``; skipped when the file already holds them all).
+
+    The finished run of iteration k - 1 drives, conditioned on the demonstration its run
+    carries, on iteration k's randomised layouts; each visited state is labelled with the same
+    model's action through the CBF safety filter (:class:`fisher.experts.dagger.Relabelled`),
+    which differs from the applied one only where a barrier condition would fail.  The
+    demonstration's states go with every episode, so that training reads z from what the driver
+    read.  RuntimeError if the driving run has not finished."""
     from fisher.data.dataset import holds_episodes, record_dataset
     from fisher.experiments.locks import task_lock
     from fisher.experts.dagger import Relabelled
     from fisher.experts.safety import SafetyFilter
+    from fisher.learn.offline import run_finished
+    from fisher.learn.policy import POLICY_FILE
+    from fisher.learn.runfiles import file_digest
     from fisher.policies import make_policy, one_inference_thread
     from fisher.sim.env import make_env
-    which = dict(which, seeds=range(*which["seeds"]))
-    p = Path(path)
-    with task_lock(p):
-        if holds_episodes(p, **which):
-            return path
+    spec = _offline_spec(spec_doc)
+    driver = Path(out) / "runs" / dataclasses.replace(spec, dagger=spec.dagger - 1).name
+    if not run_finished(driver):
+        raise RuntimeError(f"DAgger iteration {spec.dagger} of {spec.name}: its driver {driver} has not finished")
+    which = dagger_identity(spec, quick, file_digest(driver / POLICY_FILE))
+    path = Path(out) / "datasets" / spec.dagger_datasets()[-1]
+    with task_lock(path):
+        if holds_episodes(path, **which):
+            return str(path)
         env = make_env(which["scenario"], which["n_agents"], sim="sim2", randomize=True)
-        policy = Relabelled(make_policy(f"maigdt:{run_dir}"), SafetyFilter(make_policy(f"maigdt:{run_dir}")))
+        model = make_policy(f"maigdt:{driver}")
+        policy = Relabelled(model, SafetyFilter(make_policy(f"maigdt:{driver}")), conditioning=model.demo)
         one_inference_thread()
         record_dataset(env, policy, which["seeds"], scenario=which["scenario"], expert=which["expert"],
-                       randomize=True, path=p, progress=False, labels="expert_action")
-    return path
+                       randomize=True, path=path, progress=False, labels="expert_action")
+    return str(path)
 
 
 def _offline_configs(spec: OfflineSpec, quick: bool, demo_path: str | None, steps: int | None = None):
@@ -562,7 +585,7 @@ def offline_one(spec_doc: dict, quick: bool, run_dir: str, dataset_paths: list[s
     from fisher.learn.evaluate import NormalisedReward
     from fisher.learn.offline import train_offline_to_end
     from fisher.experiments.locks import task_lock
-    spec = OfflineSpec(**dict(spec_doc, data=tuple(DataSpec(**d) for d in spec_doc["data"])))
+    spec = _offline_spec(spec_doc)
     learner, cfg = _offline_configs(spec, quick, demo_path, steps)
     with task_lock(run_dir):
         return train_offline_to_end(learner, cfg, dataset_paths, run_dir, NormalisedReward(**reference))
@@ -675,11 +698,6 @@ def _evaluate(spec: EvalSpec, out: Path, path: Path) -> dict:
 # Running an experiment.
 
 
-def _range_doc(which: dict) -> dict:
-    """``which`` with its seeds as [start, stop] (a task's arguments travel as JSON-like values)."""
-    return dict(which, seeds=[which["seeds"].start, which["seeds"].stop])
-
-
 def _phase(fn, tasks, backend, workers, address, desc, progress):
     results = [None] * len(tasks)
     for k, res in tqdm(map_runs(fn, tasks, backend, workers, address), total=len(tasks), desc=desc,
@@ -700,7 +718,7 @@ def run_experiment(experiment: str, out, quick: bool = False, backend: str = "lo
     ``action_tokens`` False: MAIGDT without past actions (not in the paper; named and shared alike);
     ``shipped_sources``: the datasets from the shipped source policies where they exist;
     ``safety_filter``: FISHER's evaluations also through the CBF safety filter (table2, table3);
-    ``dagger``: DAgger iterations of each FISHER model (table2, table3; rows "FISHER + DAgger").
+    ``dagger``: DAgger iterations of each FISHER model (table2, table3; rows "FISHER + DAgger (K = dagger)").
     Returns {"offline": {run name: log rows}, "evals": {eval name: doc}, "plan": Plan}."""
     p = plan(experiment, quick, agents, seeds, bc_weight, algorithms, steps, history_weight, action_tokens,
              shipped_sources, safety_filter, dagger)
@@ -734,9 +752,7 @@ def run_experiment(experiment: str, out, quick: bool = False, backend: str = "lo
     for k in range(p.dagger + 1):  # the offline runs, then each DAgger iteration's data and runs
         runs = [o for o in p.offline if o.dagger == k]
         if k:
-            tasks = [(str(out / "runs" / dataclasses.replace(o, dagger=k - 1).name),
-                      _range_doc(dagger_identity(o, k, quick)), str(out / "datasets" / o.dagger_datasets()[-1]))
-                     for o in runs]
+            tasks = [(dataclasses.asdict(o), quick, str(out)) for o in runs]
             _phase(collect_dagger_one, tasks, backend, workers, address, f"DAgger {k} data", progress)
         offline_tasks = []
         for o in runs:

@@ -244,16 +244,20 @@ def _filter_note(p) -> str:
 
 
 def _dagger_note(p) -> str:
-    """What the tables say of their "FISHER + DAgger" rows, where they have some."""
+    """What the tables say of their "FISHER + DAgger (K = k)" rows, where they have some."""
     if not any(e.label.startswith("FISHER + DAgger") for e in p.evals):
         return ""
     from fisher.experiments.stage2 import DAGGER_SEED, DAGGER_SEED_STRIDE, dagger_episodes
-    return (f" FISHER + DAgger (not in the paper): each FISHER model after {p.dagger} DAgger iteration"
-            f"{'s' if p.dagger > 1 else ''}. In iteration k the previous model drives {dagger_episodes(p.quick)} "
-            f"randomised scenario-4 layouts (seeds {DAGGER_SEED} + {DAGGER_SEED_STRIDE} (k - 1) on), each visited "
-            "state labelled with its own action through the CBF filter, and MAIGDT is trained afresh, with the "
-            "same settings, on the expert datasets and all the relabelled episodes so far. The filter acts only "
-            "while collecting: these rows run the model alone.")
+    n = dagger_episodes(p.quick)
+    filtered = any(e.label.startswith("FISHER + DAgger") and e.safety_filter for e in p.evals)
+    return (f" FISHER + DAgger (K = {p.dagger}; not in the paper): each FISHER model after {p.dagger} DAgger "
+            f"iteration{'s' if p.dagger > 1 else ''}. In iteration k the model of iteration k - 1 drives {n} "
+            f"randomised scenario-4 layouts (seeds {DAGGER_SEED} + {DAGGER_SEED_STRIDE} (k - 1) to "
+            f"{DAGGER_SEED} + {DAGGER_SEED_STRIDE} (k - 1) + {n - 1}), each visited state labelled with the same "
+            "model's action through the CBF filter, and MAIGDT is trained afresh, with the same settings, on the "
+            "expert datasets and all the relabelled episodes so far (their z from the demonstration the driver "
+            "read). The filter labels only while collecting: the FISHER + DAgger rows run the model alone"
+            + (", the FISHER + DAgger + CBF filter rows through the filter." if filtered else "."))
 
 
 def _table2(out: Path, result: dict, quick: bool) -> None:

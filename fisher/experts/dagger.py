@@ -23,13 +23,22 @@ class Relabelled:
     is never applied, so its own internal state (a tracker's plan, a filter's memory)
     follows the driver's episode.  The labels are clipped to the env's action box, as the
     env clips an applied action.
+
+    ``conditioning`` (T_c + 1, N, D), optional: the demonstration's states a conditioned
+    driver (a MAIGDT) reads, stored with every episode as ``extras["hindsight_observations"]``
+    so that training on the labels sees the same conditioning input the driver had
+    (:class:`fisher.learn.buffers.TrajectoryWindows`).
     """
 
-    def __init__(self, driver, labeller):
+    def __init__(self, driver, labeller, conditioning=None):
         for role, pol in (("driver", driver), ("labeller", labeller)):
             if not (callable(getattr(pol, "act", None)) and callable(getattr(pol, "reset", None))):
                 raise TypeError(f"{role} must be a policy (reset(env), act(obs, world)), got {type(pol).__name__}")
-        self.driver, self.labeller = driver, labeller
+        if conditioning is not None:
+            conditioning = np.asarray(conditioning, np.float32)
+            if conditioning.ndim != 3 or len(conditioning) < 2 or not np.all(np.isfinite(conditioning)):
+                raise ValueError(f"conditioning must be finite states (T_c + 1 >= 2, N, D), got {conditioning.shape}")
+        self.driver, self.labeller, self.conditioning = driver, labeller, conditioning
         self.name = f"{getattr(driver, 'name', 'driver')}-labelled-by-{getattr(labeller, 'name', 'labeller')}"
         self._labels: list[np.ndarray] = []
 
@@ -50,7 +59,10 @@ class Relabelled:
         return action
 
     def episode_extras(self) -> dict[str, np.ndarray]:
-        """The driver's extras and ``expert_action`` (T, N, 2), the labeller's action at each step."""
+        """The driver's extras, ``expert_action`` (T, N, 2), the labeller's action at each step, and
+        ``hindsight_observations`` where the driver's conditioning was given."""
         extras = episode_extras(self.driver)
         extras["expert_action"] = np.stack(self._labels) if self._labels else np.zeros((0, 0, 2))
+        if self.conditioning is not None:
+            extras["hindsight_observations"] = self.conditioning
         return extras

@@ -323,6 +323,16 @@ def hindsight_window(observations: np.ndarray, t: int, context: int) -> tuple[np
     return states, mask
 
 
+def demonstration_step(t: int, n_states: int) -> int:
+    """The step of a demonstration of ``n_states`` states (s_0 .. s_T, T = n_states - 1) whose
+    window conditions control step ``t``: t itself, held at T - 1 past the demonstration's end
+    (the last window with a next state).  The policy at execution and the training windows of
+    episodes recorded under a demonstration both go through this function."""
+    if n_states < 2:
+        raise ValueError(f"a demonstration needs at least 2 states, got {n_states}")
+    return min(int(t), n_states - 2)
+
+
 class TrajectoryWindows:
     """Windows of K steps of one AUV's trajectory, sampled from a :class:`~fisher.data.dataset.Dataset`.
 
@@ -346,9 +356,18 @@ class TrajectoryWindows:
     ``timesteps`` (K,) int64      t0 + j, 0 on padding
     ``mask`` (K,) bool            True on the L valid positions
     ``length`` () int64           L; position L - 1 holds the current step t
+    ``history_actions`` (K, 2)    the actions that moved the states of ``states``: the applied ones
+                                  (``extras["applied_action"]``) where the episode's actions are
+                                  labels (DART, DAgger), else ``actions``; the policy's action tokens
     ``hindsight`` (K, D) float32  the next K states s_t .. s_{t+K-1} (row k = s_{t+k}, forward in
                                   time; s_T, the episode's last state, may be included), 0 past s_T
     ``hindsight_mask`` (K,) bool  True on the rows that exist (min(K, T - t + 1) of them, >= 2)
+
+    An episode recorded while a policy was conditioned on a demonstration (a DAgger
+    iteration) may carry that demonstration's states as ``extras["hindsight_observations"]``
+    (T_c + 1, N, D).  Its hindsight windows are then the demonstration's at
+    :func:`demonstration_step` (t, T_c + 1), exactly what the driving policy's encoder read at
+    step t, rather than the episode's own future: the labels say what to do given that input.
     ``agent`` () int64            the AUV index i
     ``episode``, ``t`` () int64   where the window came from
 
@@ -375,6 +394,7 @@ class TrajectoryWindows:
                 raise ValueError(f"datasets of {ds.metadata['n_agents']} AUVs / observation size "
                                  f"{ds.metadata['obs_dim']} and of {self.n_agents} / {self.obs_dim} cannot be pooled")
         self.observations, self.actions, self.returns_to_go = [], [], []
+        self.history_actions, self.hindsight_sources = [], []
         for rec in (r for ds in datasets for r in ds.episodes):
             obs = np.asarray(rec.extras["observations"], np.float32)  # (T + 1, N, D)
             if obs.shape[1:] != (self.n_agents, self.obs_dim):
@@ -383,6 +403,19 @@ class TrajectoryWindows:
             r = np.asarray(rec.extras["rewards_all_settings"][:, k], np.float64)  # (T, N)
             self.observations.append(obs)
             self.actions.append(np.asarray(rec.actions, np.float32))
+            applied = np.asarray(rec.extras.get("applied_action", rec.actions), np.float32)
+            if applied.shape != rec.actions.shape:
+                raise ValueError(f"episode extras['applied_action'] of shape {applied.shape}, its actions "
+                                 f"{rec.actions.shape}")
+            self.history_actions.append(applied)
+            src = rec.extras.get("hindsight_observations")
+            if src is not None:
+                src = np.asarray(src, np.float32)
+                if src.ndim != 3 or len(src) < 2 or src.shape[1:] != (self.n_agents, self.obs_dim) \
+                        or not np.all(np.isfinite(src)):
+                    raise ValueError(f"episode extras['hindsight_observations'] must be finite (T_c + 1 >= 2, "
+                                     f"{self.n_agents}, {self.obs_dim}), got {src.shape}")
+            self.hindsight_sources.append(src)
             self.returns_to_go.append(np.cumsum(r[::-1], axis=0)[::-1].astype(np.float32))
         self.steps = np.array([len(a) for a in self.actions], np.int64)
         # Every (episode, step) once; the agent is drawn separately.
@@ -403,14 +436,20 @@ class TrajectoryWindows:
         t0 = t - L + 1
         obs = self.observations[episode][:, agent]
         out = {"states": np.zeros((K, self.obs_dim), np.float32), "actions": np.zeros((K, 2), np.float32),
-               "returns_to_go": np.zeros(K, np.float32), "timesteps": np.zeros(K, np.int64),
-               "mask": np.zeros(K, bool)}
+               "history_actions": np.zeros((K, 2), np.float32), "returns_to_go": np.zeros(K, np.float32),
+               "timesteps": np.zeros(K, np.int64), "mask": np.zeros(K, bool)}
         out["states"][:L] = obs[t0:t + 1]
         out["actions"][:L] = self.actions[episode][t0:t + 1, agent]
+        out["history_actions"][:L] = self.history_actions[episode][t0:t + 1, agent]
         out["returns_to_go"][:L] = self.returns_to_go[episode][t0:t + 1, agent]
         out["timesteps"][:L] = np.arange(t0, t + 1)
         out["mask"][:L] = True
-        out["hindsight"], out["hindsight_mask"] = hindsight_window(obs, t, K)
+        src = self.hindsight_sources[episode]
+        if src is None:  # the episode's own future
+            out["hindsight"], out["hindsight_mask"] = hindsight_window(obs, t, K)
+        else:  # the demonstration the episode's driver read at step t
+            out["hindsight"], out["hindsight_mask"] = hindsight_window(src[:, agent], demonstration_step(t, len(src)),
+                                                                       K)
         out["length"], out["agent"] = np.int64(L), np.int64(agent)
         out["episode"], out["t"] = np.int64(episode), np.int64(t)
         return out

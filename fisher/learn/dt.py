@@ -110,7 +110,8 @@ class DecisionTransformer(SequenceModel):
 
     def loss(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
         """Action MSE over the valid positions of the windows, in normalised units."""
-        pred = self(batch["returns_to_go"], batch["states"], batch["actions"], batch["timesteps"], batch["agent"])
+        pred = self(batch["returns_to_go"], batch["states"], batch["history_actions"], batch["timesteps"],
+                    batch["agent"])
         err = (self.normalise_action(pred) - self.normalise_action(batch["actions"])).pow(2).mean(dim=-1)
         m = batch["mask"].to(err.dtype)
         return (err * m).sum() / m.sum()

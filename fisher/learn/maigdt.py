@@ -52,7 +52,7 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-from fisher.learn.buffers import ObservationScaler, hindsight_window
+from fisher.learn.buffers import ObservationScaler, demonstration_step, hindsight_window
 from fisher.learn.checkpoint import module_arrays, save_checkpoint
 from fisher.learn.gpt import GPT
 from fisher.learn.sequence_model import SequenceLearner, SequenceModel, load_sequence_model
@@ -192,7 +192,7 @@ class MAIGDT(SequenceModel):
         B = len(batch["length"])
         rows, cur = torch.arange(B), batch["length"] - 1
         z = self.encode(batch["hindsight"], batch["hindsight_mask"], batch["agent"])
-        pred = self.normalise_action(self.policy(z, batch["states"], batch["actions"], batch["agent"]))
+        pred = self.normalise_action(self.policy(z, batch["states"], batch["history_actions"], batch["agent"]))
         target = self.normalise_action(batch["actions"])
         current = F.mse_loss(pred[rows, cur], target[rows, cur])
         if self.config.history_weight == 0.0:
@@ -292,7 +292,7 @@ class MAIGDTPolicy:
 
     def hindsight(self, t: int) -> tuple[torch.Tensor, torch.Tensor]:
         """The demonstration's windows at step t: states (N, K, D), mask (N, K)."""
-        td = min(t, len(self.demo) - 2)
+        td = demonstration_step(t, len(self.demo))
         wins = [hindsight_window(self.demo[:, i], td, self.model.config.context) for i in range(self.model.n_agents)]
         return (torch.from_numpy(np.stack([w[0] for w in wins])), torch.from_numpy(np.stack([w[1] for w in wins])))
 

@@ -411,6 +411,7 @@ def train_offline_to_end(learner_cfg, cfg: OfflineConfig, dataset_paths, out, re
         # file locations aside, so that an experiment folder moved with its files goes on.
         check_same_config(settings_json(*config_from_json(meta["config"])), settings_json(learner_cfg, cfg), out)
         if _finished(meta):
+            check_trained_on(meta, dataset_paths, out)
             return meta["rows"]
         return train_offline(learner_cfg, None, dataset_paths, out, resume=True, progress=progress,
                              checkpoint_every=cfg.checkpoint_every)
@@ -420,6 +421,22 @@ def train_offline_to_end(learner_cfg, cfg: OfflineConfig, dataset_paths, out, re
 
 def _finished(meta: dict) -> bool:
     return meta["counters"]["steps"] >= meta["config"]["offline"]["steps"]
+
+
+def run_finished(out) -> bool:
+    """True if folder ``out`` holds an offline run that has reached its step budget."""
+    path = Path(out) / CHECKPOINT_FILE
+    return path.is_file() and _finished(load_checkpoint(path, CHECKPOINT_KIND)[1])
+
+
+def check_trained_on(meta: dict, dataset_paths, out) -> None:
+    """ValueError unless ``dataset_paths`` are, file for file, the datasets the run in ``out``
+    was trained on (their digests in the checkpoint's ``meta``): a finished run is only read
+    back as the result of the data it is asked about."""
+    stored, paths = meta["datasets"], [Path(p) for p in dataset_paths]
+    if len(paths) != len(stored) or any(file_digest(p) != d["sha256"] for p, d in zip(paths, stored)):
+        raise ValueError(f"{out}: the finished run was trained on other data than {[str(p) for p in paths]} "
+                         "hold now; move the run folder away to train it again on them")
 
 
 def finished_rows(out, learner_cfg, cfg: OfflineConfig) -> list[dict] | None:

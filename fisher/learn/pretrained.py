@@ -70,6 +70,14 @@ class PretrainedPolicy:
             self._policy, self._key = pretrained(self.algorithm, *key), key
         return self._policy
 
+    @property
+    def demo(self):
+        """(T+1, N, D) the demonstration the chosen shipped MAIGDT is conditioned on; AttributeError before
+        ``check_env``/``reset`` has chosen one, or for a policy without a demonstration (MADAC)."""
+        if self._policy is None:
+            raise AttributeError("demo: no shipped policy chosen yet (check_env(env) or reset(env) first)")
+        return self._policy.demo
+
     def reset(self, env) -> None:
         self._for(env).reset(env)
 
