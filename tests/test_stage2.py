@@ -1,6 +1,7 @@
 """fisher reproduce fig8|fig9|table2|table3|datasets: the task grid, the demonstration choice rule, and the
 quick profiles end to end in one shared folder (their outputs, and continuing without redoing)."""
 import csv
+import dataclasses
 import math
 
 import numpy as np
@@ -712,3 +713,35 @@ def test_dagger_iterations_relabel_each_models_episodes_and_train_on_them(quick_
         run_experiment("table2", out, quick=True, progress=False, algorithms=["maigdt"], dagger=2)
     assert files[0].stat().st_mtime_ns == stamps[files[0]] and files[1].stat().st_mtime_ns != stamps[files[1]]
     check_iteration(2, out / "runs" / runs[1].name / POLICY_FILE)
+
+
+def test_an_evaluation_is_redone_when_its_policy_file_changed(quick_stage2, tmp_path):
+    """Cached evaluations carry the digest of the policy file they ran: a model retrained since (here,
+    another run's weights in its place) is evaluated again, in the tables too; an expert's row is kept."""
+    import shutil
+
+    import torch
+
+    from fisher.experiments.stage2 import EvalSpec, cached_eval, completed, evaluate_one
+    from fisher.learn.maigdt import load_maigdt, save_maigdt
+    from fisher.learn.policy import POLICY_FILE
+    from fisher.learn.runfiles import file_digest
+    out = tmp_path / "stage2"
+    shutil.copytree(quick_stage2[0], out)
+    p = quick_stage2[1]["table2"]["plan"]
+    fisher = next(e for e in p.evals if e.label == "FISHER" and e.condition == "nominal")
+    expert = next(e for e in p.evals if e.label == "APF")
+    policy = out / "runs" / fisher.policy.split(":")[1] / POLICY_FILE
+    doc = cached_eval(fisher, out)
+    assert doc is not None and doc["policy_sha256"] == file_digest(policy)
+    model, demo = load_maigdt(policy)  # "retrained": the same model with one weight moved
+    with torch.no_grad():
+        next(model.parameters()).add_(0.1)
+    save_maigdt(policy, model, demo)
+    assert cached_eval(fisher, out) is None and cached_eval(expert, out) is not None
+    table = completed(out, p, {"offline": {}, "evals": {}})
+    assert fisher.name not in table["evals"] and expert.name in table["evals"]
+    again = evaluate_one(dataclasses.asdict(fisher), str(out))
+    assert again["policy_sha256"] == file_digest(policy) != doc["policy_sha256"]
+    assert cached_eval(fisher, out) == again
+    assert isinstance(EvalSpec(**again["spec"]), EvalSpec)

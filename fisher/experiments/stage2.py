@@ -55,6 +55,7 @@ episodes per stage, APF as the only expert) to exercise every path.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -654,9 +655,47 @@ def evaluate_one(spec_doc: dict, out_dir: str) -> dict:
     folder.mkdir(exist_ok=True)
     path = folder / f"{spec.name}.json"
     with task_lock(path):
-        if path.is_file():
-            return json.loads(path.read_text())
+        if (doc := cached_eval(spec, out)) is not None:
+            return doc
         return _evaluate(spec, out, path)
+
+
+def _policy_digest(spec: EvalSpec, out: Path) -> str | None:
+    """sha256 of the policy file an evaluation runs (None for the experts, which have none)."""
+    kind, _, name = spec.policy.partition(":")
+    if kind in ("apf", "mpc"):
+        return None
+    from fisher.learn.policy import POLICY_FILE
+    path = Path(out) / "runs" / name / POLICY_FILE
+    st = path.stat()
+    return _digest(str(path.resolve()), st.st_mtime_ns, st.st_size)
+
+
+@functools.lru_cache(maxsize=256)
+def _digest(path: str, mtime_ns: int, size: int) -> str:
+    """file_digest, once per file version (a table checks every row's policy file)."""
+    from fisher.learn.runfiles import file_digest
+    return file_digest(path)
+
+
+def cached_eval(spec: EvalSpec, out: Path) -> dict | None:
+    """The finished evaluation OUT/evals/NAME.json of ``spec``, or None: none yet, or one of another
+    policy file than the run holds now (retrained since).  A file written before evaluations
+    carried the digest counts while it is newer than the policy file."""
+    path = Path(out) / "evals" / f"{spec.name}.json"
+    if not path.is_file():
+        return None
+    doc = json.loads(path.read_text())
+    kind, _, name = spec.policy.partition(":")
+    if kind in ("apf", "mpc"):
+        return doc
+    from fisher.learn.policy import POLICY_FILE
+    policy = Path(out) / "runs" / name / POLICY_FILE
+    if not policy.is_file():
+        return None
+    if "policy_sha256" in doc:
+        return doc if doc["policy_sha256"] == _policy_digest(spec, Path(out)) else None
+    return doc if path.stat().st_mtime_ns >= policy.stat().st_mtime_ns else None
 
 
 def episode_row(record, seed: int) -> dict:
@@ -672,6 +711,7 @@ def _evaluate(spec: EvalSpec, out: Path, path: Path) -> dict:
     from fisher.sim.env import make_env
     from fisher.sim.record import atomic_write
     folder = path.parent
+    digest = _policy_digest(spec, out)  # of the file the policy is built from next
     env = make_env(spec.scenario, spec.n_agents, sim="sim2", **condition_overrides(spec.condition))
     from fisher.policies import one_inference_thread
     policy = _build_policy(spec, out)
@@ -688,7 +728,7 @@ def _evaluate(spec: EvalSpec, out: Path, path: Path) -> dict:
         if getattr(policy, "interventions", None) is not None:
             m["cbf_interventions"] = policy.interventions
         episodes.append(m)
-    doc = {"spec": dataclasses.asdict(spec), "episodes": episodes}
+    doc = {"spec": dataclasses.asdict(spec), "policy_sha256": digest, "episodes": episodes}
     with atomic_write(path) as f:
         f.write((json.dumps(doc, indent=1) + "\n").encode())
     return doc
@@ -814,9 +854,8 @@ def completed(out: Path, full: Plan, result: dict) -> dict:
         if (rows := finished_rows(out / "runs" / o.name, *configs)) is not None:
             offline[o.name] = rows
     for e in full.evals:
-        path = out / "evals" / f"{e.name}.json"
-        if e.name not in evals and path.is_file():
-            evals[e.name] = json.loads(path.read_text())
+        if e.name not in evals and (doc := cached_eval(e, out)) is not None:
+            evals[e.name] = doc
     shown = dataclasses.replace(full, offline=tuple(o for o in full.offline if o.name in offline),
                                 evals=tuple(e for e in full.evals if e.name in evals))
     return {"plan": shown, "offline": offline, "evals": evals}
