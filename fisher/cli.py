@@ -757,7 +757,17 @@ def _report(args) -> int:
         return EXIT_OK
     print((out / f"{args.figure}.md").read_text())
     print(f"wrote {out / (args.figure + '.csv')}, {out / (args.figure + '.md')}, {out / (args.figure + '.png')}")
+    if stage2:
+        _note_unshown_dagger(out, plan(args.figure, args.quick, bc_weight=args.bc_weight, steps=args.steps,
+                                       **_stage2_options(args)))
     return EXIT_OK
+
+
+def _note_unshown_dagger(out: Path, p) -> None:
+    from fisher.experiments.stage2 import unshown_dagger
+    if k := unshown_dagger(out, p):
+        print(f"note: {out / 'runs'} also holds DAgger iterations of these models up to K = {k}, which this table "
+              f"leaves out; --dagger {k} shows them", file=sys.stderr)
 
 
 def _reproduce_stage2(args) -> int:
@@ -793,6 +803,7 @@ def _reproduce_stage2(args) -> int:
                    **_stage2_options(args))
     print((out / f"{args.figure}.md").read_text())
     print(f"wrote {out / (args.figure + '.csv')}, {out / (args.figure + '.md')}, {out / (args.figure + '.png')}")
+    _note_unshown_dagger(out, p)
     return EXIT_OK
 
 

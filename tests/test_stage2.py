@@ -638,7 +638,8 @@ def test_dagger_iterations_chain_each_model_to_the_last_and_are_refused_elsewher
     assert "--dagger must be an integer in [0, 6)" in capsys.readouterr().err and not (tmp_path / "t2").exists()
 
 
-def test_dagger_iterations_relabel_each_models_episodes_and_train_on_them(quick_stage2, tmp_path, monkeypatch):
+def test_dagger_iterations_relabel_each_models_episodes_and_train_on_them(quick_stage2, tmp_path, monkeypatch,
+                                                                           capsys):
     import shutil
 
     import fisher.experts.safety
@@ -705,6 +706,12 @@ def test_dagger_iterations_relabel_each_models_episodes_and_train_on_them(quick_
     stamps = {p: p.stat().st_mtime_ns for p in [*files, *(out / "runs" / runs[2].name).iterdir()]}
     run_experiment("table2", out, quick=True, progress=False, algorithms=["maigdt"], safety_filter=True, dagger=2)
     assert all(p.stat().st_mtime_ns == t for p, t in stamps.items())  # continued: nothing redone
+    # A table without --dagger says which rows it leaves out.
+    capsys.readouterr()
+    assert main(["reproduce", "table2", "--quick", "--out", str(out), "--report"]) == 0
+    assert "DAgger iterations of these models up to K = 2" in capsys.readouterr().err
+    assert main(["reproduce", "table2", "--quick", "--out", str(out), "--report", "--dagger", "2"]) == 0
+    assert "DAgger iterations" not in capsys.readouterr().err
     # Iteration 2's driver changed since its episodes were recorded (here: given the first model's weights).
     # Its episodes are recorded again by the new driver, and iteration 2's finished run, trained on the old
     # ones, is refused rather than read back as the result of the new data.

@@ -817,6 +817,14 @@ def run_experiment(experiment: str, out, quick: bool = False, backend: str = "lo
     return result
 
 
+def unshown_dagger(out, p: Plan) -> int:
+    """The most DAgger iterations beyond ``p.dagger`` of which OUT/runs holds a run of one of the
+    plan's FISHER models (0: none): rows a table of this plan leaves out."""
+    bases = [o for o in p.offline if o.algorithm == "maigdt" and o.dagger == 0]
+    return max((k for o in bases for k in range(p.dagger + 1, MAX_DAGGER + 1)
+                if (Path(out) / "runs" / dataclasses.replace(o, dagger=k).name).is_dir()), default=0)
+
+
 def report_experiment(experiment: str, out, quick: bool = False, bc_weight: float = 0.0,
                       steps: int | None = None, history_weight: float = 0.0,
                       action_tokens: bool = True, shipped_sources: bool = False,
