@@ -362,14 +362,14 @@ class TrajectoryWindows:
     ``hindsight`` (K, D) float32  the next K states s_t .. s_{t+K-1} (row k = s_{t+k}, forward in
                                   time; s_T, the episode's last state, may be included), 0 past s_T
     ``hindsight_mask`` (K,) bool  True on the rows that exist (min(K, T - t + 1) of them, >= 2)
+    ``agent`` () int64            the AUV index i
+    ``episode``, ``t`` () int64   where the window came from
 
     An episode recorded while a policy was conditioned on a demonstration (a DAgger
     iteration) may carry that demonstration's states as ``extras["hindsight_observations"]``
     (T_c + 1, N, D).  Its hindsight windows are then the demonstration's at
     :func:`demonstration_step` (t, T_c + 1), exactly what the driving policy's encoder read at
     step t, rather than the episode's own future: the labels say what to do given that input.
-    ``agent`` () int64            the AUV index i
-    ``episode``, ``t`` () int64   where the window came from
 
     Sampling is uniform over every (episode, agent, step) of the dataset, from
     a numpy Generator seeded by ``seed``.  ``dataset`` may also be a list of
