@@ -443,7 +443,7 @@ TRAIN_OPTIONS = {
     "sac-ctde": _ONLINE + ("reward_setting",),
     "gail-ppo": ("episodes", "n_envs", "hidden", "demos", "grad_penalty"),  # PPO: no warm-up, one update per iteration
     "cql": ("dataset", "steps", "hidden"), "dt": ("dataset", "steps"),
-    "maigdt": ("dataset", "steps", "demo", "history_weight", "no_action_tokens"),
+    "maigdt": ("dataset", "steps", "demo", "history_weight", "no_action_tokens", "init"),
 }
 TRAIN_DEFAULTS = {"scenario": "1", "agents": 2, "episodes": 120, "seed": 0, "n_envs": 4, "updates_per_step": 2,
                   "warmup_steps": 2000, "eval_episodes": 5, "threads": 1, "hidden": 128,
@@ -460,7 +460,7 @@ def _check_train_options(args) -> None:
     # "is not False" for the flags: 0.0 == False, and --bc-weight 0 is an option given.
     given = sorted((d for d in known if getattr(args, d) is not None and getattr(args, d) is not False), key=_flag)
     if args.resume:
-        data = [d for d in ("demos", "dataset", "demo") if d in TRAIN_OPTIONS[args.algorithm]]  # its files, moved
+        data = [d for d in ("demos", "dataset", "demo", "init") if d in TRAIN_OPTIONS[args.algorithm]]  # files, moved
         # Offline: a longer budget, and another checkpoint interval (it does not change the run).
         longer = ["steps", "checkpoint_every"] if "steps" in TRAIN_OPTIONS[args.algorithm] else []
         extra = [d for d in given if d not in data + longer]
@@ -576,13 +576,16 @@ def cmd_train_offline(args) -> int:
         run, meta = _check_resume(args, offline.CHECKPOINT_FILE, offline.resume_info)
         done, total = meta["counters"]["steps"], meta["config"]["offline"]["steps"]
         print(f"resuming {run}: {done} of {total} gradient steps done")
-        moved = None  # --demo on resume: the new place of the run's demonstration file
-        if args.algorithm == "maigdt" and args.demo:
+        moved = None  # --demo / --init on resume: the new places of the run's demonstration and initial model
+        if args.algorithm == "maigdt" and (args.demo or args.init):
             stored = offline.config_from_json(meta["config"])[0]
-            if stored.demo is None:
+            if args.demo and stored.demo is None:
                 raise UsageError(f"--demo: the run in {args.resume!r} is conditioned on the first episode of a "
                                  "training dataset, not on a --demo file; it has no demonstration file to relocate")
-            moved = dataclasses.replace(stored, demo=args.demo)
+            if args.init and stored.init is None:
+                raise UsageError(f"--init: the run in {args.resume!r} started from a fresh model; it has no initial "
+                                 "model file to relocate")
+            moved = dataclasses.replace(stored, demo=args.demo or stored.demo, init=args.init or stored.init)
         if args.steps is not None:
             try:
                 offline.check_extend_to(meta, args.steps)
@@ -614,7 +617,7 @@ def cmd_train_offline(args) -> int:
         from fisher.learn.sac import SACConfig
         from fisher.learn.maigdt import MAIGDTConfig
         kw = {"cql": {"sac": SACConfig(hidden=args.hidden)},
-              "maigdt": {"demo": args.demo, "model": MAIGDTConfig(**_maigdt_options(args))}
+              "maigdt": {"demo": args.demo, "init": args.init, "model": _maigdt_config(args, MAIGDTConfig)}
               }.get(args.algorithm, {})
         learner = offline.default_offline_config(args.algorithm, **kw)
     except ValueError as e:
@@ -638,6 +641,14 @@ def cmd_train_offline(args) -> int:
             raise UsageError(f"{e}") from None
         print(f"evaluation conditioned on the first episode (seed {source['seed']}, {source['expert']}) of "
               f"{source['source']}")
+        if args.init:
+            from fisher.learn.maigdt import initial_model
+            low, high = cfg.env_config().limits.box()
+            try:
+                initial_model(args.init, learner.model, args.agents, cfg.env_config().obs_dim(args.agents), low, high)
+            except ValueError as e:
+                raise UsageError(f"--init: {e}") from None
+            print(f"starting from the model of {args.init} (fine-tuning; not in the paper)")
     expert_policy = _check_policy("the reference expert", "apf", "sim2")
     seeds = cfg.eval_seeds()
     print(f"reference returns on evaluation seeds {seeds.start}..{seeds.stop - 1}: random actions and the "
@@ -703,6 +714,23 @@ def cmd_reproduce(args) -> int:
         print(f"  {a:9s} N={n} demos={k:2d} seed {seed}: {values[-1]:6.2f}")
     print(f"wrote {out / (args.figure + '.csv')}, {out / (args.figure + '.md')}, {out / (args.figure + '.png')}")
     return EXIT_OK
+
+
+def _maigdt_config(args, config_cls):
+    """MAIGDT's model config of ``fisher train maigdt``: the paper's with the options given, or, with
+    --init, the initial model's with the options given (ValueError for an unreadable file)."""
+    if not args.init:
+        return config_cls(**_maigdt_options(args))
+    from fisher.learn.maigdt import load_maigdt
+    if not Path(args.init).is_file():
+        raise ValueError(f"--init {args.init!r}: no such MAIGDT policy file")
+    try:
+        stored = load_maigdt(args.init)[0].config
+    except (ValueError, OSError) as e:
+        raise ValueError(f"--init {args.init!r}: {e}") from None
+    given = {k: v for k, v in (("history_weight", args.history_weight),
+                               ("action_tokens", False if args.no_action_tokens else None)) if v is not None}
+    return dataclasses.replace(stored, **given)
 
 
 def _maigdt_options(args) -> dict:
@@ -927,6 +955,9 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--demo", metavar="FILE",
                    help="maigdt: a `fisher demos` dataset of --scenario whose first episode conditions evaluation "
                         "(default: the first episode of the first --dataset of that scenario)")
+    t.add_argument("--init", metavar="FILE",
+                   help="maigdt: a MAIGDT policy file (a run's policy.safetensors) to start from and fine-tune, "
+                        "its config with the options given (not in the paper; default: a fresh model)")
     t.add_argument("--history-weight", type=_float_in("--history-weight", 0.0, 1e6),
                    help="maigdt: weight of the action MSE at the context's earlier positions next to the current "
                         "step's (not in the paper; default 0)")

@@ -391,3 +391,94 @@ def test_a_run_resumed_at_another_checkpoint_interval_ends_as_the_uninterrupted_
                  "--quiet"]) == 0
     _, meta = load_checkpoint(tmp_path / "run" / "checkpoint.safetensors", offline_module.CHECKPOINT_KIND)
     assert meta["config"]["offline"]["checkpoint_every"] == 4 and meta["counters"]["steps"] == 10
+
+
+def test_a_maigdt_run_started_from_a_model_file_fine_tunes_it_and_resumes(datasets, tmp_path, monkeypatch):
+    """--init: the run's step 0 is the file's model (weights and scaler), trained on the given data
+    from there; the file is checked by digest on resume, and a model of another config is refused."""
+    from fisher.learn.maigdt import MAIGDTLearner
+    base_cfg = LEARNER_CFGS["maigdt"]
+    train_offline(base_cfg, _cfg(steps=2), [datasets[1]], tmp_path / "base", reference=REFERENCE, progress=False)
+    init = tmp_path / "base" / "policy.safetensors"
+    base, _ = load_maigdt(init)
+    learner_cfg = MAIGDTOfflineConfig(base_cfg.model, init=str(init))
+    ds = [load_dataset(p) for p in datasets]
+    env_cfg = _cfg().env_config()
+    low, high = env_cfg.limits.box()
+    start = MAIGDTLearner.from_datasets(learner_cfg, ds, 2, env_cfg.obs_dim(2), low, high, "1")
+    fresh = MAIGDTLearner.from_datasets(base_cfg, ds, 2, env_cfg.obs_dim(2), low, high, "1")
+    for name, value in base.state_dict().items():  # the file's weights and scaler (base saw only b.npz) ...
+        torch.testing.assert_close(start.model.state_dict()[name], value, rtol=0, atol=0, msg=name)
+    assert not torch.equal(fresh.model.obs_mean, base.obs_mean)  # ... not the scaler of these datasets
+    assert start.updates == 0 and start.model.training
+    assert start.summary()["init"]["sha256"] == offline_module.file_digest(init)
+
+    full = train_offline(learner_cfg, _cfg(), list(datasets), tmp_path / "full", reference=REFERENCE, progress=False)
+    tuned, _ = load_maigdt(tmp_path / "full" / "policy.safetensors")
+    assert tuned.updates == 4
+    assert not torch.equal(tuned.action_head.weight, base.action_head.weight)  # it trained
+    torch.testing.assert_close(tuned.obs_std, base.obs_std, rtol=0, atol=0)  # on the file's scaler
+    derived = json.loads((tmp_path / "full" / "config.json").read_text())["derived"]
+    assert derived["init"]["sha256"] == offline_module.file_digest(init)
+    resumed = interrupted_then_resumed(
+        monkeypatch, offline_module,
+        lambda: train_offline(learner_cfg, _cfg(), list(datasets), tmp_path / "cut", reference=REFERENCE,
+                              progress=False),
+        lambda: train_offline(None, None, None, tmp_path / "cut", resume=True, progress=False))
+    assert comparable(resumed) == comparable(full)
+    assert_same_arrays(load_checkpoint(tmp_path / "full" / "policy.safetensors", "maigdt")[0],
+                       load_checkpoint(tmp_path / "cut" / "policy.safetensors", "maigdt")[0])
+
+    # Another file at the init's place: refused on resume, by content.
+    monkeypatch.setattr(offline_module, "save_checkpoint", _save_then_interrupt(offline_module.save_checkpoint))
+    with pytest.raises(KeyboardInterrupt):
+        train_offline(learner_cfg, _cfg(), list(datasets), tmp_path / "cut2", reference=REFERENCE, progress=False)
+    monkeypatch.undo()
+    import shutil
+    shutil.copy(tmp_path / "full" / "policy.safetensors", init)
+    with pytest.raises(ValueError, match="data changed since it began"):
+        train_offline(None, None, None, tmp_path / "cut2", resume=True, progress=False)
+    # A model of another config, N, or no file: refused before any training.
+    other = MAIGDTOfflineConfig(MAIGDTConfig(z_dim=8, **TINY), init=str(init))
+    with pytest.raises(ValueError, match=r"init .*another config.*z_dim"):
+        train_offline(other, _cfg(), list(datasets), tmp_path / "other", reference=REFERENCE, progress=False)
+    with pytest.raises(ValueError, match="no such MAIGDT policy file"):
+        train_offline(MAIGDTOfflineConfig(base_cfg.model, init=str(tmp_path / "none")), _cfg(), list(datasets),
+                      tmp_path / "none_run", reference=REFERENCE, progress=False)
+    with pytest.raises(ValueError, match="N = 2"):
+        from fisher.learn.maigdt import initial_model
+        initial_model(init, base_cfg.model, 3, env_cfg.obs_dim(3), low, high)
+
+
+def _save_then_interrupt(real_save):
+    def save(*args, **kwargs):
+        real_save(*args, **kwargs)
+        raise KeyboardInterrupt
+    return save
+
+
+def test_cli_init_takes_the_files_config_and_refuses_a_contradiction(datasets, tmp_path, capsys):
+    common = ["--steps", "2", "--eval-every", "2", "--checkpoint-every", "2", "--eval-episodes", "1", "--nominal",
+              "--quiet"]
+    assert main(["train", "maigdt", "--dataset", str(datasets[1]), "--no-action-tokens", "--history-weight", "0.5",
+                 *common, "--out", str(tmp_path / "base")]) == 0
+    init = str(tmp_path / "base" / "policy.safetensors")
+    assert main(["train", "maigdt", "--dataset", str(datasets[0]), "--init", init, *common,
+                 "--out", str(tmp_path / "tuned")]) == 0
+    assert "starting from the model of" in capsys.readouterr().out
+    model, _ = load_maigdt(tmp_path / "tuned" / "policy.safetensors")
+    assert model.config == load_maigdt(init)[0].config  # the file's config, not the paper's defaults
+    assert model.config.action_tokens is False and model.config.history_weight == 0.5
+    doc = json.loads((tmp_path / "tuned" / "config.json").read_text())
+    assert doc["learner"]["init"] == init and doc["derived"]["init"]["sha256"]
+    # An option that contradicts the file, a missing file, another learner: refused, nothing written.
+    for argv, says in ((["--init", init, "--history-weight", "1"], "another config"),
+                       (["--init", str(tmp_path / "none.safetensors")], "no such MAIGDT policy file"),
+                       (["--init", str(datasets[0])], "--init")):
+        out = tmp_path / "refused"
+        assert main(["train", "maigdt", "--dataset", str(datasets[0]), *argv, *common, "--out", str(out)]) == 2
+        assert says in capsys.readouterr().err and not out.exists()
+    assert main(["train", "dt", "--dataset", str(datasets[0]), "--init", init, "--out", str(tmp_path / "dt")]) == 2
+    # On resume, --init relocates the file of a run that has one, and only then.
+    assert main(["train", "maigdt", "--resume", str(tmp_path / "base"), "--init", init]) == 2
+    assert "started from a fresh model" in capsys.readouterr().err

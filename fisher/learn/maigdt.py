@@ -368,15 +368,44 @@ def load_maigdt_policy(path, name: str = "maigdt") -> MAIGDTPolicy:
 # The offline learner of ``fisher train maigdt`` (fisher.learn.offline's interface).
 
 
+def initial_model(path, config: MAIGDTConfig, n_agents: int, obs_dim: int, action_low, action_high) -> MAIGDT:
+    """The model of MAIGDT file ``path`` to fine-tune (train mode, step counter 0, a fresh AdamW),
+    or a ValueError naming the file where its config, N, observation size or action box are not
+    the run's."""
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"init {str(path)!r}: no such MAIGDT policy file")
+    model, _ = load_maigdt(path)
+    if model.config != config:
+        diff = {f.name: (getattr(model.config, f.name), getattr(config, f.name))
+                for f in dataclasses.fields(config) if getattr(model.config, f.name) != getattr(config, f.name)}
+        raise ValueError(f"init {str(path)!r}: a model of another config (file, run): {diff}")
+    if (model.n_agents, model.obs_dim) != (n_agents, obs_dim):
+        raise ValueError(f"init {str(path)!r}: a model for N = {model.n_agents} and observations of size "
+                         f"{model.obs_dim}; the run has N = {n_agents} and size {obs_dim}")
+    low = np.asarray(action_low, np.float32)
+    high = np.asarray(action_high, np.float32)
+    if not np.allclose((model.act_centre - model.act_scale).numpy(), low) or \
+            not np.allclose((model.act_centre + model.act_scale).numpy(), high):
+        raise ValueError(f"init {str(path)!r}: a model of another action box than the run's {low}..{high}")
+    model.updates = 0
+    return model.train()
+
+
 @dataclass(frozen=True)
 class MAIGDTOfflineConfig:
     """``fisher train maigdt``: the model's config and the file whose first episode conditions the
     evaluation episodes (a ``fisher demos`` dataset of the evaluation scenario); None: the first
-    episode of the first training dataset of the evaluation scenario (:func:`conditioning_demonstration`)."""
+    episode of the first training dataset of the evaluation scenario (:func:`conditioning_demonstration`).
 
-    FILES: ClassVar[tuple[str, ...]] = ("demo",)  # fields that locate a file: not settings (offline.file_fields)
+    ``init`` (not in the paper; None: a fresh model): a MAIGDT policy file whose weights and
+    observation scaler the run starts from, fine-tuning it (a DAgger iteration that goes on from
+    the model that drove it); its config must be ``model``.  The optimiser starts afresh."""
+
+    FILES: ClassVar[tuple[str, ...]] = ("demo", "init")  # fields that locate a file: not settings (offline.file_fields)
     model: MAIGDTConfig = dataclasses.field(default_factory=MAIGDTConfig)
     demo: str | None = None
+    init: str | None = None
 
 
 def conditioning_demonstration(datasets, scenario: str, demo=None, demo_name: str | None = None):
@@ -422,30 +451,37 @@ class MAIGDTLearner(SequenceLearner):
     LOG_FIELDS = ("action_mse", "grad_norm")
     DATA_BUFFERS = ("demonstration",)  # taken from a file: a resumed run checks it against its checkpoint
 
-    def __init__(self, model: MAIGDT, demonstration: np.ndarray, source: dict, config: MAIGDTOfflineConfig):
+    def __init__(self, model: MAIGDT, demonstration: np.ndarray, source: dict, config: MAIGDTOfflineConfig,
+                 init: dict | None = None):
         super().__init__()
-        self.model, self.config, self.source = model, config, dict(source)
+        self.model, self.config, self.source, self.init = model, config, dict(source), init
         self.register_buffer("demonstration", torch.from_numpy(demonstration_observations(demonstration)))
 
     @classmethod
     def from_datasets(cls, config: MAIGDTOfflineConfig, datasets, n_agents: int, obs_dim: int, action_low,
                       action_high, scenario: str) -> "MAIGDTLearner":
-        """A fresh model, its scaler fitted on every state of ``datasets``, conditioned at evaluation
-        on :func:`conditioning_demonstration` (``config.demo`` read from its file)."""
+        """A fresh model, its scaler fitted on every state of ``datasets`` (or, with ``config.init``,
+        that file's model and scaler), conditioned at evaluation on :func:`conditioning_demonstration`
+        (``config.demo`` read from its file)."""
         from fisher.data.dataset import load_dataset
         from fisher.learn.buffers import dataset_scaler
         demo = load_dataset(config.demo) if config.demo is not None else None
         obs, source = conditioning_demonstration(datasets, scenario, demo, config.demo)
-        model = MAIGDT(n_agents, obs_dim, action_low, action_high, dataset_scaler(datasets), config.model)
-        return cls(model, obs, source, config)
+        if config.init is None:
+            model = MAIGDT(n_agents, obs_dim, action_low, action_high, dataset_scaler(datasets), config.model)
+            return cls(model, obs, source, config)
+        model = initial_model(config.init, config.model, n_agents, obs_dim, action_low, action_high)
+        from fisher.learn.runfiles import file_digest
+        return cls(model, obs, source, config, init={"source": str(config.init), "sha256": file_digest(config.init)})
 
     def make_sampler(self, datasets, seed: int):
         from fisher.learn.buffers import TrajectoryWindows
         return TrajectoryWindows(datasets, context=self.config.model.context, seed=seed)
 
     def summary(self) -> dict:
-        """What the learner took from the data: the conditioning demonstration's source."""
-        return {"demonstration": self.source}
+        """What the learner took from the data: the conditioning demonstration's source (and the
+        digest of the file it started from, with ``init``)."""
+        return {"demonstration": self.source} | ({"init": dict(self.init)} if self.init else {})
 
     def evaluation_actor(self):
         """``act(obs (E, N, D)) -> (E, N, 2)`` of one batch of evaluation episodes: a fresh
