@@ -685,7 +685,8 @@ def cmd_reproduce(args) -> int:
         if given:
             raise UsageError(f"{flag}: MAIGDT's, an option of fig8, fig9, table2 and table3; {args.figure} "
                              "trains no MAIGDT")
-    for flag, given in (("--safety-filter", args.safety_filter), ("--dagger", args.dagger is not None)):
+    for flag, given in (("--safety-filter", args.safety_filter), ("--dagger", args.dagger is not None),
+                        ("--dagger-steps", args.dagger_steps is not None)):
         if given:
             raise UsageError(f"{flag}: an option of table2 and table3; {args.figure} has no FISHER rows")
     if args.shipped_sources:
@@ -741,7 +742,7 @@ def _maigdt_options(args) -> dict:
 def _stage2_options(args) -> dict:
     """The stage-2 experiments' options beyond the budgets, as keyword arguments."""
     return dict(_maigdt_options(args), shipped_sources=args.shipped_sources, safety_filter=args.safety_filter,
-                dagger=args.dagger or 0)
+                dagger=args.dagger or 0, dagger_steps=args.dagger_steps or 0)
 
 
 def _report(args) -> int:
@@ -763,7 +764,7 @@ def _report(args) -> int:
                                       ("--no-action-tokens", args.no_action_tokens or None),
                                       ("--shipped-sources", args.shipped_sources or None),
                                       ("--safety-filter", args.safety_filter or None),
-                                      ("--dagger", args.dagger)))
+                                      ("--dagger", args.dagger), ("--dagger-steps", args.dagger_steps)))
              if v is not None]
     if wrong:
         raise UsageError(f"{', '.join(wrong)}: not an option of {args.figure}")
@@ -809,7 +810,8 @@ def _reproduce_stage2(args) -> int:
     if stage1_only:
         takes = "--agents, --algorithms, --bc-weight, --shipped-sources" if args.figure == "datasets" else \
             "--agents, --seeds, --algorithms, --bc-weight, --steps, --history-weight, --no-action-tokens, " \
-            "--shipped-sources" + (", --safety-filter, --dagger" if args.figure in ("table2", "table3") else "")
+            "--shipped-sources" + (", --safety-filter, --dagger, --dagger-steps" if args.figure in ("table2", "table3")
+                                   else "")
         raise UsageError(f"{', '.join(stage1_only)}: options of fig6/fig7 only; {args.figure} takes --quick, "
                          f"{takes}, --backend, --workers, --address")
     try:
@@ -1049,6 +1051,10 @@ def build_parser() -> argparse.ArgumentParser:
                         f"paper): the model drives {DAGGER_EPISODES} scenario-4 layouts (quick: "
                         f"{DAGGER_EPISODES_QUICK}), each state labelled with its own action through the CBF filter, "
                         "and is trained afresh on all the data; the last as rows 'FISHER + DAgger (K = K)'")
+    r.add_argument("--dagger-steps", type=_int_in("--dagger-steps", 1, 10 ** 8 + 1), metavar="S",
+                   help="table2, table3, with --dagger: each DAgger iteration starts from the previous model and is "
+                        "fine-tuned for S gradient steps instead of trained afresh for --steps (not in the paper); "
+                        "rows 'FISHER + DAgger (K = K, fine-tuned S steps)'")
     r.add_argument("--report", action="store_true",
                    help="only write NAME.csv/.md/.png from what is finished in OUT (runs, evaluations, datasets) of "
                         "an experiment folder, perhaps still being run by another process; trains nothing")

@@ -638,6 +638,35 @@ def test_dagger_iterations_chain_each_model_to_the_last_and_are_refused_elsewher
     assert "--dagger must be an integer in [0, 6)" in capsys.readouterr().err and not (tmp_path / "t2").exists()
 
 
+def test_fine_tuned_dagger_iterations_chain_apart_from_the_fresh_ones(capsys, tmp_path):
+    """--dagger-steps: each iteration starts from the previous iteration's model; the chain shares
+    only the model without DAgger and its first relabelled file with the chain trained afresh."""
+    from fisher.experiments.stage2 import dagger_identity, dagger_label, init_file, run_steps
+    fresh = [o for o in plan("table2", agents=[2], seeds=[1], dagger=2).offline if o.algorithm == "maigdt"]
+    p = plan("table2", agents=[2], seeds=[1], dagger=2, dagger_steps=3000)
+    tuned = [o for o in p.offline if o.algorithm == "maigdt"]
+    assert tuned[0] == fresh[0] and tuned[0].dagger_steps == 0
+    assert [o.name for o in tuned[1:]] == [fresh[k].name.replace(f"_dagger{k}", f"_dagger{k}ft3000") for k in (1, 2)]
+    assert tuned[1].driver == tuned[0] and tuned[2].driver == tuned[1]
+    assert tuned[2].dagger_datasets() == [fresh[2].dagger_datasets()[0], f"dagger2ft3000_{fresh[0].name}.npz"]
+    assert dagger_identity(tuned[2], False, "a" * 64)["expert"].startswith(f"maigdt:{tuned[1].name}@")
+    assert [run_steps(o, p.steps) for o in tuned] == [20000, 3000, 3000]
+    assert init_file(tuned[0], tmp_path) is None and init_file(fresh[1], tmp_path) is None
+    assert init_file(tuned[2], tmp_path) == tmp_path / "runs" / tuned[1].name / "policy.safetensors"
+    rows = {e.label for e in p.evals}
+    assert dagger_label(2, 3000) == "FISHER + DAgger (K = 2, fine-tuned 3000 steps)" and dagger_label(2, 3000) in rows
+    assert dagger_label(2) not in rows
+    for kwargs, says in ((dict(dagger_steps=100), "give dagger >= 1 with it"),
+                         (dict(dagger=1, dagger_steps=-1), r"dagger_steps must be an integer in \[0, 1e8\]"),
+                         (dict(dagger=1, dagger_steps=2.5), "dagger_steps must be an integer")):
+        with pytest.raises(ValueError, match=says):
+            plan("table2", **kwargs)
+    assert main(["reproduce", "table2", "--quick", "--out", str(tmp_path / "t"), "--dagger-steps", "10"]) == 2
+    assert "give dagger >= 1" in capsys.readouterr().err and not (tmp_path / "t").exists()
+    assert main(["reproduce", "fig6", "--quick", "--out", str(tmp_path / "f"), "--dagger-steps", "10"]) == 2
+    assert "--dagger-steps: an option of table2 and table3" in capsys.readouterr().err
+
+
 def test_dagger_iterations_relabel_each_models_episodes_and_train_on_them(quick_stage2, tmp_path, monkeypatch,
                                                                            capsys):
     import shutil
@@ -720,6 +749,33 @@ def test_dagger_iterations_relabel_each_models_episodes_and_train_on_them(quick_
         run_experiment("table2", out, quick=True, progress=False, algorithms=["maigdt"], dagger=2)
     assert files[0].stat().st_mtime_ns == stamps[files[0]] and files[1].stat().st_mtime_ns != stamps[files[1]]
     check_iteration(2, out / "runs" / runs[1].name / POLICY_FILE)
+
+
+def test_fine_tuned_dagger_iterations_start_from_their_drivers(quick_stage2, tmp_path):
+    import shutil
+
+    from fisher.experiments.stage2 import dagger_label
+    from fisher.learn.offline import resume_info
+    from fisher.learn.policy import POLICY_FILE
+    from fisher.learn.runfiles import file_digest
+    out = tmp_path / "stage2"
+    shutil.copytree(quick_stage2[0], out)
+    result = run_experiment("table2", out, quick=True, progress=False, algorithms=["maigdt"], dagger=2,
+                            dagger_steps=10)
+    runs = list(result["plan"].offline)
+    assert [o.dagger_steps for o in runs] == [0, 10, 10]
+    for k in (1, 2):  # each iteration began at its driver's policy file and took its own budget
+        meta = resume_info(out / "runs" / runs[k].name)
+        assert meta["derived"]["init"]["sha256"] == file_digest(out / "runs" / runs[k - 1].name / POLICY_FILE)
+        assert meta["counters"]["steps"] == 10 and [r["step"] for r in result["offline"][runs[k].name]][-1] == 10
+        assert len(meta["datasets"]) == len(runs[k].data) + k
+    assert [f.name for f in sorted((out / "datasets").glob("dagger*"))] == runs[2].dagger_datasets()
+    t2 = _read(out / "table2.csv")
+    assert {r["label"] for r in t2 if "DAgger" in r["label"]} == {dagger_label(2, 10)}
+    assert "fine-tuned for 10 gradient steps" in (out / "table2.md").read_text()
+    stamps = {p: p.stat().st_mtime_ns for p in (out / "runs" / runs[2].name).iterdir()}
+    run_experiment("table2", out, quick=True, progress=False, algorithms=["maigdt"], dagger=2, dagger_steps=10)
+    assert all(p.stat().st_mtime_ns == t for p, t in stamps.items())  # read back, not trained again
 
 
 def test_an_evaluation_is_redone_when_its_policy_file_changed(quick_stage2, tmp_path):

@@ -128,6 +128,9 @@ class OfflineSpec:
     history_weight: float = 0.0  # maigdt: MAIGDTConfig.history_weight (not in the paper)
     action_tokens: bool = True  # maigdt: MAIGDTConfig.action_tokens (False: not in the paper)
     dagger: int = 0  # maigdt: the DAgger iterations behind this run (not in the paper; 0: none)
+    # DAgger (dagger >= 1): 0 trains each iteration's model afresh for the plan's steps; S > 0 starts
+    # it from the previous iteration's model and fine-tunes it for S gradient steps.
+    dagger_steps: int = 0
 
     @property
     def name(self) -> str:
@@ -135,15 +138,27 @@ class OfflineSpec:
         scen = "+".join(d.scenario for d in self.data if d.kind == kinds[0])
         hw = f"_hw{self.history_weight:g}" if self.history_weight else ""
         na = "" if self.action_tokens else "_noact"
-        dg = f"_dagger{self.dagger}" if self.dagger else ""
+        dg = f"_dagger{self.dagger}{self._fine_tuned()}" if self.dagger else ""
         return (f"{self.algorithm}_{'+'.join(kinds)}_s{scen}_on{self.scenario}_n{self.n_agents}_seed{self.seed}"
                 f"{hw}{na}{dg}")
 
+    def _fine_tuned(self) -> str:
+        return f"ft{self.dagger_steps}" if self.dagger_steps else ""
+
+    @property
+    def driver(self) -> "OfflineSpec":
+        """The run of the previous DAgger iteration (its model drove this iteration's episodes)."""
+        if self.dagger < 1:
+            raise ValueError(f"{self.name} is no DAgger iteration (dagger = {self.dagger})")
+        return dataclasses.replace(self, dagger=self.dagger - 1, dagger_steps=self.dagger_steps if self.dagger > 1
+                                   else 0)
+
     def dagger_datasets(self) -> list[str]:
         """The file names (in OUT/datasets) of the relabelled episodes this run trains on besides
-        ``data``: iteration j's (j = 1..dagger), driven by the run of iteration j - 1."""
-        base = dataclasses.replace(self, dagger=0).name
-        return [f"dagger{j}_{base}.npz" for j in range(1, self.dagger + 1)]
+        ``data``: iteration j's (j = 1..dagger), driven by the run of iteration j - 1 (the first
+        iteration's driver, the model without DAgger, is shared by the fresh and fine-tuned chains)."""
+        base = dataclasses.replace(self, dagger=0, dagger_steps=0).name
+        return [f"dagger{j}{self._fine_tuned() if j > 1 else ''}_{base}.npz" for j in range(1, self.dagger + 1)]
 
 
 @dataclass(frozen=True)
@@ -186,6 +201,7 @@ class Plan:
     history_weight: float = 0.0
     action_tokens: bool = True  # MAIGDT's, named like history_weight
     dagger: int = 0  # DAgger iterations of the FISHER models (table2, table3), named like history_weight
+    dagger_steps: int = 0  # each DAgger iteration fine-tuned for this many steps (0: trained afresh)
     # The datasets' sources from the shipped policies where (algorithm, scenario, N) ships one (not trained)...
     shipped_sources: bool = False
     # ... except these datasets (names), whose source run the folder already holds (:func:`in_folder`).
@@ -312,12 +328,36 @@ def _grid(experiment: str, quick: bool, agents, seeds):
 
 
 def _fisher(n: int, seed: int, quick: bool, history_weight: float = 0.0, action_tokens: bool = True,
-            dagger: int = 0) -> list[OfflineSpec]:
+            dagger: int = 0, dagger_steps: int = 0) -> list[OfflineSpec]:
     """FISHER's stage 2 for tables II and III: MAIGDT on the expert datasets of scenarios 1-5, then
     each of ``dagger`` DAgger iterations' runs (the last is the one evaluated)."""
     o = OfflineSpec("maigdt", tuple(DataSpec("expert", s, n) for s in _train_scenarios(quick)), "4", n, seed,
                     history_weight, action_tokens)
-    return [dataclasses.replace(o, dagger=k) for k in range(dagger + 1)]
+    return [dataclasses.replace(o, dagger=k, dagger_steps=dagger_steps if k else 0) for k in range(dagger + 1)]
+
+
+def check_dagger_steps(dagger_steps, dagger: int) -> int:
+    """The DAgger fine-tuning steps as an int (0: none), or a ValueError naming the parameter and its range."""
+    if isinstance(dagger_steps, bool) or not isinstance(dagger_steps, int) or not 0 <= dagger_steps <= 10 ** 8:
+        raise ValueError(f"dagger_steps must be an integer in [0, 1e8] (0: each iteration trained afresh), got "
+                         f"{dagger_steps!r}")
+    if dagger_steps and not dagger:
+        raise ValueError(f"dagger_steps: fine-tunes each DAgger iteration; give dagger >= 1 with it (got "
+                         f"dagger_steps {dagger_steps}, dagger 0)")
+    return dagger_steps
+
+
+def run_steps(o: OfflineSpec, steps: int) -> int:
+    """Gradient steps of offline run ``o`` in a plan of ``steps``: a fine-tuned DAgger iteration's own."""
+    return o.dagger_steps if o.dagger and o.dagger_steps else steps
+
+
+def init_file(o: OfflineSpec, out: Path) -> Path | None:
+    """The policy file offline run ``o`` starts from (a fine-tuned DAgger iteration's driver), or None."""
+    if not (o.dagger and o.dagger_steps):
+        return None
+    from fisher.learn.policy import POLICY_FILE
+    return Path(out) / "runs" / o.driver.name / POLICY_FILE
 
 
 def check_dagger(dagger, experiment: str) -> int:
@@ -350,7 +390,7 @@ def _train_scenarios(quick: bool) -> tuple[str, ...]:
 
 def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weight: float = 0.0,
          algorithms=None, steps: int | None = None, history_weight: float = 0.0, action_tokens: bool = True,
-         shipped_sources: bool = False, safety_filter: bool = False, dagger: int = 0) -> Plan:
+         shipped_sources: bool = False, safety_filter: bool = False, dagger: int = 0, dagger_steps: int = 0) -> Plan:
     """The tasks of ``experiment``; ``agents``/``seeds`` restrict its grid of N and training seeds,
     ``algorithms`` its learners (a subset of ``LEARNERS[experiment]``; the experts' rows stay);
     ``bc_weight``: the BC term of the MADAC source runs (not in the paper; 0: the paper's MADAC);
@@ -362,7 +402,10 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
     ``safety_filter`` (table2, table3; not in the paper): each FISHER evaluation again with its actions
     through the CBF safety filter (:mod:`fisher.experts.safety`), labelled "FISHER + CBF filter";
     ``dagger`` (table2, table3; not in the paper): that many DAgger iterations of each FISHER model,
-    the last evaluated as "FISHER + DAgger (K = dagger)" beside "FISHER"."""
+    the last evaluated as "FISHER + DAgger (K = dagger)" beside "FISHER"; ``dagger_steps`` (not in the
+    paper; 0: each iteration's model trained afresh for ``steps``): each iteration's model starts from
+    the previous one's and is fine-tuned for that many steps (rows "FISHER + DAgger (K = k, fine-tuned S
+    steps)")."""
     if experiment not in STAGE2:
         raise ValueError(f"experiment must be one of {STAGE2}, got {experiment!r}")
     if steps is not None and (isinstance(steps, bool) or not isinstance(steps, int) or not 1 <= steps <= 10 ** 8):
@@ -386,6 +429,7 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
         raise ValueError(f"safety_filter must be True or False (True: table2 and table3 only, whose scenarios have "
                          f"obstacles and danger time), got {safety_filter!r} for {experiment}")
     dagger = check_dagger(dagger, experiment)
+    dagger_steps = check_dagger_steps(dagger_steps, dagger)
     if dagger and algorithms is not None and "maigdt" not in algorithms:
         raise ValueError(f"dagger: iterations of the FISHER (maigdt) models, but algorithms {sorted(algorithms)} "
                          "trains none")
@@ -435,7 +479,7 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
                         evals += [EvalSpec(f"SAC+CTDE ({setting})", f"run:{spec.name}", "4", 2, cond, s,
                                            episodes=episodes) for cond in conditions]
             for s in (ss if "maigdt" in learners else ()):
-                runs = _fisher(n, s, quick, hw, na, dagger)
+                runs = _fisher(n, s, quick, hw, na, dagger, dagger_steps)
                 offline += runs
                 for label, o in _fisher_rows(runs):
                     evals += [EvalSpec(label, f"offline:{o.name}", "4", n, cond, s, demo="4", episodes=episodes)
@@ -445,7 +489,7 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
             for g in ("G1", "G2"):
                 evals.append(EvalSpec("APF", "apf", g, n, episodes=episodes))
                 for s in ss:
-                    runs = _fisher(n, s, quick, hw, na, dagger)
+                    runs = _fisher(n, s, quick, hw, na, dagger, dagger_steps)
                     offline += [o for o in runs if o not in offline]
                     evals += [EvalSpec(label, f"offline:{o.name}", g, n, seed=s, demo="choice", episodes=episodes)
                               for label, o in _fisher_rows(runs)]
@@ -457,17 +501,18 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
     trained = [_source(d, quick, bc_weight) for d in datasets if d.name not in shipped]
     sources = list({r.name: r for r in trained + sources}.values())
     return Plan(experiment, quick, tuple(sources), tuple(datasets), tuple(offline), tuple(evals), bc_weight,
-                offline_steps(quick, steps), hw, na, dagger, shipped_sources, shipped_names=shipped)
+                offline_steps(quick, steps), hw, na, dagger, dagger_steps, shipped_sources, shipped_names=shipped)
 
 
-def dagger_label(k: int) -> str:
-    """The row label of FISHER's models after k DAgger iterations."""
-    return f"FISHER + DAgger (K = {k})"
+def dagger_label(k: int, dagger_steps: int = 0) -> str:
+    """The row label of FISHER's models after k DAgger iterations (each fine-tuned for ``dagger_steps``)."""
+    return f"FISHER + DAgger (K = {k}{f', fine-tuned {dagger_steps} steps' if dagger_steps else ''})"
 
 
 def _fisher_rows(runs: list[OfflineSpec]) -> list[tuple[str, OfflineSpec]]:
     """The evaluated FISHER models of one (N, seed): the paper's and, with DAgger, its last iteration."""
-    return [("FISHER", runs[0])] + ([(dagger_label(runs[-1].dagger), runs[-1])] if len(runs) > 1 else [])
+    last = runs[-1]
+    return [("FISHER", runs[0])] + ([(dagger_label(last.dagger, last.dagger_steps), last)] if len(runs) > 1 else [])
 
 
 # --------------------------------------------------------------------------------------------------
@@ -513,7 +558,7 @@ def dagger_identity(spec: OfflineSpec, quick: bool, driver_digest: str) -> dict:
     k = spec.dagger
     if k < 1:
         raise ValueError(f"dagger_identity: {spec.name} is no DAgger iteration (dagger = {k})")
-    driver = dataclasses.replace(spec, dagger=k - 1).name
+    driver = spec.driver.name
     start, episodes = DAGGER_SEED + DAGGER_SEED_STRIDE * (k - 1), dagger_episodes(quick)
     return dict(episodes=episodes, seeds=range(start, start + episodes), scenario=spec.scenario,
                 n_agents=spec.n_agents, expert=f"maigdt:{driver}@{driver_digest[:12]} labelled by cbf:maigdt:{driver}")
@@ -543,7 +588,7 @@ def collect_dagger_one(spec_doc: dict, quick: bool, out: str) -> str:
     from fisher.policies import make_policy, one_inference_thread
     from fisher.sim.env import make_env
     spec = _offline_spec(spec_doc)
-    driver = Path(out) / "runs" / dataclasses.replace(spec, dagger=spec.dagger - 1).name
+    driver = Path(out) / "runs" / spec.driver.name
     if not run_finished(driver):
         raise RuntimeError(f"DAgger iteration {spec.dagger} of {spec.name}: its driver {driver} has not finished")
     which = dagger_identity(spec, quick, file_digest(driver / POLICY_FILE))
@@ -560,7 +605,8 @@ def collect_dagger_one(spec_doc: dict, quick: bool, out: str) -> str:
     return str(path)
 
 
-def _offline_configs(spec: OfflineSpec, quick: bool, demo_path: str | None, steps: int | None = None):
+def _offline_configs(spec: OfflineSpec, quick: bool, demo_path: str | None, steps: int | None = None,
+                     init_path: str | None = None):
     from fisher.learn.cql import CQLConfig
     from fisher.learn.maigdt import MAIGDTConfig, MAIGDTOfflineConfig
     from fisher.learn.offline import OfflineConfig
@@ -568,7 +614,7 @@ def _offline_configs(spec: OfflineSpec, quick: bool, demo_path: str | None, step
     if spec.algorithm == "maigdt":
         model = MAIGDTConfig(**(dict(embed=32, layers=1, context=8) if quick else {}),
                              history_weight=spec.history_weight, action_tokens=spec.action_tokens)
-        learner = MAIGDTOfflineConfig(model=model, demo=demo_path)
+        learner = MAIGDTOfflineConfig(model=model, demo=demo_path, init=init_path)
     elif spec.algorithm == "cql":
         learner = CQLConfig(sac=SACConfig(hidden=16, batch_size=32)) if quick else CQLConfig()
     else:
@@ -581,13 +627,14 @@ def _offline_configs(spec: OfflineSpec, quick: bool, demo_path: str | None, step
 
 
 def offline_one(spec_doc: dict, quick: bool, run_dir: str, dataset_paths: list[str], demo_path: str | None,
-                reference: dict, steps: int | None = None) -> list[dict]:
-    """Train (or resume, or read back) one offline run; returns its log rows."""
+                reference: dict, steps: int | None = None, init_path: str | None = None) -> list[dict]:
+    """Train (or resume, or read back) one offline run (from the model of ``init_path`` where given);
+    returns its log rows."""
     from fisher.learn.evaluate import NormalisedReward
     from fisher.learn.offline import train_offline_to_end
     from fisher.experiments.locks import task_lock
     spec = _offline_spec(spec_doc)
-    learner, cfg = _offline_configs(spec, quick, demo_path, steps)
+    learner, cfg = _offline_configs(spec, quick, demo_path, steps, init_path)
     with task_lock(run_dir):
         return train_offline_to_end(learner, cfg, dataset_paths, run_dir, NormalisedReward(**reference))
 
@@ -750,7 +797,7 @@ def run_experiment(experiment: str, out, quick: bool = False, backend: str = "lo
                    address: str | None = None, agents=None, seeds=None, progress: bool = True,
                    bc_weight: float = 0.0, algorithms=None, steps: int | None = None,
                    history_weight: float = 0.0, action_tokens: bool = True, shipped_sources: bool = False,
-                   safety_filter: bool = False, dagger: int = 0) -> dict:
+                   safety_filter: bool = False, dagger: int = 0, dagger_steps: int = 0) -> dict:
     """Run (or continue) a stage-2 experiment in folder ``out``; writes NAME.csv, NAME.md and NAME.png.
     ``bc_weight``: the BC term of the MADAC runs that make the expert datasets (not in the paper);
     ``steps``: gradient steps of the offline runs (default 20000; quick: 40); ``history_weight``:
@@ -758,10 +805,11 @@ def run_experiment(experiment: str, out, quick: bool = False, backend: str = "lo
     ``action_tokens`` False: MAIGDT without past actions (not in the paper; named and shared alike);
     ``shipped_sources``: the datasets from the shipped source policies where they exist;
     ``safety_filter``: FISHER's evaluations also through the CBF safety filter (table2, table3);
-    ``dagger``: DAgger iterations of each FISHER model (table2, table3; rows "FISHER + DAgger (K = dagger)").
+    ``dagger``: DAgger iterations of each FISHER model (table2, table3; rows "FISHER + DAgger (K = dagger)");
+    ``dagger_steps``: each iteration fine-tuned from the previous model for that many steps (0: afresh).
     Returns {"offline": {run name: log rows}, "evals": {eval name: doc}, "plan": Plan}."""
     p = plan(experiment, quick, agents, seeds, bc_weight, algorithms, steps, history_weight, action_tokens,
-             shipped_sources, safety_filter, dagger)
+             shipped_sources, safety_filter, dagger, dagger_steps)
     check_backend(backend, workers, address)
     out = Path(out).resolve()  # the paths stored in run configs do not depend on how OUT was typed
     p = in_folder(p, out)
@@ -800,8 +848,9 @@ def run_experiment(experiment: str, out, quick: bool = False, backend: str = "lo
             demo = str(_demo_file(out, o.scenario, o.n_agents)) if o.algorithm == "maigdt" else None
             paths = [str(out / "datasets" / f"{d.name}.npz") for d in o.data]
             paths += [str(out / "datasets" / f) for f in o.dagger_datasets()]
+            init = init_file(o, out)
             offline_tasks.append((dataclasses.asdict(o), quick, str(out / "runs" / o.name), paths, demo,
-                                  _reference(out, ref_spec), p.steps))
+                                  _reference(out, ref_spec), run_steps(o, p.steps), init and str(init)))
         desc = f"DAgger {k} runs" if k else "offline runs"
         logs |= dict(zip([o.name for o in runs],
                          _phase(offline_one, offline_tasks, backend, workers, address, desc, progress)))
@@ -812,7 +861,7 @@ def run_experiment(experiment: str, out, quick: bool = False, backend: str = "lo
     from fisher.experiments import stage2_outputs
     full = in_folder(plan(experiment, quick, bc_weight=bc_weight, steps=steps, history_weight=history_weight,
                           action_tokens=action_tokens, shipped_sources=shipped_sources,
-                          safety_filter=safety_filter, dagger=dagger), out)
+                          safety_filter=safety_filter, dagger=dagger, dagger_steps=dagger_steps), out)
     stage2_outputs.write(experiment, out, completed(out, full, result), quick)
     return result
 
@@ -828,14 +877,14 @@ def unshown_dagger(out, p: Plan) -> int:
 def report_experiment(experiment: str, out, quick: bool = False, bc_weight: float = 0.0,
                       steps: int | None = None, history_weight: float = 0.0,
                       action_tokens: bool = True, shipped_sources: bool = False,
-                      safety_filter: bool = False, dagger: int = 0) -> dict | None:
+                      safety_filter: bool = False, dagger: int = 0, dagger_steps: int = 0) -> dict | None:
     """Write NAME.csv, NAME.md and NAME.png from the tasks of ``experiment`` done in ``out`` and return
     what they show (as :func:`completed`); trains and evaluates nothing, and writes nothing (None)
     where nothing the outputs show is done yet."""
     out = Path(out).resolve()
     full = in_folder(plan(experiment, quick, bc_weight=bc_weight, steps=steps, history_weight=history_weight,
                           action_tokens=action_tokens, shipped_sources=shipped_sources,
-                          safety_filter=safety_filter, dagger=dagger), out)
+                          safety_filter=safety_filter, dagger=dagger, dagger_steps=dagger_steps), out)
     shown = completed(out, full, {"offline": {}, "evals": {}})
     p = shown["plan"]
     done = {"fig8": bool(p.offline), "fig9": any(e.label == "FISHER" for e in p.evals),
@@ -858,7 +907,8 @@ def completed(out: Path, full: Plan, result: dict) -> dict:
         if o.name in offline:
             continue
         # Only whether a demonstration is given counts in the comparison, not where it lies.
-        configs = _offline_configs(o, full.quick, "demo" if o.algorithm == "maigdt" else None, full.steps)
+        configs = _offline_configs(o, full.quick, "demo" if o.algorithm == "maigdt" else None,
+                                   run_steps(o, full.steps), init_file(o, out) and "init")
         if (rows := finished_rows(out / "runs" / o.name, *configs)) is not None:
             offline[o.name] = rows
     for e in full.evals:

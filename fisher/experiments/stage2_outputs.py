@@ -254,9 +254,12 @@ def _dagger_note(p) -> str:
             f"iteration{'s' if p.dagger > 1 else ''}. In iteration k the model of iteration k - 1 drives {n} "
             f"randomised scenario-4 layouts (seeds {DAGGER_SEED} + {DAGGER_SEED_STRIDE} (k - 1) to "
             f"{DAGGER_SEED} + {DAGGER_SEED_STRIDE} (k - 1) + {n - 1}), each visited state labelled with the same "
-            "model's action through the CBF filter, and MAIGDT is trained afresh, with the same settings, on the "
-            "expert datasets and all the relabelled episodes so far (their z from the demonstration the driver "
-            "read). The filter labels only while collecting: the FISHER + DAgger rows run the model alone"
+            "model's action through the CBF filter, and "
+            + (f"that model is fine-tuned for {p.dagger_steps} gradient steps (a fresh optimiser)" if p.dagger_steps
+               else "MAIGDT is trained afresh")
+            + ", with the same settings, on the expert datasets and all the relabelled episodes so far (their z from "
+            "the demonstration the driver read). The filter labels only while collecting: the FISHER + DAgger rows "
+            "run the model alone"
             + (", the FISHER + DAgger + CBF filter rows through the filter." if filtered else "."))
 
 
