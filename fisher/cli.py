@@ -13,7 +13,7 @@
     fisher train sac-ctde --scenario 4 --agents 2 --reward-setting mixed --episodes 120 --seed 0 --out RUN
     fisher train madac --resume RUN
     fisher train cql --dataset FILE [--dataset FILE2 ...] --scenario 1 --agents 2 --steps 20000 --seed 0 --out RUN
-    fisher train maigdt --dataset FILE [--demo DEMOS] --scenario 1 --agents 2 --steps 20000 --seed 0 --out RUN
+    fisher train maigdt --dataset FILE [--demo DEMOS] [--init POLICY] --scenario 1 --agents 2 --steps 20000 --out RUN
 
 Every command checks all of its inputs (arguments, scenario file, policy
 specs, output paths) before it does any work or writes anything.  Exit codes:

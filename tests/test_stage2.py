@@ -355,7 +355,7 @@ def test_run_experiment_hands_its_offline_budget_to_every_offline_task(tmp_path,
     monkeypatch.setattr(stage2_outputs, "write", lambda *a, **k: None)
     run_experiment("fig8", tmp_path / "f8", quick=True, progress=False, steps=60)
     offline = calls["offline_one"]
-    assert offline and all(task[-1] == 60 for task in offline)
+    assert offline and all(task[6] == 60 and task[7] is None for task in offline)  # (steps, no initial model)
     assert '"offline_steps": 60' in (tmp_path / "f8" / "experiment.json").read_text()
     run_experiment("fig8", tmp_path / "f8", quick=True, progress=False, steps=60, history_weight=2.0)
     weights = {task[0]["algorithm"]: task[0]["history_weight"] for task in calls["offline_one"]}
