@@ -808,3 +808,32 @@ def test_an_evaluation_is_redone_when_its_policy_file_changed(quick_stage2, tmp_
     assert again["policy_sha256"] == file_digest(policy) != doc["policy_sha256"]
     assert cached_eval(fisher, out) == again
     assert isinstance(EvalSpec(**again["spec"]), EvalSpec)
+
+
+def test_pooled_tables_of_disjoint_seeds_equal_the_table_of_all_seeds():
+    from fisher.eval.metrics import METRIC_KEYS
+    from fisher.experiments.stage2_outputs import controller_rows, pool_rows
+    rng = np.random.default_rng(3)
+
+    def doc(label, seed, n_episodes=3):
+        eps = [dict({k: float(rng.normal(10, 2)) for k in METRIC_KEYS}, ending="time_limit" if rng.random() < 0.6
+                    else "collision") for _ in range(n_episodes)]
+        return {"spec": {"condition": "nominal", "n_agents": 3, "label": label, "seed": seed}, "episodes": eps}
+    expert = doc("APF", None, 5)
+    learners = {s: doc("FISHER", s) for s in range(3)}
+    keys = ("condition", "n_agents", "label")
+    whole = {r["label"]: r for r in controller_rows([expert, *learners.values()], keys)}
+    part_a = controller_rows([expert, learners[0], learners[1]], keys)
+    part_b = controller_rows([expert, learners[2]], keys)
+    pooled = {r["label"]: r for r in pool_rows([part_a, part_b], keys)}
+    assert pooled.keys() == whole.keys()
+    for label in whole:
+        for k, v in whole[label].items():
+            assert pooled[label][k] == (v if isinstance(v, str) else pytest.approx(v, rel=1e-12, abs=1e-12)), k
+    assert pooled["FISHER"]["seeds"] == 3 and pooled["FISHER"]["episodes"] == 9
+    # A pooled std is not the two parts' std averaged: the parts' means differ.
+    assert pooled["FISHER"]["min_distance_mean_sd"] != pytest.approx(
+        (2 * part_a[1]["min_distance_mean_sd"] + part_b[1]["min_distance_mean_sd"]) / 3)
+    other = controller_rows([doc("APF", None, 5), learners[2]], keys)  # another expert run: refused
+    with pytest.raises(ValueError, match="expert's episodes differ"):
+        pool_rows([part_a, other], keys)

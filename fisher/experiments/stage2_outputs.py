@@ -55,6 +55,41 @@ def controller_rows(docs, keys) -> list[dict]:
     return rows
 
 
+def pool_rows(tables: list[list[dict]], keys: tuple[str, ...]) -> list[dict]:
+    """Rows of :func:`controller_rows` from tables of disjoint training seeds, pooled into one table.
+
+    A learner's rows sharing ``keys`` (e.g. condition, N, label) are combined as if their seeds had
+    been one group: the mean of the per-seed means weighted by seeds, and the population std from
+    each row's (mean, std) pair (E[x^2] - E[x]^2); episodes and full episodes add.  An expert's row
+    (seeds 0: the same episodes in every table) is taken from the first table holding it, and a
+    ValueError is raised where another table's copy differs (other layouts or another expert)."""
+    pooled: dict[tuple, dict] = {}
+    for table in tables:
+        for r in table:
+            key = tuple(r[k] for k in keys)
+            if key not in pooled:
+                pooled[key] = dict(r)
+                continue
+            have = pooled[key]
+            if (r["seeds"] == 0) != (have["seeds"] == 0):
+                raise ValueError(f"row {key}: an expert's row in one table and a learner's in another")
+            if r["seeds"] == 0:
+                off = [m for m in METRIC_KEYS if not math.isclose(r[m], have[m], rel_tol=1e-9, abs_tol=1e-9)]
+                if off or r["episodes"] != have["episodes"]:
+                    raise ValueError(f"row {key}: the expert's episodes differ between the tables "
+                                     f"({off or 'episodes'})")
+                continue
+            n1, n2 = have["seeds"], r["seeds"]
+            merged = dict(have, seeds=n1 + n2, episodes=have["episodes"] + r["episodes"],
+                          full=have["full"] + r["full"])
+            for m in METRIC_KEYS:
+                mean = (n1 * have[m] + n2 * r[m]) / (n1 + n2)
+                square = (n1 * (have[m + "_sd"] ** 2 + have[m] ** 2) + n2 * (r[m + "_sd"] ** 2 + r[m] ** 2)) / (n1 + n2)
+                merged[m], merged[m + "_sd"] = mean, math.sqrt(max(square - mean ** 2, 0.0))
+            pooled[key] = merged
+    return list(pooled.values())
+
+
 def write_csv(rows: list[dict], path: Path) -> None:
     """The rows as CSV, columns in the first row's order (missing cells empty)."""
     from fisher.learn.runfiles import write_log
