@@ -586,6 +586,12 @@ def cmd_train_offline(args) -> int:
                 raise UsageError(f"--init: the run in {args.resume!r} started from a fresh model; it has no initial "
                                  "model file to relocate")
             moved = dataclasses.replace(stored, demo=args.demo or stored.demo, init=args.init or stored.init)
+        learner_files = moved or offline.config_from_json(meta["config"])[0]
+        for name in offline.file_fields(learner_files):  # a file not where the run says: bad input, before work
+            where = getattr(learner_files, name)
+            if where is not None and not Path(where).is_file():
+                raise UsageError(f"--{name} {where!r} of the run in {args.resume!r} is not there; if it moved, give "
+                                 f"its new place (fisher train {args.algorithm} --resume RUN --{name} FILE)")
         if args.steps is not None:
             try:
                 offline.check_extend_to(meta, args.steps)
@@ -719,7 +725,8 @@ def cmd_reproduce(args) -> int:
 
 def _maigdt_config(args, config_cls):
     """MAIGDT's model config of ``fisher train maigdt``: the paper's with the options given, or, with
-    --init, the initial model's with the options given (ValueError for an unreadable file)."""
+    --init, the initial model's (options given must restate its values: the run checks that they
+    match; ValueError for an unreadable file)."""
     if not args.init:
         return config_cls(**_maigdt_options(args))
     from fisher.learn.maigdt import load_maigdt
@@ -795,8 +802,9 @@ def _report(args) -> int:
 def _note_unshown_dagger(out: Path, p) -> None:
     from fisher.experiments.stage2 import unshown_dagger
     if k := unshown_dagger(out, p):
+        steps = f" --dagger-steps {p.dagger_steps}" if p.dagger_steps else ""
         print(f"note: {out / 'runs'} also holds DAgger iterations of these models up to K = {k}, which this table "
-              f"leaves out; --dagger {k} shows them", file=sys.stderr)
+              f"leaves out; --dagger {k}{steps} shows them", file=sys.stderr)
 
 
 def _reproduce_stage2(args) -> int:
@@ -958,8 +966,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="maigdt: a `fisher demos` dataset of --scenario whose first episode conditions evaluation "
                         "(default: the first episode of the first --dataset of that scenario)")
     t.add_argument("--init", metavar="FILE",
-                   help="maigdt: a MAIGDT policy file (a run's policy.safetensors) to start from and fine-tune, "
-                        "its config with the options given (not in the paper; default: a fresh model)")
+                   help="maigdt: a MAIGDT policy file (a run's policy.safetensors) to start from and fine-tune "
+                        "with its own config (--history-weight, --no-action-tokens must match it; not in the "
+                        "paper; default: a fresh model)")
     t.add_argument("--history-weight", type=_float_in("--history-weight", 0.0, 1e6),
                    help="maigdt: weight of the action MSE at the context's earlier positions next to the current "
                         "step's (not in the paper; default 0)")
@@ -1050,7 +1059,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"table2, table3: K DAgger iterations of each FISHER model (0-{MAX_DAGGER}; not in the "
                         f"paper): the model drives {DAGGER_EPISODES} scenario-4 layouts (quick: "
                         f"{DAGGER_EPISODES_QUICK}), each state labelled with its own action through the CBF filter, "
-                        "and is trained afresh on all the data; the last as rows 'FISHER + DAgger (K = K)'")
+                        "and is trained afresh on all the data (or fine-tuned: --dagger-steps); the last as rows "
+                        "'FISHER + DAgger (K = K)'")
     r.add_argument("--dagger-steps", type=_int_in("--dagger-steps", 1, 10 ** 8 + 1), metavar="S",
                    help="table2, table3, with --dagger: each DAgger iteration starts from the previous model and is "
                         "fine-tuned for S gradient steps instead of trained afresh for --steps (not in the paper); "

@@ -429,15 +429,31 @@ def test_a_maigdt_run_started_from_a_model_file_fine_tunes_it_and_resumes(datase
     assert_same_arrays(load_checkpoint(tmp_path / "full" / "policy.safetensors", "maigdt")[0],
                        load_checkpoint(tmp_path / "cut" / "policy.safetensors", "maigdt")[0])
 
-    # Another file at the init's place: refused on resume, by content.
+    # The initial model moved: the run goes on from its new place and ends as it would have.
+    import dataclasses
+    import shutil
     monkeypatch.setattr(offline_module, "save_checkpoint", _save_then_interrupt(offline_module.save_checkpoint))
+    with pytest.raises(KeyboardInterrupt):
+        train_offline(learner_cfg, _cfg(), list(datasets), tmp_path / "moved", reference=REFERENCE, progress=False)
     with pytest.raises(KeyboardInterrupt):
         train_offline(learner_cfg, _cfg(), list(datasets), tmp_path / "cut2", reference=REFERENCE, progress=False)
     monkeypatch.undo()
-    import shutil
+    elsewhere = shutil.copy(init, tmp_path / "elsewhere.safetensors")
+    init.rename(tmp_path / "gone.safetensors")
+    with pytest.raises(ValueError, match=r"init file .* is not there.*--init FILE"):
+        train_offline(None, None, None, tmp_path / "moved", resume=True, progress=False)
+    rows = train_offline(dataclasses.replace(learner_cfg, init=str(elsewhere)), None, None, tmp_path / "moved",
+                         resume=True, progress=False)
+    assert comparable(rows) == comparable(full)
+    # Another file at the init's place: refused on resume and on reading a finished run back, by content.
     shutil.copy(tmp_path / "full" / "policy.safetensors", init)
     with pytest.raises(ValueError, match="data changed since it began"):
         train_offline(None, None, None, tmp_path / "cut2", resume=True, progress=False)
+    with pytest.raises(ValueError, match="did not start from the model"):
+        offline_module.train_offline_to_end(learner_cfg, _cfg(), list(datasets), tmp_path / "full", REFERENCE)
+    (tmp_path / "gone.safetensors").replace(init)  # the file it started from: read back
+    assert comparable(offline_module.train_offline_to_end(learner_cfg, _cfg(), list(datasets), tmp_path / "full",
+                                                          REFERENCE)) == comparable(full)
     # A model of another config, N, or no file: refused before any training.
     other = MAIGDTOfflineConfig(MAIGDTConfig(z_dim=8, **TINY), init=str(init))
     with pytest.raises(ValueError, match=r"init .*another config.*z_dim"):
@@ -482,3 +498,10 @@ def test_cli_init_takes_the_files_config_and_refuses_a_contradiction(datasets, t
     # On resume, --init relocates the file of a run that has one, and only then.
     assert main(["train", "maigdt", "--resume", str(tmp_path / "base"), "--init", init]) == 2
     assert "started from a fresh model" in capsys.readouterr().err
+    moved = tmp_path / "moved.safetensors"
+    (tmp_path / "base" / "policy.safetensors").rename(moved)
+    assert main(["train", "maigdt", "--resume", str(tmp_path / "tuned"), "--steps", "4", "--quiet"]) == 2
+    assert "--init FILE" in capsys.readouterr().err
+    assert main(["train", "maigdt", "--resume", str(tmp_path / "tuned"), "--init", str(moved), "--steps", "4",
+                 "--quiet"]) == 0
+    assert json.loads((tmp_path / "tuned" / "config.json").read_text())["offline"]["steps"] == 4

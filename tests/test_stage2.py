@@ -776,6 +776,15 @@ def test_fine_tuned_dagger_iterations_start_from_their_drivers(quick_stage2, tmp
     stamps = {p: p.stat().st_mtime_ns for p in (out / "runs" / runs[2].name).iterdir()}
     run_experiment("table2", out, quick=True, progress=False, algorithms=["maigdt"], dagger=2, dagger_steps=10)
     assert all(p.stat().st_mtime_ns == t for p, t in stamps.items())  # read back, not trained again
+    # What a table shows is found on disk alone (the report's path), and the chain's later iterations
+    # are noted where a table of fewer leaves them out.
+    from fisher.experiments.stage2 import completed, in_folder, unshown_dagger
+    full = in_folder(plan("table2", quick=True, dagger=2, dagger_steps=10), out.resolve())
+    shown = completed(out.resolve(), full, {"offline": {}, "evals": {}})
+    assert {o.name for o in runs} <= set(shown["offline"])
+    assert any(e.label == dagger_label(2, 10) for e in shown["plan"].evals)
+    assert unshown_dagger(out, plan("table2", quick=True, dagger=1, dagger_steps=10)) == 2
+    assert unshown_dagger(out, plan("table2", quick=True, dagger=1)) == 0  # no fresh chain here
 
 
 def test_an_evaluation_is_redone_when_its_policy_file_changed(quick_stage2, tmp_path):

@@ -44,8 +44,10 @@ k - 1 drives 20 randomised scenario-4 layouts (seeds 310000 + 10000 (k - 1) .. +
 visited state labelled with the same model's action through the CBF safety filter
 (``OUT/datasets/daggerK_RUN.npz``, with the demonstration the driver was conditioned on), and a
 model is trained afresh on its data and all the relabelled episodes so far
-(``OUT/runs/RUN_daggerK``).  The last iteration's models are evaluated as the rows
-"FISHER + DAgger (K = k)".
+(``OUT/runs/RUN_daggerK``).  With ``dagger_steps`` = S the model of iteration k - 1 is instead
+fine-tuned for S steps on them (``OUT/runs/RUN_daggerKftS``; relabelled files of iterations
+k >= 2 ``daggerKftS_RUN.npz``).  The last iteration's models are evaluated as the rows
+"FISHER + DAgger (K = k)" (", fine-tuned S steps" with S).
 
 Outputs: ``OUT/NAME.csv``, ``OUT/NAME.md`` (the table, laid out like the
 paper's), ``OUT/NAME.png`` (fig8's curves; the tables' and fig9's
@@ -131,6 +133,11 @@ class OfflineSpec:
     # DAgger (dagger >= 1): 0 trains each iteration's model afresh for the plan's steps; S > 0 starts
     # it from the previous iteration's model and fine-tunes it for S gradient steps.
     dagger_steps: int = 0
+
+    def __post_init__(self):
+        if self.dagger_steps and not self.dagger:
+            raise ValueError(f"OfflineSpec: dagger_steps ({self.dagger_steps}) fine-tunes a DAgger iteration; "
+                             "the run without DAgger (dagger 0) has none")
 
     @property
     def name(self) -> str:
@@ -570,7 +577,7 @@ def _offline_spec(doc: dict) -> OfflineSpec:
 
 def collect_dagger_one(spec_doc: dict, quick: bool, out: str) -> str:
     """Record the relabelled episodes of the newest DAgger iteration k of the run ``spec_doc``
-    (``OUT/datasets/daggerK_RUN.npz``; skipped when the file already holds them all).
+    (``OUT/datasets/``, :meth:`OfflineSpec.dagger_datasets`; skipped when the file already holds them all).
 
     The finished run of iteration k - 1 drives, conditioned on the demonstration its run
     carries, on iteration k's randomised layouts; each visited state is labelled with the same
@@ -868,10 +875,12 @@ def run_experiment(experiment: str, out, quick: bool = False, backend: str = "lo
 
 def unshown_dagger(out, p: Plan) -> int:
     """The most DAgger iterations beyond ``p.dagger`` of which OUT/runs holds a run of one of the
-    plan's FISHER models (0: none): rows a table of this plan leaves out."""
+    plan's FISHER models, in the plan's chain (fresh, or fine-tuned for ``p.dagger_steps``; 0: none):
+    rows a table of this plan leaves out."""
     bases = [o for o in p.offline if o.algorithm == "maigdt" and o.dagger == 0]
     return max((k for o in bases for k in range(p.dagger + 1, MAX_DAGGER + 1)
-                if (Path(out) / "runs" / dataclasses.replace(o, dagger=k).name).is_dir()), default=0)
+                if (Path(out) / "runs" / dataclasses.replace(o, dagger=k, dagger_steps=p.dagger_steps).name
+                    ).is_dir()), default=0)
 
 
 def report_experiment(experiment: str, out, quick: bool = False, bc_weight: float = 0.0,

@@ -142,7 +142,7 @@ def config_from_json(doc: dict):
 
 
 def file_fields(learner_cfg) -> tuple[str, ...]:
-    """The fields of a learner config that locate an input file (MAIGDT's ``demo``): where a file
+    """The fields of a learner config that locate an input file (MAIGDT's ``demo`` and ``init``): where a file
     is, not how the run learns, so a run folder moved with its files still matches its config."""
     return tuple(getattr(type(learner_cfg), "FILES", ()))
 
@@ -312,7 +312,7 @@ def train_offline(learner_cfg, cfg: OfflineConfig | None, dataset_paths, out,
     from the checkpoint; ``dataset_paths`` None, or the same files moved, in the same order
     (their content is checked against the checkpoint's digests), and ``learner_cfg`` None, or
     a config whose :func:`file_fields` give the new places of the learner's files (MAIGDT's
-    demonstration, checked by what the learner takes from it).  ``extend_to`` (resume only): a
+    demonstration and initial model, checked by what the learner takes from them).  ``extend_to`` (resume only): a
     new total of gradient steps, at least the run's, for a run that should go on for longer; its
     steps done must be on the evaluation grid (so the extended log is a longer run's), and the
     checkpoint and config.json say the new budget at once.  ``checkpoint_every`` (resume only): a
@@ -411,7 +411,7 @@ def train_offline_to_end(learner_cfg, cfg: OfflineConfig, dataset_paths, out, re
         # file locations aside, so that an experiment folder moved with its files goes on.
         check_same_config(settings_json(*config_from_json(meta["config"])), settings_json(learner_cfg, cfg), out)
         if _finished(meta):
-            check_trained_on(meta, dataset_paths, out)
+            check_trained_on(meta, dataset_paths, out, getattr(learner_cfg, "init", None))
             return meta["rows"]
         return train_offline(learner_cfg, None, dataset_paths, out, resume=True, progress=progress,
                              checkpoint_every=cfg.checkpoint_every)
@@ -429,14 +429,19 @@ def run_finished(out) -> bool:
     return path.is_file() and _finished(load_checkpoint(path, CHECKPOINT_KIND)[1])
 
 
-def check_trained_on(meta: dict, dataset_paths, out) -> None:
+def check_trained_on(meta: dict, dataset_paths, out, init=None) -> None:
     """ValueError unless ``dataset_paths`` are, file for file, the datasets the run in ``out``
-    was trained on (their digests in the checkpoint's ``meta``): a finished run is only read
-    back as the result of the data it is asked about."""
+    was trained on (their digests in the checkpoint's ``meta``), and ``init`` (a MAIGDT run's
+    initial model file, or None) the file it started from: a finished run is only read back as
+    the result of the inputs it is asked about."""
     stored, paths = meta["datasets"], [Path(p) for p in dataset_paths]
     if len(paths) != len(stored) or any(file_digest(p) != d["sha256"] for p, d in zip(paths, stored)):
         raise ValueError(f"{out}: the finished run was trained on other data than {[str(p) for p in paths]} "
                          "hold now; move the run folder away to train it again on them")
+    began = meta.get("derived", {}).get("init")
+    if init is not None and (began is None or not Path(init).is_file() or file_digest(init) != began["sha256"]):
+        raise ValueError(f"{out}: the finished run did not start from the model {str(init)!r} holds now; move the "
+                         "run folder away to train it again from it")
 
 
 def finished_rows(out, learner_cfg, cfg: OfflineConfig) -> list[dict] | None:
