@@ -586,12 +586,10 @@ def cmd_train_offline(args) -> int:
                 raise UsageError(f"--init: the run in {args.resume!r} started from a fresh model; it has no initial "
                                  "model file to relocate")
             moved = dataclasses.replace(stored, demo=args.demo or stored.demo, init=args.init or stored.init)
-        learner_files = moved or offline.config_from_json(meta["config"])[0]
-        for name in offline.file_fields(learner_files):  # a file not where the run says: bad input, before work
-            where = getattr(learner_files, name)
-            if where is not None and not Path(where).is_file():
-                raise UsageError(f"--{name} {where!r} of the run in {args.resume!r} is not there; if it moved, give "
-                                 f"its new place (fisher train {args.algorithm} --resume RUN --{name} FILE)")
+        try:  # a file not where the run says: bad input, before any work
+            offline.resumed_learner(meta, moved, run)
+        except ValueError as e:
+            raise UsageError(f"--resume: {e}") from None
         if args.steps is not None:
             try:
                 offline.check_extend_to(meta, args.steps)
@@ -729,13 +727,8 @@ def _maigdt_config(args, config_cls):
     match; ValueError for an unreadable file)."""
     if not args.init:
         return config_cls(**_maigdt_options(args))
-    from fisher.learn.maigdt import load_maigdt
-    if not Path(args.init).is_file():
-        raise ValueError(f"--init {args.init!r}: no such MAIGDT policy file")
-    try:
-        stored = load_maigdt(args.init)[0].config
-    except (ValueError, OSError) as e:
-        raise ValueError(f"--init {args.init!r}: {e}") from None
+    from fisher.learn.maigdt import load_init
+    stored = load_init(args.init, "--init").config
     given = {k: v for k, v in (("history_weight", args.history_weight),
                                ("action_tokens", False if args.no_action_tokens else None)) if v is not None}
     return dataclasses.replace(stored, **given)

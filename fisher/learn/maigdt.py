@@ -368,14 +368,23 @@ def load_maigdt_policy(path, name: str = "maigdt") -> MAIGDTPolicy:
 # The offline learner of ``fisher train maigdt`` (fisher.learn.offline's interface).
 
 
+def load_init(path, option: str = "init") -> MAIGDT:
+    """The model of the MAIGDT file ``path`` a run starts from; ValueError, naming ``option`` and
+    the file, for a missing or unreadable one."""
+    try:
+        return load_maigdt(path)[0]
+    except FileNotFoundError:
+        raise ValueError(f"{option} {str(path)!r}: no such MAIGDT policy file") from None
+    except (ValueError, OSError) as e:
+        raise ValueError(f"{option} {str(path)!r}: {e}") from None
+
+
 def initial_model(path, config: MAIGDTConfig, n_agents: int, obs_dim: int, action_low, action_high) -> MAIGDT:
     """The model of MAIGDT file ``path`` to fine-tune (train mode, step counter 0, a fresh AdamW),
     or a ValueError naming the file where its config, N, observation size or action box are not
     the run's."""
     path = Path(path)
-    if not path.is_file():
-        raise ValueError(f"init {str(path)!r}: no such MAIGDT policy file")
-    model, _ = load_maigdt(path)
+    model = load_init(path)
     if model.config != config:
         diff = {f.name: (getattr(model.config, f.name), getattr(config, f.name))
                 for f in dataclasses.fields(config) if getattr(model.config, f.name) != getattr(config, f.name)}

@@ -299,6 +299,25 @@ def check_extend_to(meta: dict, extend_to) -> None:
                          "only a run stopped on it extends to a longer run's log")
 
 
+def resumed_learner(meta: dict, moved, out):
+    """The learner config of the checkpointed run in ``out`` (``meta``: its checkpoint's), with
+    the new places of its files where ``moved`` (None, or a config of the same settings) gives
+    them; ValueError for another config or a file that is not where the run will read it."""
+    learner_cfg, cfg = config_from_json(meta["config"])
+    if moved is not None:
+        if type(moved) is not type(learner_cfg):
+            raise ValueError(f"{out}: a {meta['algorithm']} run; resume it with its own config, not a "
+                             f"{type(moved).__name__}")
+        check_same_config(settings_json(learner_cfg, cfg), settings_json(moved, cfg), out)
+        learner_cfg = dataclasses.replace(learner_cfg, **{f: getattr(moved, f) for f in file_fields(moved)})
+    for name in file_fields(learner_cfg):
+        where = getattr(learner_cfg, name)
+        if where is not None and not Path(where).is_file():
+            raise ValueError(f"{name} file {where!r} of the run in {str(out)!r} is not there; if it moved, give "
+                             f"its new place (fisher train --resume RUN --{name} FILE)")
+    return learner_cfg
+
+
 def train_offline(learner_cfg, cfg: OfflineConfig | None, dataset_paths, out,
                   reference: NormalisedReward | None = None, resume: bool = False,
                   progress: bool = True, extend_to: int | None = None,
@@ -325,18 +344,7 @@ def train_offline(learner_cfg, cfg: OfflineConfig | None, dataset_paths, out,
     paths, new_interval = _as_paths(dataset_paths), False
     if resume:
         arrays, meta = load_checkpoint(out / CHECKPOINT_FILE, CHECKPOINT_KIND)
-        moved, (learner_cfg, cfg) = learner_cfg, config_from_json(meta["config"])
-        if moved is not None:
-            if type(moved) is not type(learner_cfg):
-                raise ValueError(f"{out}: a {meta['algorithm']} run; resume it with its own config, not a "
-                                 f"{type(moved).__name__}")
-            check_same_config(settings_json(learner_cfg, cfg), settings_json(moved, cfg), out)
-            learner_cfg = dataclasses.replace(learner_cfg, **{f: getattr(moved, f) for f in file_fields(moved)})
-        for name in file_fields(learner_cfg):
-            where = getattr(learner_cfg, name)
-            if where is not None and not Path(where).is_file():
-                raise ValueError(f"{name} file {where!r} of the run in {str(out)!r} is not there; if it moved, give "
-                                 f"its new place (fisher train --resume RUN --{name} FILE)")
+        learner_cfg, cfg = resumed_learner(meta, learner_cfg, out), config_from_json(meta["config"])[1]
         if extend_to is not None:
             check_extend_to(meta, extend_to)
             cfg = dataclasses.replace(cfg, steps=extend_to)
