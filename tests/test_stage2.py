@@ -840,6 +840,9 @@ def test_pooled_tables_of_disjoint_seeds_equal_the_table_of_all_seeds():
         for k, v in whole[label].items():
             assert pooled[label][k] == (v if isinstance(v, str) else pytest.approx(v, rel=1e-12, abs=1e-12)), k
     assert pooled["FISHER"]["seeds"] == 3 and pooled["FISHER"]["episodes"] == 9
+    assert pooled["FISHER"]["training_seeds"] == "0 1 2" and pooled["APF"]["training_seeds"] == ""
+    with pytest.raises(ValueError, match="training seed.s. 1 in more than one table"):  # seed 1 twice
+        pool_rows([part_a, controller_rows([expert, learners[1]], keys)], keys)
     # A pooled std is not the two parts' std averaged: the parts' means differ.
     assert pooled["FISHER"]["min_distance_mean_sd"] != pytest.approx(
         (2 * part_a[1]["min_distance_mean_sd"] + part_b[1]["min_distance_mean_sd"]) / 3)

@@ -4,7 +4,8 @@ Usage: python tools/pool_seeds.py table2|table3 OUT_DIR A.csv B.csv [...]
 
 For tables measured in experiment folders that no longer exist together (a session's run folders
 lost, say): each learner row is pooled over the files' seeds exactly as one table of all seeds
-would give it (fisher.experiments.stage2_outputs.pool_rows); the experts' rows must agree.
+would give it (fisher.experiments.stage2_outputs.pool_rows); the experts' rows must agree, and
+tables whose rows name their training seeds must not share one.
 Writes OUT_DIR/NAME.csv and OUT_DIR/NAME.md (the tables' layout, no notes or figures).
 """
 import csv
@@ -14,7 +15,7 @@ from pathlib import Path
 from fisher.experiments.stage2_outputs import metrics_markdown, pool_rows, write_csv
 
 INTS = ("n_agents", "seeds", "episodes", "full")
-TEXT = ("condition", "label", "evaluated_in", "experiment", "scenario", "demonstrations")
+TEXT = ("condition", "label", "training_seeds", "evaluated_in", "experiment", "scenario", "demonstrations")
 
 
 def read(path):

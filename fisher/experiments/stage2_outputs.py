@@ -33,6 +33,11 @@ def _fmt(mean: float, std: float, digits: int = 2) -> str:
     return f"{mean:.{digits}f} +- {std:.{digits}f}" if not math.isnan(std) else f"{mean:.{digits}f} +- nan"
 
 
+def _seed_list(seeds) -> str:
+    """Training seeds as a row's cell: sorted, space-separated ("0 1 2")."""
+    return " ".join(str(s) for s in sorted(set(seeds)))
+
+
 def controller_rows(docs, keys) -> list[dict]:
     """One row per group of evaluations sharing ``keys`` (fields of EvalSpec, e.g. condition, N, label):
     each metric's mean and std (over seeds for learners, over episodes for experts), full episodes."""
@@ -43,6 +48,7 @@ def controller_rows(docs, keys) -> list[dict]:
     for group, members in groups.items():
         learner = members[0]["spec"]["seed"] is not None
         row = dict(zip(keys, group), seeds=len(members) if learner else 0,
+                   training_seeds=_seed_list(m["spec"]["seed"] for m in members) if learner else "",
                    episodes=sum(len(m["episodes"]) for m in members),
                    full=sum(e["ending"] == "time_limit" for m in members for e in m["episodes"]))
         for key in METRIC_KEYS:
@@ -60,9 +66,11 @@ def pool_rows(tables: list[list[dict]], keys: tuple[str, ...]) -> list[dict]:
 
     A learner's rows sharing ``keys`` (e.g. condition, N, label) are combined as if their seeds had
     been one group: the mean of the per-seed means weighted by seeds, and the population std from
-    each row's (mean, std) pair (E[x^2] - E[x]^2); episodes and full episodes add.  An expert's row
-    (seeds 0: the same episodes in every table) is taken from the first table holding it, and a
-    ValueError is raised where another table's copy differs (other layouts or another expert)."""
+    each row's (mean, std) pair (E[x^2] - E[x]^2); episodes and full episodes add.  A ValueError
+    where two tables' rows name the same training seed (rows of tables written before rows named
+    their seeds cannot be checked; the pooled row then names none).  An expert's row (seeds 0:
+    the same episodes in every table) is taken from the first table holding it, and a ValueError
+    is raised where another table's copy differs (other layouts or another expert)."""
     pooled: dict[tuple, dict] = {}
     for table in tables:
         for r in table:
@@ -82,6 +90,14 @@ def pool_rows(tables: list[list[dict]], keys: tuple[str, ...]) -> list[dict]:
             n1, n2 = have["seeds"], r["seeds"]
             merged = dict(have, seeds=n1 + n2, episodes=have["episodes"] + r["episodes"],
                           full=have["full"] + r["full"])
+            if "training_seeds" in have and "training_seeds" in r:
+                a, b = have["training_seeds"].split(), r["training_seeds"].split()
+                if set(a) & set(b):
+                    raise ValueError(f"row {key}: training seed(s) {' '.join(sorted(set(a) & set(b)))} in more "
+                                     "than one table; pool tables of disjoint seeds only")
+                merged["training_seeds"] = _seed_list(int(x) for x in a + b)
+            else:
+                merged.pop("training_seeds", None)
             for m in METRIC_KEYS:
                 mean = (n1 * have[m] + n2 * r[m]) / (n1 + n2)
                 square = (n1 * (have[m + "_sd"] ** 2 + have[m] ** 2) + n2 * (r[m + "_sd"] ** 2 + r[m] ** 2)) / (n1 + n2)
@@ -91,9 +107,9 @@ def pool_rows(tables: list[list[dict]], keys: tuple[str, ...]) -> list[dict]:
 
 
 def write_csv(rows: list[dict], path: Path) -> None:
-    """The rows as CSV, columns in the first row's order (missing cells empty)."""
+    """The rows as CSV, columns in the order they first appear (missing cells empty)."""
     from fisher.learn.runfiles import write_log
-    write_log(rows, path, tuple(rows[0]))
+    write_log(rows, path, tuple(dict.fromkeys(k for r in rows for k in r)))
 
 
 def _write_text(path: Path, text: str) -> None:
