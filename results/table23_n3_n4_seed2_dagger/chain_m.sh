@@ -1,0 +1,7 @@
+#!/bin/bash
+# Core A, after chain_j (pid given): the same at N = 4 seed 2.
+set -e
+while kill -0 "$1" 2>/dev/null; do sleep 20; done
+OPTS="--out runs/table2s --algorithms maigdt --bc-weight 0.4 --history-weight 1 --no-action-tokens --shipped-sources --safety-filter --workers 1"
+fisher reproduce table2 --agents 4 --seeds 2 $OPTS --dagger 3 --dagger-steps 3000 > runs/table2s_n4_seed2_dagger3ft.log 2>&1
+fisher reproduce table3 --agents 4 --seeds 2 $OPTS --dagger 3 --dagger-steps 3000 > runs/table3s_n4_seed2_dagger3ft.log 2>&1
