@@ -443,7 +443,7 @@ TRAIN_OPTIONS = {
     "sac-ctde": _ONLINE + ("reward_setting",),
     "gail-ppo": ("episodes", "n_envs", "hidden", "demos", "grad_penalty"),  # PPO: no warm-up, one update per iteration
     "cql": ("dataset", "steps", "hidden"), "dt": ("dataset", "steps"),
-    "maigdt": ("dataset", "steps", "demo", "history_weight", "no_action_tokens", "init"),
+    "maigdt": ("dataset", "steps", "demo", "history_weight", "no_action_tokens", "init", "correction_weight"),
 }
 TRAIN_DEFAULTS = {"scenario": "1", "agents": 2, "episodes": 120, "seed": 0, "n_envs": 4, "updates_per_step": 2,
                   "warmup_steps": 2000, "eval_episodes": 5, "threads": 1, "hidden": 128,
@@ -621,7 +621,8 @@ def cmd_train_offline(args) -> int:
         from fisher.learn.sac import SACConfig
         from fisher.learn.maigdt import MAIGDTConfig
         kw = {"cql": {"sac": SACConfig(hidden=args.hidden)},
-              "maigdt": {"demo": args.demo, "init": args.init, "model": _maigdt_config(args, MAIGDTConfig)}
+              "maigdt": {"demo": args.demo, "init": args.init, "model": _maigdt_config(args, MAIGDTConfig),
+                         "correction_weight": args.correction_weight or 1.0}
               }.get(args.algorithm, {})
         learner = offline.default_offline_config(args.algorithm, **kw)
     except ValueError as e:
@@ -690,7 +691,8 @@ def cmd_reproduce(args) -> int:
             raise UsageError(f"{flag}: MAIGDT's, an option of fig8, fig9, table2 and table3; {args.figure} "
                              "trains no MAIGDT")
     for flag, given in (("--safety-filter", args.safety_filter), ("--dagger", args.dagger is not None),
-                        ("--dagger-steps", args.dagger_steps is not None)):
+                        ("--dagger-steps", args.dagger_steps is not None),
+                        ("--dagger-correction-weight", args.dagger_correction_weight is not None)):
         if given:
             raise UsageError(f"{flag}: an option of table2 and table3; {args.figure} has no FISHER rows")
     if args.shipped_sources:
@@ -742,7 +744,8 @@ def _maigdt_options(args) -> dict:
 def _stage2_options(args) -> dict:
     """The stage-2 experiments' options beyond the budgets, as keyword arguments."""
     return dict(_maigdt_options(args), shipped_sources=args.shipped_sources, safety_filter=args.safety_filter,
-                dagger=args.dagger or 0, dagger_steps=args.dagger_steps or 0)
+                dagger=args.dagger or 0, dagger_steps=args.dagger_steps or 0,
+                dagger_correction_weight=args.dagger_correction_weight or 1.0)
 
 
 def _report(args) -> int:
@@ -764,7 +767,8 @@ def _report(args) -> int:
                                       ("--no-action-tokens", args.no_action_tokens or None),
                                       ("--shipped-sources", args.shipped_sources or None),
                                       ("--safety-filter", args.safety_filter or None),
-                                      ("--dagger", args.dagger), ("--dagger-steps", args.dagger_steps)))
+                                      ("--dagger", args.dagger), ("--dagger-steps", args.dagger_steps),
+                                      ("--dagger-correction-weight", args.dagger_correction_weight)))
              if v is not None]
     if wrong:
         raise UsageError(f"{', '.join(wrong)}: not an option of {args.figure}")
@@ -796,6 +800,7 @@ def _note_unshown_dagger(out: Path, p) -> None:
     from fisher.experiments.stage2 import unshown_dagger
     if k := unshown_dagger(out, p):
         steps = f" --dagger-steps {p.dagger_steps}" if p.dagger_steps else ""
+        steps += f" --dagger-correction-weight {p.correction_weight:g}" if p.correction_weight != 1.0 else ""
         print(f"note: {out / 'runs'} also holds DAgger iterations of these models up to K = {k}, which this table "
               f"leaves out; --dagger {k}{steps} shows them", file=sys.stderr)
 
@@ -811,7 +816,8 @@ def _reproduce_stage2(args) -> int:
     if stage1_only:
         takes = "--agents, --algorithms, --bc-weight, --shipped-sources" if args.figure == "datasets" else \
             "--agents, --seeds, --algorithms, --bc-weight, --steps, --history-weight, --no-action-tokens, " \
-            "--shipped-sources" + (", --safety-filter, --dagger, --dagger-steps" if args.figure in ("table2", "table3")
+            "--shipped-sources" + (", --safety-filter, --dagger, --dagger-steps, --dagger-correction-weight"
+                                  if args.figure in ("table2", "table3")
                                    else "")
         raise UsageError(f"{', '.join(stage1_only)}: options of fig6/fig7 only; {args.figure} takes --quick, "
                          f"{takes}, --backend, --workers, --address")
@@ -967,6 +973,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "step's (not in the paper; default 0)")
     t.add_argument("--no-action-tokens", action="store_true",
                    help="maigdt: a policy history of states only, no past actions (not in the paper)")
+    t.add_argument("--correction-weight", type=_float_in("--correction-weight", 1.0, 1000.0), metavar="W",
+                   help="maigdt: windows whose action label differs from the applied action (DAgger corrections) "
+                        "are drawn W times as often as the others (not in the paper; default 1: uniform)")
     t.add_argument("--episodes", type=_episodes, help="training episodes (finished env episodes; default 120)")
     t.add_argument("--seed", type=_run_seed, help="default 0")
     t.add_argument("--out", help="new run folder (refused if it exists and is not empty)")
@@ -1058,6 +1067,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="table2, table3, with --dagger: each DAgger iteration starts from the previous model and is "
                         "fine-tuned for S gradient steps instead of trained afresh for --steps (not in the paper); "
                         "rows 'FISHER + DAgger (K = K, fine-tuned S steps)'")
+    r.add_argument("--dagger-correction-weight", type=_float_in("--dagger-correction-weight", 1.0, 1000.0),
+                   metavar="W",
+                   help="table2, table3, with --dagger: the DAgger iterations' training windows whose label the CBF "
+                        "filter changed are drawn W times as often as the others (default 1: uniform; not in the "
+                        "paper); rows 'FISHER + DAgger (K = K, ..., corrections x W)'")
     r.add_argument("--report", action="store_true",
                    help="only write NAME.csv/.md/.png from what is finished in OUT (runs, evaluations, datasets) of "
                         "an experiment folder, perhaps still being run by another process; trains nothing")

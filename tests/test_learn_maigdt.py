@@ -143,6 +143,43 @@ def test_windows_at_episode_start_middle_and_end_by_hand():
     assert torch.equal(batch["states"], again["states"])  # seeded
 
 
+def _with_corrections(ds, which):
+    """``ds`` with the applied actions kept apart from the labels, the labels changed at ``which``:
+    {episode: [(t, agent), ...]} (a DAgger dataset whose filter corrected those steps)."""
+    for e, rec in enumerate(ds.episodes):
+        rec.extras["applied_action"] = rec.actions.copy()
+        for t, i in which.get(e, ()):
+            rec.actions[t, i, 0] -= 0.5
+    return ds
+
+
+def test_corrected_windows_are_drawn_with_the_correction_weight():
+    which = {0: [(1, 0), (4, 1)], 1: [(2, 1)]}  # 3 corrections among (6 + 3) steps x 2 agents
+    n, f = 4000, 3 / 18
+    for w in (1.0, 6.0):
+        wins = TrajectoryWindows(_with_corrections(_fake_dataset([6, 3]), which), context=4, seed=1,
+                                 correction_weight=w)
+        assert wins.corrected_fraction == pytest.approx(f)
+        b = wins.sample(n)
+        cur = b["length"] - 1
+        rows = torch.arange(n)
+        changed = (b["actions"][rows, cur] != b["history_actions"][rows, cur]).any(-1)
+        # A window is a correction exactly where the flat draw index says it is.
+        marked = torch.tensor([bool(wins.corrected[e][t, i]) for e, t, i in zip(b["episode"], b["t"], b["agent"])])
+        assert torch.equal(changed, marked)
+        expected = w * f / (w * f + 1 - f)  # 1/6 uniform; 6/11 with w = 6
+        assert abs(changed.float().mean().item() - expected) < 4 * (expected * (1 - expected) / n) ** 0.5, w
+        drawn = {(int(e), int(t), int(i)) for e, t, i in zip(b["episode"], b["t"], b["agent"])}
+        assert len(drawn) == 18  # every window can still be drawn
+    # Without corrections the weight changes nothing: the same windows as uniform sampling.
+    plain = TrajectoryWindows(_fake_dataset([6, 3]), context=4, seed=2).sample(50)
+    weighted = TrajectoryWindows(_fake_dataset([6, 3]), context=4, seed=2, correction_weight=6.0).sample(50)
+    assert torch.equal(plain["states"], weighted["states"])
+    for bad in (0.5, float("nan"), True, 1000.0):
+        with pytest.raises(ValueError, match=r"correction_weight must be a number in \[1, 1000\)"):
+            TrajectoryWindows(_fake_dataset([6, 3]), context=4, correction_weight=bad)
+
+
 def test_z_depends_on_demo_states_t_to_t_plus_k_minus_1_only():
     K, T, t = 5, 14, 6
     model = _model()

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 
 import numpy as np
@@ -17,7 +18,7 @@ from fisher.learn.buffers import TrajectoryWindows
 from fisher.learn.checkpoint import load_checkpoint
 from fisher.learn.dt import DTConfig, target_return
 from fisher.learn.evaluate import NormalisedReward
-from fisher.learn.maigdt import MAIGDTConfig, MAIGDTOfflineConfig, load_maigdt
+from fisher.learn.maigdt import MAIGDTConfig, MAIGDTLearner, MAIGDTOfflineConfig, load_maigdt
 from fisher.learn.offline import OfflineConfig, train_offline
 from fisher.policies import make_policy
 from resume_check import assert_same_arrays, comparable, interrupted_then_resumed
@@ -141,6 +142,8 @@ def test_cli_train_transformers_refuses_bad_input_before_any_work(datasets, tmp_
          "scenario"),
         (["train", "dt", "--resume", str(tmp_path / "full")], "checkpoint"),
         (["train", "dt", "--dataset", ds, "--history-weight", "1", "--out", str(tmp_path / "h")], "--history-weight"),
+        (["train", "dt", "--dataset", ds, "--correction-weight", "3", "--out", str(tmp_path / "i")],
+         "--correction-weight"),
     ]
     for argv, message in cases:
         assert main(argv) == 2, argv
@@ -148,7 +151,22 @@ def test_cli_train_transformers_refuses_bad_input_before_any_work(datasets, tmp_
     with pytest.raises(SystemExit):  # argparse's own refusal of a value out of range
         main(["train", "maigdt", "--dataset", ds, "--history-weight", "-1", "--out", str(tmp_path / "g")])
     assert "--history-weight must be a number in [0.0" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["train", "maigdt", "--dataset", ds, "--correction-weight", "0.5", "--out", str(tmp_path / "j")])
+    assert "--correction-weight must be a number in [1.0" in capsys.readouterr().err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["full"]
+
+
+def test_maigdt_draws_its_windows_with_the_configs_correction_weight(datasets):
+    ds = [load_dataset(p) for p in datasets]
+    cfg = _cfg().env_config()
+    lim = cfg.limits
+    learner = MAIGDTLearner.from_datasets(
+        dataclasses.replace(LEARNER_CFGS["maigdt"], correction_weight=4.0), ds, 2, cfg.obs_dim(2),
+        [0.0, -lim.w_max_radps], [lim.v_max_mps, lim.w_max_radps], "1")
+    assert learner.make_sampler(ds, seed=0).correction_weight == 4.0
+    with pytest.raises(ValueError, match="correction_weight must be a number"):
+        MAIGDTOfflineConfig(correction_weight=0.0)
 
 
 @pytest.mark.parametrize("algorithm", ["maigdt", "dt"])

@@ -667,6 +667,37 @@ def test_fine_tuned_dagger_iterations_chain_apart_from_the_fresh_ones(capsys, tm
     assert "--dagger-steps: an option of table2 and table3" in capsys.readouterr().err
 
 
+def test_correction_weighted_dagger_iterations_chain_apart_and_reach_the_sampler(capsys, tmp_path):
+    """--dagger-correction-weight W: its own chain of runs and relabelled files (sharing the model
+    without DAgger and the first relabelled file), the weight in every iteration's learner config."""
+    from fisher.experiments.stage2 import _offline_configs, dagger_label
+    tuned = [o for o in plan("table2", agents=[2], seeds=[1], dagger=2, dagger_steps=3000).offline
+             if o.algorithm == "maigdt"]
+    p = plan("table2", agents=[2], seeds=[1], dagger=2, dagger_steps=3000, dagger_correction_weight=5)
+    weighted = [o for o in p.offline if o.algorithm == "maigdt"]
+    assert weighted[0] == tuned[0] and weighted[0].correction_weight == 1.0
+    assert [o.name for o in weighted[1:]] == [tuned[k].name + "cw5" for k in (1, 2)]
+    assert weighted[1].driver == tuned[0] and weighted[2].driver == weighted[1]
+    assert weighted[2].dagger_datasets() == [tuned[2].dagger_datasets()[0], f"dagger2ft3000cw5_{tuned[0].name}.npz"]
+    assert [_offline_configs(o, False, None)[0].correction_weight for o in weighted] == [1.0, 5.0, 5.0]
+    label = dagger_label(2, 3000, 5.0)
+    assert label == "FISHER + DAgger (K = 2, fine-tuned 3000 steps, corrections x 5)"
+    assert label in {e.label for e in p.evals}
+    with pytest.raises(ValueError, match="correction_weight"):
+        dataclasses.replace(tuned[0], correction_weight=5.0)  # no DAgger, no corrections
+    for kwargs, says in ((dict(dagger_correction_weight=5), "give dagger >= 1 with it"),
+                         (dict(dagger=1, dagger_correction_weight=0.5),
+                          r"dagger_correction_weight must be a number in \[1, 1000\)")):
+        with pytest.raises(ValueError, match=says):
+            plan("table2", **kwargs)
+    assert main(["reproduce", "table2", "--quick", "--out", str(tmp_path / "t"), "--dagger-correction-weight",
+                 "3"]) == 2
+    assert "give dagger >= 1" in capsys.readouterr().err and not (tmp_path / "t").exists()
+    assert main(["reproduce", "fig6", "--quick", "--out", str(tmp_path / "f"), "--dagger-correction-weight",
+                 "3"]) == 2
+    assert "--dagger-correction-weight: an option of table2 and table3" in capsys.readouterr().err
+
+
 def test_dagger_iterations_relabel_each_models_episodes_and_train_on_them(quick_stage2, tmp_path, monkeypatch,
                                                                            capsys):
     import shutil

@@ -46,8 +46,11 @@ visited state labelled with the same model's action through the CBF safety filte
 model is trained afresh on its data and all the relabelled episodes so far
 (``OUT/runs/RUN_daggerK``).  With ``dagger_steps`` = S the model of iteration k - 1 is instead
 fine-tuned for S steps on them (``OUT/runs/RUN_daggerKftS``; relabelled files of iterations
-k >= 2 ``daggerKftS_RUN.npz``).  The last iteration's models are evaluated as the rows
-"FISHER + DAgger (K = k)" (", fine-tuned S steps" with S).
+k >= 2 ``daggerKftS_RUN.npz``).  With ``dagger_correction_weight`` = W > 1 every training window
+whose label the filter changed is drawn W times as often as the others (``...cwW`` in the
+names of the runs and of the relabelled files of k >= 2).  The last iteration's models are
+evaluated as the rows "FISHER + DAgger (K = k)" (", fine-tuned S steps" with S, ", corrections
+x W" with W).
 
 Outputs: ``OUT/NAME.csv``, ``OUT/NAME.md`` (the table, laid out like the
 paper's), ``OUT/NAME.png`` (fig8's curves; the tables' and fig9's
@@ -133,11 +136,16 @@ class OfflineSpec:
     # DAgger (dagger >= 1): 0 trains each iteration's model afresh for the plan's steps; S > 0 starts
     # it from the previous iteration's model and fine-tunes it for S gradient steps.
     dagger_steps: int = 0
+    # DAgger: the windows whose label the filter changed are drawn this many times as often as the
+    # others (MAIGDTOfflineConfig.correction_weight; 1: uniform).
+    correction_weight: float = 1.0
 
     def __post_init__(self):
-        if self.dagger_steps and not self.dagger:
-            raise ValueError(f"OfflineSpec: dagger_steps ({self.dagger_steps}) fine-tunes a DAgger iteration; "
-                             "the run without DAgger (dagger 0) has none")
+        for name, value, default in (("dagger_steps", self.dagger_steps, 0),
+                                     ("correction_weight", self.correction_weight, 1.0)):
+            if value != default and not self.dagger:
+                raise ValueError(f"OfflineSpec: {name} ({value}) is a setting of DAgger iterations; the run without "
+                                 "DAgger (dagger 0) has none")
 
     @property
     def name(self) -> str:
@@ -145,27 +153,30 @@ class OfflineSpec:
         scen = "+".join(d.scenario for d in self.data if d.kind == kinds[0])
         hw = f"_hw{self.history_weight:g}" if self.history_weight else ""
         na = "" if self.action_tokens else "_noact"
-        dg = f"_dagger{self.dagger}{self._fine_tuned()}" if self.dagger else ""
+        dg = f"_dagger{self.dagger}{self._chain()}" if self.dagger else ""
         return (f"{self.algorithm}_{'+'.join(kinds)}_s{scen}_on{self.scenario}_n{self.n_agents}_seed{self.seed}"
                 f"{hw}{na}{dg}")
 
-    def _fine_tuned(self) -> str:
-        return f"ft{self.dagger_steps}" if self.dagger_steps else ""
+    def _chain(self) -> str:
+        """The name tag of the iterations' settings: fine-tuning steps and correction weight."""
+        return (f"ft{self.dagger_steps}" if self.dagger_steps else "") + \
+            (f"cw{self.correction_weight:g}" if self.correction_weight != 1.0 else "")
 
     @property
     def driver(self) -> "OfflineSpec":
         """The run of the previous DAgger iteration (its model drove this iteration's episodes)."""
         if self.dagger < 1:
             raise ValueError(f"{self.name} is no DAgger iteration (dagger = {self.dagger})")
-        return dataclasses.replace(self, dagger=self.dagger - 1, dagger_steps=self.dagger_steps if self.dagger > 1
-                                   else 0)
+        first = self.dagger == 1  # its driver is the model without DAgger, shared by every chain
+        return dataclasses.replace(self, dagger=self.dagger - 1, dagger_steps=0 if first else self.dagger_steps,
+                                   correction_weight=1.0 if first else self.correction_weight)
 
     def dagger_datasets(self) -> list[str]:
         """The file names (in OUT/datasets) of the relabelled episodes this run trains on besides
         ``data``: iteration j's (j = 1..dagger), driven by the run of iteration j - 1 (the first
-        iteration's driver, the model without DAgger, is shared by the fresh and fine-tuned chains)."""
-        base = dataclasses.replace(self, dagger=0, dagger_steps=0).name
-        return [f"dagger{j}{self._fine_tuned() if j > 1 else ''}_{base}.npz" for j in range(1, self.dagger + 1)]
+        iteration's driver, the model without DAgger, is shared by every chain)."""
+        base = dataclasses.replace(self, dagger=0, dagger_steps=0, correction_weight=1.0).name
+        return [f"dagger{j}{self._chain() if j > 1 else ''}_{base}.npz" for j in range(1, self.dagger + 1)]
 
 
 @dataclass(frozen=True)
@@ -209,6 +220,7 @@ class Plan:
     action_tokens: bool = True  # MAIGDT's, named like history_weight
     dagger: int = 0  # DAgger iterations of the FISHER models (table2, table3), named like history_weight
     dagger_steps: int = 0  # each DAgger iteration fine-tuned for this many steps (0: trained afresh)
+    correction_weight: float = 1.0  # the DAgger runs' draw weight of the filter's corrections (1: uniform)
     # The datasets' sources from the shipped policies where (algorithm, scenario, N) ships one (not trained)...
     shipped_sources: bool = False
     # ... except these datasets (names), whose source run the folder already holds (:func:`in_folder`).
@@ -335,12 +347,13 @@ def _grid(experiment: str, quick: bool, agents, seeds):
 
 
 def _fisher(n: int, seed: int, quick: bool, history_weight: float = 0.0, action_tokens: bool = True,
-            dagger: int = 0, dagger_steps: int = 0) -> list[OfflineSpec]:
+            dagger: int = 0, dagger_steps: int = 0, correction_weight: float = 1.0) -> list[OfflineSpec]:
     """FISHER's stage 2 for tables II and III: MAIGDT on the expert datasets of scenarios 1-5, then
     each of ``dagger`` DAgger iterations' runs (the last is the one evaluated)."""
     o = OfflineSpec("maigdt", tuple(DataSpec("expert", s, n) for s in _train_scenarios(quick)), "4", n, seed,
                     history_weight, action_tokens)
-    return [dataclasses.replace(o, dagger=k, dagger_steps=dagger_steps if k else 0) for k in range(dagger + 1)]
+    return [dataclasses.replace(o, dagger=k, dagger_steps=dagger_steps if k else 0,
+                                correction_weight=correction_weight if k else 1.0) for k in range(dagger + 1)]
 
 
 def check_dagger_steps(dagger_steps, dagger: int) -> int:
@@ -352,6 +365,20 @@ def check_dagger_steps(dagger_steps, dagger: int) -> int:
         raise ValueError(f"dagger_steps: fine-tunes each DAgger iteration; give dagger >= 1 with it (got "
                          f"dagger_steps {dagger_steps}, dagger 0)")
     return dagger_steps
+
+
+def check_dagger_correction_weight(weight, dagger: int) -> float:
+    """The DAgger runs' correction weight as a float (1: uniform), or a ValueError naming the parameter
+    and its range."""
+    from fisher.learn.buffers import check_correction_weight
+    try:
+        weight = check_correction_weight(weight)
+    except ValueError as e:
+        raise ValueError(f"dagger_{e}") from None
+    if weight != 1.0 and not dagger:
+        raise ValueError(f"dagger_correction_weight: weights the DAgger iterations' corrections; give dagger >= 1 "
+                         f"with it (got {weight:g}, dagger 0)")
+    return weight
 
 
 def run_steps(o: OfflineSpec, steps: int) -> int:
@@ -397,7 +424,8 @@ def _train_scenarios(quick: bool) -> tuple[str, ...]:
 
 def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weight: float = 0.0,
          algorithms=None, steps: int | None = None, history_weight: float = 0.0, action_tokens: bool = True,
-         shipped_sources: bool = False, safety_filter: bool = False, dagger: int = 0, dagger_steps: int = 0) -> Plan:
+         shipped_sources: bool = False, safety_filter: bool = False, dagger: int = 0, dagger_steps: int = 0,
+         dagger_correction_weight: float = 1.0) -> Plan:
     """The tasks of ``experiment``; ``agents``/``seeds`` restrict its grid of N and training seeds,
     ``algorithms`` its learners (a subset of ``LEARNERS[experiment]``; the experts' rows stay);
     ``bc_weight``: the BC term of the MADAC source runs (not in the paper; 0: the paper's MADAC);
@@ -412,7 +440,8 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
     the last evaluated as "FISHER + DAgger (K = dagger)" beside "FISHER"; ``dagger_steps`` (not in the
     paper; 0: each iteration's model trained afresh for ``steps``): each iteration's model starts from
     the previous one's and is fine-tuned for that many steps (rows "FISHER + DAgger (K = k, fine-tuned S
-    steps)")."""
+    steps)"); ``dagger_correction_weight`` W (not in the paper; 1: uniform): the iterations' training
+    windows whose label the filter changed drawn W times as often as the others."""
     if experiment not in STAGE2:
         raise ValueError(f"experiment must be one of {STAGE2}, got {experiment!r}")
     if steps is not None and (isinstance(steps, bool) or not isinstance(steps, int) or not 1 <= steps <= 10 ** 8):
@@ -437,6 +466,7 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
                          f"obstacles and danger time), got {safety_filter!r} for {experiment}")
     dagger = check_dagger(dagger, experiment)
     dagger_steps = check_dagger_steps(dagger_steps, dagger)
+    cw = check_dagger_correction_weight(dagger_correction_weight, dagger)
     if dagger and algorithms is not None and "maigdt" not in algorithms:
         raise ValueError(f"dagger: iterations of the FISHER (maigdt) models, but algorithms {sorted(algorithms)} "
                          "trains none")
@@ -486,7 +516,7 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
                         evals += [EvalSpec(f"SAC+CTDE ({setting})", f"run:{spec.name}", "4", 2, cond, s,
                                            episodes=episodes) for cond in conditions]
             for s in (ss if "maigdt" in learners else ()):
-                runs = _fisher(n, s, quick, hw, na, dagger, dagger_steps)
+                runs = _fisher(n, s, quick, hw, na, dagger, dagger_steps, cw)
                 offline += runs
                 for label, o in _fisher_rows(runs):
                     evals += [EvalSpec(label, f"offline:{o.name}", "4", n, cond, s, demo="4", episodes=episodes)
@@ -496,7 +526,7 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
             for g in ("G1", "G2"):
                 evals.append(EvalSpec("APF", "apf", g, n, episodes=episodes))
                 for s in ss:
-                    runs = _fisher(n, s, quick, hw, na, dagger, dagger_steps)
+                    runs = _fisher(n, s, quick, hw, na, dagger, dagger_steps, cw)
                     offline += [o for o in runs if o not in offline]
                     evals += [EvalSpec(label, f"offline:{o.name}", g, n, seed=s, demo="choice", episodes=episodes)
                               for label, o in _fisher_rows(runs)]
@@ -508,18 +538,23 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
     trained = [_source(d, quick, bc_weight) for d in datasets if d.name not in shipped]
     sources = list({r.name: r for r in trained + sources}.values())
     return Plan(experiment, quick, tuple(sources), tuple(datasets), tuple(offline), tuple(evals), bc_weight,
-                offline_steps(quick, steps), hw, na, dagger, dagger_steps, shipped_sources, shipped_names=shipped)
+                offline_steps(quick, steps), hw, na, dagger, dagger_steps, cw, shipped_sources, shipped_names=shipped)
 
 
-def dagger_label(k: int, dagger_steps: int = 0) -> str:
-    """The row label of FISHER's models after k DAgger iterations (each fine-tuned for ``dagger_steps``)."""
-    return f"FISHER + DAgger (K = {k}{f', fine-tuned {dagger_steps} steps' if dagger_steps else ''})"
+def dagger_label(k: int, dagger_steps: int = 0, correction_weight: float = 1.0) -> str:
+    """The row label of FISHER's models after k DAgger iterations (each fine-tuned for ``dagger_steps``,
+    the filter's corrections drawn ``correction_weight`` times as often)."""
+    steps = f", fine-tuned {dagger_steps} steps" if dagger_steps else ""
+    weight = f", corrections x {correction_weight:g}" if correction_weight != 1.0 else ""
+    return f"FISHER + DAgger (K = {k}{steps}{weight})"
 
 
 def _fisher_rows(runs: list[OfflineSpec]) -> list[tuple[str, OfflineSpec]]:
     """The evaluated FISHER models of one (N, seed): the paper's and, with DAgger, its last iteration."""
     last = runs[-1]
-    return [("FISHER", runs[0])] + ([(dagger_label(last.dagger, last.dagger_steps), last)] if len(runs) > 1 else [])
+    if len(runs) == 1:
+        return [("FISHER", runs[0])]
+    return [("FISHER", runs[0]), (dagger_label(last.dagger, last.dagger_steps, last.correction_weight), last)]
 
 
 # --------------------------------------------------------------------------------------------------
@@ -621,7 +656,8 @@ def _offline_configs(spec: OfflineSpec, quick: bool, demo_path: str | None, step
     if spec.algorithm == "maigdt":
         model = MAIGDTConfig(**(dict(embed=32, layers=1, context=8) if quick else {}),
                              history_weight=spec.history_weight, action_tokens=spec.action_tokens)
-        learner = MAIGDTOfflineConfig(model=model, demo=demo_path, init=init_path)
+        learner = MAIGDTOfflineConfig(model=model, demo=demo_path, init=init_path,
+                                      correction_weight=spec.correction_weight)
     elif spec.algorithm == "cql":
         learner = CQLConfig(sac=SACConfig(hidden=16, batch_size=32)) if quick else CQLConfig()
     else:
@@ -804,7 +840,8 @@ def run_experiment(experiment: str, out, quick: bool = False, backend: str = "lo
                    address: str | None = None, agents=None, seeds=None, progress: bool = True,
                    bc_weight: float = 0.0, algorithms=None, steps: int | None = None,
                    history_weight: float = 0.0, action_tokens: bool = True, shipped_sources: bool = False,
-                   safety_filter: bool = False, dagger: int = 0, dagger_steps: int = 0) -> dict:
+                   safety_filter: bool = False, dagger: int = 0, dagger_steps: int = 0,
+                   dagger_correction_weight: float = 1.0) -> dict:
     """Run (or continue) a stage-2 experiment in folder ``out``; writes NAME.csv, NAME.md and NAME.png.
     ``bc_weight``: the BC term of the MADAC runs that make the expert datasets (not in the paper);
     ``steps``: gradient steps of the offline runs (default 20000; quick: 40); ``history_weight``:
@@ -813,10 +850,11 @@ def run_experiment(experiment: str, out, quick: bool = False, backend: str = "lo
     ``shipped_sources``: the datasets from the shipped source policies where they exist;
     ``safety_filter``: FISHER's evaluations also through the CBF safety filter (table2, table3);
     ``dagger``: DAgger iterations of each FISHER model (table2, table3; rows "FISHER + DAgger (K = dagger)");
-    ``dagger_steps``: each iteration fine-tuned from the previous model for that many steps (0: afresh).
+    ``dagger_steps``: each iteration fine-tuned from the previous model for that many steps (0: afresh);
+    ``dagger_correction_weight``: the iterations' draw weight of the filter's corrections (1: uniform).
     Returns {"offline": {run name: log rows}, "evals": {eval name: doc}, "plan": Plan}."""
     p = plan(experiment, quick, agents, seeds, bc_weight, algorithms, steps, history_weight, action_tokens,
-             shipped_sources, safety_filter, dagger, dagger_steps)
+             shipped_sources, safety_filter, dagger, dagger_steps, dagger_correction_weight)
     check_backend(backend, workers, address)
     out = Path(out).resolve()  # the paths stored in run configs do not depend on how OUT was typed
     p = in_folder(p, out)
@@ -868,32 +906,37 @@ def run_experiment(experiment: str, out, quick: bool = False, backend: str = "lo
     from fisher.experiments import stage2_outputs
     full = in_folder(plan(experiment, quick, bc_weight=bc_weight, steps=steps, history_weight=history_weight,
                           action_tokens=action_tokens, shipped_sources=shipped_sources,
-                          safety_filter=safety_filter, dagger=dagger, dagger_steps=dagger_steps), out)
+                          safety_filter=safety_filter, dagger=dagger, dagger_steps=dagger_steps,
+                          dagger_correction_weight=dagger_correction_weight), out)
     stage2_outputs.write(experiment, out, completed(out, full, result), quick)
     return result
 
 
 def unshown_dagger(out, p: Plan) -> int:
     """The most DAgger iterations beyond ``p.dagger`` of which OUT/runs holds a run of one of the
-    plan's FISHER models, in the plan's chain (fresh, or fine-tuned for ``p.dagger_steps``; 0: none):
+    plan's FISHER models, in the plan's chain (fresh, or fine-tuned for ``p.dagger_steps``, with the
+    plan's correction weight; 0: none):
     rows a table of this plan leaves out."""
     bases = [o for o in p.offline if o.algorithm == "maigdt" and o.dagger == 0]
     return max((k for o in bases for k in range(p.dagger + 1, MAX_DAGGER + 1)
-                if (Path(out) / "runs" / dataclasses.replace(o, dagger=k, dagger_steps=p.dagger_steps).name
+                if (Path(out) / "runs" / dataclasses.replace(o, dagger=k, dagger_steps=p.dagger_steps,
+                                                             correction_weight=p.correction_weight).name
                     ).is_dir()), default=0)
 
 
 def report_experiment(experiment: str, out, quick: bool = False, bc_weight: float = 0.0,
                       steps: int | None = None, history_weight: float = 0.0,
                       action_tokens: bool = True, shipped_sources: bool = False,
-                      safety_filter: bool = False, dagger: int = 0, dagger_steps: int = 0) -> dict | None:
+                      safety_filter: bool = False, dagger: int = 0, dagger_steps: int = 0,
+                      dagger_correction_weight: float = 1.0) -> dict | None:
     """Write NAME.csv, NAME.md and NAME.png from the tasks of ``experiment`` done in ``out`` and return
     what they show (as :func:`completed`); trains and evaluates nothing, and writes nothing (None)
     where nothing the outputs show is done yet."""
     out = Path(out).resolve()
     full = in_folder(plan(experiment, quick, bc_weight=bc_weight, steps=steps, history_weight=history_weight,
                           action_tokens=action_tokens, shipped_sources=shipped_sources,
-                          safety_filter=safety_filter, dagger=dagger, dagger_steps=dagger_steps), out)
+                          safety_filter=safety_filter, dagger=dagger, dagger_steps=dagger_steps,
+                          dagger_correction_weight=dagger_correction_weight), out)
     shown = completed(out, full, {"offline": {}, "evals": {}})
     p = shown["plan"]
     done = {"fig8": bool(p.offline), "fig9": any(e.label == "FISHER" for e in p.evals),

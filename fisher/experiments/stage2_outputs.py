@@ -309,7 +309,10 @@ def _dagger_note(p) -> str:
             + (f"that model is fine-tuned for {p.dagger_steps} gradient steps (a fresh optimiser)" if p.dagger_steps
                else "MAIGDT is trained afresh")
             + ", with the same settings, on the expert datasets and all the relabelled episodes so far (their z from "
-            "the demonstration the driver read). The filter labels only while collecting: the FISHER + DAgger rows "
+            "the demonstration the driver read"
+            + (f"; a window whose label the filter changed is drawn {p.correction_weight:g} times as often as any "
+               "other" if p.correction_weight != 1.0 else "")
+            + "). The filter labels only while collecting: the FISHER + DAgger rows "
             "run the model alone"
             + (", the FISHER + DAgger + CBF filter rows through the filter." if filtered else "."))
 

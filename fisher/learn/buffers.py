@@ -375,12 +375,21 @@ class TrajectoryWindows:
     a numpy Generator seeded by ``seed``.  ``dataset`` may also be a list of
     datasets (the files of one offline run, all with the same N and D): their
     episodes are pooled, numbered in order (``episode`` counts across the files).
+
+    ``correction_weight`` w (not in the paper; 1: uniform): a window whose current action
+    label differs from the action applied at that step (a DAgger label the safety filter
+    changed, :mod:`fisher.experts.dagger`) is drawn w times as often as any other.  In a
+    DAgger run the corrections are a few per cent of the pooled windows, and they are the
+    states where the learner's own action was unsafe.  ``corrected`` (one (T_e, N) bool array
+    per episode) and ``corrected_fraction`` say which windows and how many are corrections.
     """
 
-    def __init__(self, dataset: Dataset | list[Dataset], context: int, setting: str = "cooperative", seed: int = 0):
+    def __init__(self, dataset: Dataset | list[Dataset], context: int, setting: str = "cooperative", seed: int = 0,
+                 correction_weight: float = 1.0):
         from fisher.sim.names import REWARD_SETTINGS
         if context < 1:
             raise ValueError(f"context must be >= 1, got {context}")
+        check_correction_weight(correction_weight)
         if setting not in REWARD_SETTINGS:
             raise ValueError(f"setting must be one of {REWARD_SETTINGS}, got {setting!r}")
         datasets = list(dataset) if isinstance(dataset, (list, tuple)) else [dataset]
@@ -420,6 +429,14 @@ class TrajectoryWindows:
         self.steps = np.array([len(a) for a in self.actions], np.int64)
         # Every (episode, step) once; the agent is drawn separately.
         self._index = np.concatenate([np.stack([np.full(T, e), np.arange(T)], 1) for e, T in enumerate(self.steps)])
+        self.corrected = [np.any(a != h, axis=-1) for a, h in zip(self.actions, self.history_actions)]
+        flat = np.concatenate([c.ravel() for c in self.corrected])  # (e, t, i) in C order, as _index x agent
+        self.corrected_fraction = float(flat.mean())
+        self.correction_weight = float(correction_weight)
+        # Cumulative draw weights over (e, t, i), only where they are not uniform, so that w = 1
+        # draws exactly the windows it drew before the option existed.
+        self._cum_weight = np.cumsum(np.where(flat, self.correction_weight, 1.0)) \
+            if self.correction_weight != 1.0 and flat.any() else None
         self.rng = np.random.default_rng(seed)
 
     def __len__(self) -> int:
@@ -455,14 +472,29 @@ class TrajectoryWindows:
         return out
 
     def sample(self, batch_size: int, device: str = "cpu") -> dict[str, torch.Tensor]:
-        """B windows drawn uniformly (with replacement) over (episode, agent, step): the arrays of
+        """B windows drawn (with replacement) over (episode, agent, step), uniformly but for the
+        corrections' ``correction_weight``: the arrays of
         :meth:`window` stacked, e.g. states (B, K, D), mask (B, K), length (B,), as tensors on ``device``."""
         if batch_size < 1:
             raise ValueError(f"batch_size must be >= 1, got {batch_size}")
-        rows = self._index[self.rng.integers(0, len(self._index), batch_size)]
-        agents = self.rng.integers(0, self.n_agents, batch_size)
+        if self._cum_weight is None:
+            rows = self._index[self.rng.integers(0, len(self._index), batch_size)]
+            agents = self.rng.integers(0, self.n_agents, batch_size)
+        else:
+            u = self.rng.random(batch_size) * self._cum_weight[-1]
+            flat = np.minimum(np.searchsorted(self._cum_weight, u, side="right"), len(self._cum_weight) - 1)
+            rows, agents = self._index[flat // self.n_agents], flat % self.n_agents
         wins = [self.window(int(e), int(i), int(t)) for (e, t), i in zip(rows, agents)]
         return {k: torch.from_numpy(np.stack([w[k] for w in wins])).to(device) for k in wins[0]}
+
+
+def check_correction_weight(correction_weight) -> float:
+    """The correction weight as a float, or a ValueError naming the parameter and its range."""
+    if isinstance(correction_weight, bool) or not isinstance(correction_weight, (int, float)) or \
+            not 1.0 <= correction_weight < 1000.0:
+        raise ValueError(f"correction_weight must be a number in [1, 1000) (1: uniform sampling), got "
+                         f"{correction_weight!r}")
+    return float(correction_weight)
 
 
 def dataset_scaler(dataset: Dataset | list[Dataset]) -> ObservationScaler:

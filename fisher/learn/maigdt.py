@@ -52,7 +52,7 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-from fisher.learn.buffers import ObservationScaler, demonstration_step, hindsight_window
+from fisher.learn.buffers import ObservationScaler, check_correction_weight, demonstration_step, hindsight_window
 from fisher.learn.checkpoint import module_arrays, save_checkpoint
 from fisher.learn.gpt import GPT
 from fisher.learn.sequence_model import SequenceLearner, SequenceModel, load_sequence_model
@@ -409,12 +409,20 @@ class MAIGDTOfflineConfig:
 
     ``init`` (not in the paper; None: a fresh model): a MAIGDT policy file whose weights and
     observation scaler the run starts from, fine-tuning it (a DAgger iteration that goes on from
-    the model that drove it); its config must be ``model``.  The optimiser starts afresh."""
+    the model that drove it); its config must be ``model``.  The optimiser starts afresh.
+
+    ``correction_weight`` (not in the paper; 1: uniform): how many times as often a window whose
+    label differs from the applied action (a DAgger correction) is drawn as any other
+    (:class:`~fisher.learn.buffers.TrajectoryWindows`)."""
 
     FILES: ClassVar[tuple[str, ...]] = ("demo", "init")  # fields that locate a file: not settings (offline.file_fields)
     model: MAIGDTConfig = dataclasses.field(default_factory=MAIGDTConfig)
     demo: str | None = None
     init: str | None = None
+    correction_weight: float = 1.0
+
+    def __post_init__(self):
+        check_correction_weight(self.correction_weight)
 
 
 def conditioning_demonstration(datasets, scenario: str, demo=None, demo_name: str | None = None):
@@ -485,7 +493,8 @@ class MAIGDTLearner(SequenceLearner):
 
     def make_sampler(self, datasets, seed: int):
         from fisher.learn.buffers import TrajectoryWindows
-        return TrajectoryWindows(datasets, context=self.config.model.context, seed=seed)
+        return TrajectoryWindows(datasets, context=self.config.model.context, seed=seed,
+                                 correction_weight=self.config.correction_weight)
 
     def summary(self) -> dict:
         """What the learner took from the data: the conditioning demonstration's source (and the
