@@ -4,7 +4,6 @@ stability bound of the vehicle's integrator."""
 import dataclasses
 import math
 import re
-import time
 
 import numpy as np
 import pytest
@@ -138,17 +137,15 @@ def test_stability_criteria_documented_mechanisms():
     assert u_min < 0.0 < 2.4 < u_max and 1.0 < r_max < 1.1
 
 
-def test_stability_check_is_cached_and_cheap():
+def test_stability_check_is_computed_once_per_model():
+    # Every EnvConfig checks its dt against the model's bound: the bound is computed once, then cached.
     max_stable_dt.cache_clear()
-    t0 = time.perf_counter()
-    EnvConfig()  # computes the bound once
-    first = time.perf_counter() - t0
-    t0 = time.perf_counter()
+    EnvConfig()
+    first = max_stable_dt.cache_info()
     for _ in range(200):
         EnvConfig()
-    per_call = (time.perf_counter() - t0) / 200
-    assert first < 3.0
-    assert per_call < 2e-3, per_call
+    after = max_stable_dt.cache_info()
+    assert first.misses == 1 and after.misses == 1 and after.hits == first.hits + 200
 
 
 def test_config_with_overrides_messages():
