@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from fisher.experiments.backends import map_runs
+from fisher.experiments.backends import map_runs, worker_pool
 
 pytestmark = pytest.mark.skipif(not Path("/proc").is_dir(), reason="reads the process table from /proc")
 
@@ -35,6 +35,27 @@ def _alive(pid: int) -> bool:
 
 def test_workers_run_module_functions_and_return_every_result():
     assert sorted(map_runs(divmod, [(7, 2), (9, 4), (1, 1)], workers=2)) == [(0, (3, 1)), (1, (2, 1)), (2, (1, 0))]
+
+
+def _pid_after(seconds: float) -> int:
+    time.sleep(seconds)
+    return os.getpid()
+
+
+def test_one_pool_serves_every_call_made_in_its_block():
+    # Stage 2's phases share one pool: its two workers start once, not once per phase.
+    tasks = [(1.0,), (1.0,)]
+    with worker_pool("local", 2) as pool:
+        first = {pid for _, pid in map_runs(_pid_after, tasks, workers=2, pool=pool)}
+        second = {pid for _, pid in map_runs(_pid_after, tasks, workers=2, pool=pool)}
+    assert len(first | second) <= 2 and os.getpid() not in first  # a pool per call: four processes
+    assert not any(_alive(pid) for pid in first | second)  # the block's end ends its workers
+    for backend, workers in (("local", 1), ("ray", 1)):
+        try:
+            with worker_pool(backend, workers) as none:
+                assert none is None  # one worker runs in this process; Ray schedules its own
+        except ValueError as e:  # Ray is an optional extra
+            assert "needs Ray" in str(e)
 
 
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL])

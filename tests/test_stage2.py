@@ -3,6 +3,7 @@ quick profiles end to end in one shared folder (their outputs, and continuing wi
 import csv
 import dataclasses
 import math
+import shutil
 
 import numpy as np
 import pytest
@@ -583,8 +584,15 @@ def test_two_local_workers_give_the_one_worker_fig9(quick_stage2, tmp_path):
     """Stage 2 on the process pool: source runs, datasets, the offline run and the evaluations as
     tasks of two worker processes reach the CSV that one process wrote (the fixture's, fig9)."""
     out, _ = quick_stage2
-    run_experiment("fig9", tmp_path / "pool", quick=True, workers=2, progress=False)
-    assert _read(tmp_path / "pool" / "fig9.csv") == _read(out / "fig9.csv")
+    pool = tmp_path / "pool"
+    pool.mkdir()
+    # The demonstrations and the normalised reward's references are made in this process before any
+    # task, on one worker or many: the fixture's serve (they took half of this test's time).
+    shutil.copytree(out / "demos", pool / "demos")
+    shutil.copy(out / "references.json", pool)
+    run_experiment("fig9", pool, quick=True, workers=2, progress=False)
+    assert _read(pool / "fig9.csv") == _read(out / "fig9.csv")
+    assert {p.name for p in (pool / "runs").iterdir()} >= {"madac_s2-cw_n2_seed0", "madac_s2-ccw_n2_seed0"}
 
 
 def test_the_safety_filter_option_is_refused_where_there_is_no_fisher_row_to_filter(tmp_path, capsys):

@@ -1,7 +1,10 @@
 """Where the independent runs of an experiment execute: this process, local worker processes, or Ray.
 
 ``map_runs(fn, tasks, backend, workers, address)`` calls ``fn(*task)`` for every
-task and yields ``(index, result)`` as each finishes (in any order).  ``fn``
+task and yields ``(index, result)`` as each finishes (in any order).  An
+experiment of several phases (stage 2: source runs, datasets, offline runs,
+evaluations) opens :func:`worker_pool` once and passes it to each call, so its
+workers start (import torch and CasADi, compile the simulator) once.  ``fn``
 must be a module-level function (it is pickled by name for the worker
 processes and for Ray).  No scheduling of our own: the local backend is
 :class:`concurrent.futures.ProcessPoolExecutor` (spawned processes, so that
@@ -15,6 +18,7 @@ import os
 import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from concurrent.futures import ProcessPoolExecutor, as_completed
 
 BACKENDS = ("local", "ray")
@@ -36,22 +40,44 @@ def check_backend(backend: str, workers: int, address: str | None) -> None:
 
 
 def map_runs(fn: Callable, tasks: Sequence[tuple], backend: str = "local", workers: int = 1,
-             address: str | None = None) -> Iterator[tuple[int, object]]:
+             address: str | None = None, pool: ProcessPoolExecutor | None = None) -> Iterator[tuple[int, object]]:
     """Yield (task index, fn(*task)) as runs finish.  ``workers``: local processes (1: in this process);
-    Ray decides its own parallelism from the cluster's CPUs (one CPU per task)."""
+    Ray decides its own parallelism from the cluster's CPUs (one CPU per task).  ``pool``: the local
+    workers of :func:`worker_pool` to run on (None: a pool for this call alone)."""
     check_backend(backend, workers, address)
     if backend == "ray":
         yield from _ray(fn, tasks, address)
     elif workers == 1:
         for k, task in enumerate(tasks):
             yield k, fn(*task)
+    elif pool is not None:
+        yield from _submit(pool, fn, tasks)
     else:
-        ctx = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=min(workers, max(len(tasks), 1)), mp_context=ctx,
-                                 initializer=_exit_with_parent, initargs=(os.getpid(),)) as pool:
-            futures = {pool.submit(fn, *task): k for k, task in enumerate(tasks)}
-            for f in as_completed(futures):
-                yield futures[f], f.result()
+        with _local_pool(min(workers, max(len(tasks), 1))) as own:
+            yield from _submit(own, fn, tasks)
+
+
+@contextmanager
+def worker_pool(backend: str = "local", workers: int = 1, address: str | None = None):
+    """The local worker processes for several :func:`map_runs` calls (``pool=``); None where those
+    calls need none (one worker, or Ray).  The workers end when the block does."""
+    check_backend(backend, workers, address)
+    if backend != "local" or workers == 1:
+        yield None
+        return
+    with _local_pool(workers) as pool:
+        yield pool
+
+
+def _local_pool(workers: int) -> ProcessPoolExecutor:
+    return ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
+                               initializer=_exit_with_parent, initargs=(os.getpid(),))
+
+
+def _submit(pool: ProcessPoolExecutor, fn: Callable, tasks: Sequence[tuple]) -> Iterator[tuple[int, object]]:
+    futures = {pool.submit(fn, *task): k for k, task in enumerate(tasks)}
+    for f in as_completed(futures):
+        yield futures[f], f.result()
 
 
 def _exit_with_parent(parent_pid: int) -> None:

@@ -68,7 +68,7 @@ from pathlib import Path
 import numpy as np
 from tqdm.auto import tqdm
 
-from fisher.experiments.backends import check_backend, map_runs
+from fisher.experiments.backends import check_backend, map_runs, worker_pool
 from fisher.experiments.folder import stamp_folder
 from fisher.experiments.names import DAGGER_EPISODES, DAGGER_EPISODES_QUICK, MAX_DAGGER, STAGE2
 from fisher.experiments.reproduce import (RunSpec, _demos, _reference, check_bc_weight, folder_settings, full_demos,
@@ -828,9 +828,9 @@ def _evaluate(spec: EvalSpec, out: Path, path: Path) -> dict:
 # Running an experiment.
 
 
-def _phase(fn, tasks, backend, workers, address, desc, progress):
+def _phase(fn, tasks, backend, workers, address, desc, progress, pool):
     results = [None] * len(tasks)
-    for k, res in tqdm(map_runs(fn, tasks, backend, workers, address), total=len(tasks), desc=desc,
+    for k, res in tqdm(map_runs(fn, tasks, backend, workers, address, pool), total=len(tasks), desc=desc,
                        disable=not progress or not tasks, leave=False):
         results[k] = res
     return results
@@ -872,35 +872,37 @@ def run_experiment(experiment: str, out, quick: bool = False, backend: str = "lo
     needed |= {(s, e.n_agents) for e in p.evals if e.demo == "choice" for s in TRAIN_SCENARIOS}
     for scen, n in tqdm(sorted(needed), desc="demonstrations", disable=not progress, leave=False):
         _demos(out, scen, n, n_demos, n_demos)
-    source_tasks = []
-    for s in p.sources:
-        demos = str(_demo_file(out, s.scenario, s.n_agents)) if s.algorithm == "madac" else None
-        source_tasks.append((dataclasses.asdict(s), str(out / "runs" / s.name), demos, _reference(out, s)))
-    _phase(run_one, source_tasks, backend, workers, address, "source runs", progress)
-    episodes = dataset_episodes(quick)
-    data_tasks = [(p.source_task(out, d), DATASET_SOURCES[d.kind], p.expert_label(d), dataclasses.asdict(d),
-                   str(out / "datasets" / f"{d.name}.npz"), episodes) for d in p.datasets]
-    _phase(collect_one, data_tasks, backend, workers, address, "datasets", progress)
-    logs = {}
-    for k in range(p.dagger + 1):  # the offline runs, then each DAgger iteration's data and runs
-        runs = [o for o in p.offline if o.dagger == k]
-        if k:
-            tasks = [(dataclasses.asdict(o), quick, str(out)) for o in runs]
-            _phase(collect_dagger_one, tasks, backend, workers, address, f"DAgger {k} data", progress)
-        offline_tasks = []
-        for o in runs:
-            ref_spec = RunSpec("stage2", "madac", o.scenario, o.n_agents, 0, n_demos, quick, 1)
-            demo = str(_demo_file(out, o.scenario, o.n_agents)) if o.algorithm == "maigdt" else None
-            paths = [str(out / "datasets" / f"{d.name}.npz") for d in o.data]
-            paths += [str(out / "datasets" / f) for f in o.dagger_datasets()]
-            init = init_file(o, out)
-            offline_tasks.append((dataclasses.asdict(o), quick, str(out / "runs" / o.name), paths, demo,
-                                  _reference(out, ref_spec), run_steps(o, p.steps), init and str(init)))
-        desc = f"DAgger {k} runs" if k else "offline runs"
-        logs |= dict(zip([o.name for o in runs],
-                         _phase(offline_one, offline_tasks, backend, workers, address, desc, progress)))
-    docs = _phase(evaluate_one, [(dataclasses.asdict(e), str(out)) for e in p.evals], backend, workers, address,
-                  "evaluations", progress)
+    # One set of local workers for every phase: each starts (imports, compiles the simulator) once.
+    with worker_pool(backend, workers, address) as pool:
+        source_tasks = []
+        for s in p.sources:
+            demos = str(_demo_file(out, s.scenario, s.n_agents)) if s.algorithm == "madac" else None
+            source_tasks.append((dataclasses.asdict(s), str(out / "runs" / s.name), demos, _reference(out, s)))
+        _phase(run_one, source_tasks, backend, workers, address, "source runs", progress, pool)
+        episodes = dataset_episodes(quick)
+        data_tasks = [(p.source_task(out, d), DATASET_SOURCES[d.kind], p.expert_label(d), dataclasses.asdict(d),
+                       str(out / "datasets" / f"{d.name}.npz"), episodes) for d in p.datasets]
+        _phase(collect_one, data_tasks, backend, workers, address, "datasets", progress, pool)
+        logs = {}
+        for k in range(p.dagger + 1):  # the offline runs, then each DAgger iteration's data and runs
+            runs = [o for o in p.offline if o.dagger == k]
+            if k:
+                tasks = [(dataclasses.asdict(o), quick, str(out)) for o in runs]
+                _phase(collect_dagger_one, tasks, backend, workers, address, f"DAgger {k} data", progress, pool)
+            offline_tasks = []
+            for o in runs:
+                ref_spec = RunSpec("stage2", "madac", o.scenario, o.n_agents, 0, n_demos, quick, 1)
+                demo = str(_demo_file(out, o.scenario, o.n_agents)) if o.algorithm == "maigdt" else None
+                paths = [str(out / "datasets" / f"{d.name}.npz") for d in o.data]
+                paths += [str(out / "datasets" / f) for f in o.dagger_datasets()]
+                init = init_file(o, out)
+                offline_tasks.append((dataclasses.asdict(o), quick, str(out / "runs" / o.name), paths, demo,
+                                      _reference(out, ref_spec), run_steps(o, p.steps), init and str(init)))
+            desc = f"DAgger {k} runs" if k else "offline runs"
+            logs |= dict(zip([o.name for o in runs],
+                             _phase(offline_one, offline_tasks, backend, workers, address, desc, progress, pool)))
+        docs = _phase(evaluate_one, [(dataclasses.asdict(e), str(out)) for e in p.evals], backend, workers, address,
+                      "evaluations", progress, pool)
     result = {"plan": p, "offline": logs,
               "evals": {e.name: doc for e, doc in zip(p.evals, docs)}}
     from fisher.experiments import stage2_outputs
