@@ -1,4 +1,6 @@
 """DAgger relabelling: the learner drives, another controller's actions are the labels."""
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -7,6 +9,8 @@ from fisher.data.dataset import load_dataset, record_dataset
 from fisher.data.rollout import rollout
 from fisher.experts.dagger import Relabelled
 from fisher.experts.pursuit import PursuitPolicy
+from fisher.experts.safety import SafetyFilter
+from fisher.sim.scenarios import get_scenario
 
 
 class _Constant:
@@ -36,6 +40,24 @@ def test_the_driver_moves_the_episode_and_the_labeller_names_the_actions():
     np.testing.assert_allclose(rec.extras["observations"], plain.extras["observations"])
     np.testing.assert_allclose(rec.extras["applied_action"], plain.actions)
     np.testing.assert_allclose(rec.actions, np.broadcast_to([space.high[0], space.low[1]], rec.actions.shape))
+
+
+def test_the_filters_labels_say_which_barrier_changed_them_and_survive_the_file(tmp_path):
+    # Pursuit knows nothing of obstacles or of the other AUVs: the filter corrects it round both.
+    first_30s = dataclasses.replace(get_scenario("4"), name="4-first-30s", duration_s=30.0)  # round the first obstacle
+    env = make_env(first_30s, 3, sim="sim2", randomize=True)
+    ds = record_dataset(env, Relabelled(PursuitPolicy(), SafetyFilter(PursuitPolicy())), [400_000], scenario="4",
+                        expert="x", randomize=True, progress=False, labels="expert_action", path=tmp_path / "d.npz")
+    for rec in ds.episodes + load_dataset(tmp_path / "d.npz").episodes:
+        barriers = rec.extras["label_barriers"]
+        assert barriers.shape == (rec.n_steps, 3) and barriers.dtype == np.int8
+        assert set(np.unique(barriers)) <= {0, 1, 2, 3}
+        changed = np.any(np.abs(rec.actions - rec.extras["applied_action"]) > 1e-9, axis=-1)
+        np.testing.assert_array_equal(changed, barriers != 0)  # a label differs exactly where a barrier acted
+        assert np.any(barriers & 1)  # the obstacles' corrections are there
+    plain = record_dataset(env, Relabelled(PursuitPolicy(), PursuitPolicy()), [3], scenario="4", expert="x",
+                           randomize=True, progress=False, labels="expert_action")
+    assert "label_barriers" not in plain.episodes[0].extras
 
 
 def test_a_labeller_of_another_shape_or_a_non_policy_is_refused():

@@ -129,6 +129,7 @@ def test_the_filter_holds_two_auvs_driven_at_each_other_apart():
     A, b, _ = separation_rows(World.auv_state, World.auv_vel_xy, World.current_xy, f.config)
     assert np.all(np.einsum("ikd,id->ik", A, u) >= b - 1e-9)  # every pair's condition holds
     assert np.all(u[:, 0] < 2.4) and f.interventions == 2  # both slowed, as little as the condition needs
+    assert f.separation_interventions == 2 and f.obstacle_interventions == 0 and list(f.last_barriers) == [2, 2]
 
 
 def test_the_filter_keeps_a_policy_blind_to_obstacles_out_of_the_danger_zone():
@@ -143,6 +144,10 @@ def test_the_filter_keeps_a_policy_blind_to_obstacles_out_of_the_danger_zone():
     assert m["danger_time_s"] == 0.0 and m["min_obstacle_distance"] > 8.0
     assert m["min_distance_mean"] < 13.0  # it still tracks the target
     assert int(rec.extras["cbf_interventions"][0]) == filtered.interventions > 0
+    # Every change has a failed condition behind it: an obstacle's, another AUV's, or both.
+    obstacle, separation = (int(rec.extras[f"cbf_{k}_interventions"][0]) for k in ("obstacle", "separation"))
+    assert obstacle == filtered.obstacle_interventions > 0
+    assert max(obstacle, separation) <= filtered.interventions <= obstacle + separation
 
 
 def test_bad_settings_are_refused():

@@ -817,6 +817,8 @@ def _evaluate(spec: EvalSpec, out: Path, path: Path) -> dict:
             m["demonstration"] = chooser.labels[chooser.chosen]
         if getattr(policy, "interventions", None) is not None:
             m["cbf_interventions"] = policy.interventions
+            m["cbf_obstacle_interventions"] = policy.obstacle_interventions
+            m["cbf_separation_interventions"] = policy.separation_interventions
         episodes.append(m)
     doc = {"spec": dataclasses.asdict(spec), "policy_sha256": digest, "episodes": episodes}
     with atomic_write(path) as f:

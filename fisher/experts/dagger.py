@@ -28,6 +28,10 @@ class Relabelled:
     driver (a MAIGDT) reads, stored with every episode as ``extras["hindsight_observations"]``
     so that training on the labels sees the same conditioning input the driver had
     (:class:`fisher.learn.buffers.TrajectoryWindows`).
+
+    A labeller that reports which of its conditions changed each AUV's action (``last_barriers``
+    (N,) after each ``act``: the CBF filter, :class:`fisher.experts.safety.SafetyFilter`) has those
+    reports stored as ``extras["label_barriers"]`` (T, N) int8.
     """
 
     def __init__(self, driver, labeller, conditioning=None):
@@ -41,13 +45,14 @@ class Relabelled:
         self.driver, self.labeller, self.conditioning = driver, labeller, conditioning
         self.name = f"{getattr(driver, 'name', 'driver')}-labelled-by-{getattr(labeller, 'name', 'labeller')}"
         self._labels: list[np.ndarray] = []
+        self._barriers: list[np.ndarray] = []
 
     def reset(self, env) -> None:
         self.driver.reset(env)
         self.labeller.reset(env)
         space = env.action_space(env.possible_agents[0])
         self._low, self._high = np.asarray(space.low, float), np.asarray(space.high, float)
-        self._labels = []
+        self._labels, self._barriers = [], []
 
     def act(self, obs: np.ndarray, world) -> np.ndarray:
         """(N, 2) the driver's action; the labeller's (N, 2), clipped to the box, is stored."""
@@ -56,13 +61,19 @@ class Relabelled:
         if label.shape != action.shape:
             raise ValueError(f"labeller's action has shape {label.shape}, the driver's {action.shape}")
         self._labels.append(np.clip(label, self._low, self._high))
+        barriers = getattr(self.labeller, "last_barriers", None)
+        if barriers is not None:
+            self._barriers.append(np.asarray(barriers, np.int8))
         return action
 
     def episode_extras(self) -> dict[str, np.ndarray]:
         """The driver's extras, ``expert_action`` (T, N, 2), the labeller's action at each step, and
-        ``hindsight_observations`` where the driver's conditioning was given."""
+        ``hindsight_observations`` where the driver's conditioning was given, ``label_barriers``
+        (T, N) where the labeller reports them."""
         extras = episode_extras(self.driver)
         extras["expert_action"] = np.stack(self._labels) if self._labels else np.zeros((0, 0, 2))
         if self.conditioning is not None:
             extras["hindsight_observations"] = self.conditioning
+        if self._barriers and len(self._barriers) == len(self._labels):
+            extras["label_barriers"] = np.stack(self._barriers)
         return extras

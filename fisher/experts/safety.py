@@ -144,13 +144,17 @@ class SafetyFilter:
 
     A policy of the protocol (``name``, ``reset(env)``, ``act(obs, world)``), named
     ``POLICY+cbf``.  It reads the true world state (AUV poses, obstacles, current), as the
-    APF and MPC experts do.  ``interventions`` counts the AUV-steps whose action it changed.
+    APF and MPC experts do.  ``interventions`` counts the AUV-steps whose action it changed;
+    ``obstacle_interventions`` and ``separation_interventions`` those where an obstacle's or another
+    AUV's condition failed (one AUV-step may count in both); ``last_barriers`` (N,) int of the last
+    step: 0 unchanged, 1 an obstacle's condition failed, 2 another AUV's, 3 both.
     """
 
     def __init__(self, policy, config: SafetyFilterConfig = SafetyFilterConfig()):
         self.policy, self.config = policy, config
         self.name = f"{getattr(policy, 'name', 'policy')}+cbf"
-        self.interventions = 0
+        self.interventions = self.obstacle_interventions = self.separation_interventions = 0
+        self.last_barriers = np.zeros(0, dtype=int)
 
     def check_env(self, env) -> None:
         """The wrapped policy's own check that it fits ``env`` (a learned policy's N and sizes), if it has one."""
@@ -162,25 +166,36 @@ class SafetyFilter:
         self.policy.reset(env)
         space = env.action_space(env.possible_agents[0])
         self._low, self._high = np.asarray(space.low, float), np.asarray(space.high, float)
-        self.interventions = 0
+        self.interventions = self.obstacle_interventions = self.separation_interventions = 0
+        self.last_barriers = np.zeros(0, dtype=int)
 
     def act(self, obs: np.ndarray, world) -> np.ndarray:
         """(N, 2) actions: the policy's, changed where a barrier condition would fail."""
         u = np.clip(np.asarray(self.policy.act(obs, world), float), self._low, self._high)
         A, b, _ = separation_rows(world.auv_state, world.auv_vel_xy, world.current_xy, self.config)
+        n_sep = A.shape[1]  # the rows of the other AUVs come first, then the obstacles'
         if len(world.obstacles):
             A_o, b_o, _ = barrier_rows(world.auv_state, world.obstacles, world.current_xy, self.config)
             A, b = np.concatenate([A, A_o], axis=1), np.concatenate([b, b_o], axis=1)
         out = u.copy()
+        self.last_barriers = np.zeros(len(u), dtype=int)
         for i in range(len(u)):
-            if np.any(A[i] @ u[i] < b[i]):
+            fails = A[i] @ u[i] < b[i]
+            if fails.any():
                 out[i] = nearest_safe_action(u[i], A[i], b[i], self._low, self._high)
-                self.interventions += 1
+                self.last_barriers[i] = 1 * fails[n_sep:].any() + 2 * fails[:n_sep].any()
+        self.interventions += int(np.count_nonzero(self.last_barriers))
+        self.obstacle_interventions += int(np.count_nonzero(self.last_barriers & 1))
+        self.separation_interventions += int(np.count_nonzero(self.last_barriers & 2))
         return out
 
     def episode_extras(self) -> dict[str, np.ndarray]:
-        """The wrapped policy's extras and ``cbf_interventions`` (1,): AUV-steps changed this episode."""
+        """The wrapped policy's extras and, each (1,), ``cbf_interventions`` (AUV-steps changed this
+        episode), ``cbf_obstacle_interventions`` and ``cbf_separation_interventions`` (by the barrier
+        that failed)."""
         from fisher.protocol import episode_extras
         extras = episode_extras(self.policy)
         extras["cbf_interventions"] = np.array([self.interventions])
+        extras["cbf_obstacle_interventions"] = np.array([self.obstacle_interventions])
+        extras["cbf_separation_interventions"] = np.array([self.separation_interventions])
         return extras
