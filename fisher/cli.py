@@ -692,7 +692,8 @@ def cmd_reproduce(args) -> int:
                              "trains no MAIGDT")
     for flag, given in (("--safety-filter", args.safety_filter), ("--dagger", args.dagger is not None),
                         ("--dagger-steps", args.dagger_steps is not None),
-                        ("--dagger-correction-weight", args.dagger_correction_weight is not None)):
+                        ("--dagger-correction-weight", args.dagger_correction_weight is not None),
+                        ("--dagger-label-separation", args.dagger_label_separation is not None)):
         if given:
             raise UsageError(f"{flag}: an option of table2 and table3; {args.figure} has no FISHER rows")
     if args.shipped_sources:
@@ -745,7 +746,9 @@ def _stage2_options(args) -> dict:
     """The stage-2 experiments' options beyond the budgets, as keyword arguments."""
     return dict(_maigdt_options(args), shipped_sources=args.shipped_sources, safety_filter=args.safety_filter,
                 dagger=args.dagger or 0, dagger_steps=args.dagger_steps or 0,
-                dagger_correction_weight=args.dagger_correction_weight or 1.0)
+                dagger_correction_weight=args.dagger_correction_weight or 1.0,
+                **({} if args.dagger_label_separation is None
+                   else {"dagger_label_separation_m": args.dagger_label_separation}))
 
 
 def _report(args) -> int:
@@ -768,7 +771,8 @@ def _report(args) -> int:
                                       ("--shipped-sources", args.shipped_sources or None),
                                       ("--safety-filter", args.safety_filter or None),
                                       ("--dagger", args.dagger), ("--dagger-steps", args.dagger_steps),
-                                      ("--dagger-correction-weight", args.dagger_correction_weight)))
+                                      ("--dagger-correction-weight", args.dagger_correction_weight),
+                                      ("--dagger-label-separation", args.dagger_label_separation)))
              if v is not None]
     if wrong:
         raise UsageError(f"{', '.join(wrong)}: not an option of {args.figure}")
@@ -797,10 +801,12 @@ def _report(args) -> int:
 
 
 def _note_unshown_dagger(out: Path, p) -> None:
-    from fisher.experiments.stage2 import unshown_dagger
+    from fisher.experiments.stage2 import LABEL_SEPARATION_M, unshown_dagger
     if k := unshown_dagger(out, p):
         steps = f" --dagger-steps {p.dagger_steps}" if p.dagger_steps else ""
         steps += f" --dagger-correction-weight {p.correction_weight:g}" if p.correction_weight != 1.0 else ""
+        steps += (f" --dagger-label-separation {p.label_separation_m:g}"
+                  if p.label_separation_m != LABEL_SEPARATION_M else "")
         print(f"note: {out / 'runs'} also holds DAgger iterations of these models up to K = {k}, which this table "
               f"leaves out; --dagger {k}{steps} shows them", file=sys.stderr)
 
@@ -816,7 +822,8 @@ def _reproduce_stage2(args) -> int:
     if stage1_only:
         takes = "--agents, --algorithms, --bc-weight, --shipped-sources" if args.figure == "datasets" else \
             "--agents, --seeds, --algorithms, --bc-weight, --steps, --history-weight, --no-action-tokens, " \
-            "--shipped-sources" + (", --safety-filter, --dagger, --dagger-steps, --dagger-correction-weight"
+            "--shipped-sources" + (", --safety-filter, --dagger, --dagger-steps, --dagger-correction-weight, "
+                                   "--dagger-label-separation"
                                   if args.figure in ("table2", "table3")
                                    else "")
         raise UsageError(f"{', '.join(stage1_only)}: options of fig6/fig7 only; {args.figure} takes --quick, "
@@ -1072,6 +1079,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="table2, table3, with --dagger: the DAgger iterations' training windows whose label the CBF "
                         "filter changed are drawn W times as often as the others (default 1: uniform; not in the "
                         "paper); rows 'FISHER + DAgger (K = K, ..., corrections x W)'")
+    r.add_argument("--dagger-label-separation", type=_float_in("--dagger-label-separation", 1.0, 30.0),
+                   metavar="D",
+                   help="table2, table3, with --dagger: the CBF filter that labels the DAgger iterations' states "
+                        "keeps the AUVs' look-ahead points D m apart (default 3, the filter's; not in the paper; "
+                        "the MPC expert keeps 8.5 m); rows 'FISHER + DAgger (K = K, ..., labels keep D m apart)'")
     r.add_argument("--report", action="store_true",
                    help="only write NAME.csv/.md/.png from what is finished in OUT (runs, evaluations, datasets) of "
                         "an experiment folder, perhaps still being run by another process; trains nothing")

@@ -706,6 +706,45 @@ def test_correction_weighted_dagger_iterations_chain_apart_and_reach_the_sampler
     assert "--dagger-correction-weight: an option of table2 and table3" in capsys.readouterr().err
 
 
+def test_dagger_label_spacing_chains_apart_from_its_first_file_and_reaches_the_labeller(capsys, tmp_path):
+    """--dagger-label-separation D: the labelling filter keeps the AUVs D m apart, so every iteration's
+    file (the first one too) and run is its own; the model without DAgger is shared."""
+    from fisher.experiments.stage2 import dagger_identity, dagger_label, dagger_labeller
+    from fisher.experts.pursuit import PursuitPolicy
+    tuned = [o for o in plan("table2", agents=[2], seeds=[1], dagger=2, dagger_steps=3000).offline
+             if o.algorithm == "maigdt"]
+    p = plan("table2", agents=[2], seeds=[1], dagger=2, dagger_steps=3000, dagger_label_separation_m=8)
+    spaced = [o for o in p.offline if o.algorithm == "maigdt"]
+    assert spaced[0] == tuned[0] and spaced[0].label_separation_m == 3.0
+    assert [o.name for o in spaced[1:]] == [tuned[k].name + "sep8" for k in (1, 2)]
+    assert spaced[1].driver == tuned[0] and spaced[2].driver == spaced[1]
+    assert spaced[2].dagger_datasets() == [f"dagger1sep8_{tuned[0].name}.npz", f"dagger2ft3000sep8_{tuned[0].name}.npz"]
+    assert [dagger_labeller(o, PursuitPolicy()).config.separation_m for o in (tuned[1], spaced[1])] == [3.0, 8.0]
+    # The files record their labeller: one of the filter's default spacing is not this chain's.
+    ids = [dagger_identity(o, quick=False, driver_digest="0" * 64)["expert"] for o in (tuned[1], spaced[1])]
+    assert ids[0].endswith(f"labelled by cbf:maigdt:{tuned[0].name}")
+    assert ids[1].endswith(f"labelled by cbf (separation 8 m):maigdt:{tuned[0].name}")
+    label = dagger_label(2, 3000, 1.0, 8.0)
+    assert label == "FISHER + DAgger (K = 2, fine-tuned 3000 steps, labels keep 8 m apart)"
+    assert label in {e.label for e in p.evals}
+    with pytest.raises(ValueError, match="label_separation_m"):
+        dataclasses.replace(tuned[0], label_separation_m=8.0)  # no DAgger, no labels
+    for kwargs, says in ((dict(dagger_label_separation_m=8), "give dagger >= 1 with it"),
+                         (dict(dagger=1, dagger_label_separation_m=0.5),
+                          r"dagger_label_separation_m must be a number of metres in \[1, 30\)")):
+        with pytest.raises(ValueError, match=says):
+            plan("table2", **kwargs)
+    t = str(tmp_path / "t")
+    assert main(["reproduce", "table2", "--quick", "--out", t, "--dagger-label-separation", "8"]) == 2
+    assert "give dagger >= 1" in capsys.readouterr().err
+    assert main(["reproduce", "fig6", "--quick", "--out", t, "--dagger-label-separation", "8"]) == 2
+    assert "--dagger-label-separation: an option of table2 and table3" in capsys.readouterr().err
+    with pytest.raises(SystemExit):  # argparse's own refusal of a value out of range
+        main(["reproduce", "table2", "--quick", "--out", t, "--dagger", "1", "--dagger-label-separation", "40"])
+    assert "--dagger-label-separation must be a number in [1.0, 30.0)" in capsys.readouterr().err
+    assert not (tmp_path / "t").exists()
+
+
 def test_dagger_iterations_relabel_each_models_episodes_and_train_on_them(quick_stage2, tmp_path, monkeypatch,
                                                                            capsys):
     import shutil
@@ -718,8 +757,9 @@ def test_dagger_iterations_relabel_each_models_episodes_and_train_on_them(quick_
     from fisher.learn.runfiles import file_digest
 
     class HalvingFilter:  # stands in for the CBF filter, so that every label shows where it came from
-        def __init__(self, policy):
+        def __init__(self, policy, config):
             self.policy = policy
+            assert config.separation_m == 3.0  # the filter's own spacing: no --dagger-label-separation
 
         def reset(self, env):
             self.policy.reset(env)

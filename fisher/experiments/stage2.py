@@ -73,6 +73,7 @@ from fisher.experiments.folder import stamp_folder
 from fisher.experiments.names import DAGGER_EPISODES, DAGGER_EPISODES_QUICK, MAX_DAGGER, STAGE2
 from fisher.experiments.reproduce import (RunSpec, _demos, _reference, check_bc_weight, folder_settings, full_demos,
                                           run_one)
+from fisher.experts.safety import SafetyFilterConfig
 
 DATASET_SOURCES = {"expert": "madac", "sub-optimal": "sac-ctde"}
 TRAIN_SCENARIOS = ("1", "2", "3", "4", "5")  # stage 2's data (SPEC: scenarios 1-5)
@@ -86,6 +87,7 @@ DATASET_SEED, EVAL_SEED = 300_000, 400_000
 # DAgger's layouts: iteration k records seeds DAGGER_SEED + DAGGER_SEED_STRIDE (k - 1) on, apart from the
 # datasets' and the evaluations' seeds for up to MAX_DAGGER iterations.
 DAGGER_SEED, DAGGER_SEED_STRIDE = 310_000, 10_000
+LABEL_SEPARATION_M = SafetyFilterConfig.separation_m  # the DAgger labels' AUV spacing unless set (m)
 OFFLINE_STEPS = 20_000  # gradient steps of an offline run (the paper gives none; --steps changes it)
 SAC_SETTINGS = ("cooperative", "mixed", "split")
 
@@ -139,10 +141,14 @@ class OfflineSpec:
     # DAgger: the windows whose label the filter changed are drawn this many times as often as the
     # others (MAIGDTOfflineConfig.correction_weight; 1: uniform).
     correction_weight: float = 1.0
+    # DAgger: the distance (m) the labelling CBF filter keeps between the AUVs' look-ahead points
+    # (SafetyFilterConfig.separation_m; the filter's default, 3 m, unless set).
+    label_separation_m: float = LABEL_SEPARATION_M
 
     def __post_init__(self):
         for name, value, default in (("dagger_steps", self.dagger_steps, 0),
-                                     ("correction_weight", self.correction_weight, 1.0)):
+                                     ("correction_weight", self.correction_weight, 1.0),
+                                     ("label_separation_m", self.label_separation_m, LABEL_SEPARATION_M)):
             if value != default and not self.dagger:
                 raise ValueError(f"OfflineSpec: {name} ({value}) is a setting of DAgger iterations; the run without "
                                  "DAgger (dagger 0) has none")
@@ -158,9 +164,13 @@ class OfflineSpec:
                 f"{hw}{na}{dg}")
 
     def _chain(self) -> str:
-        """The name tag of the iterations' settings: fine-tuning steps and correction weight."""
+        """The name tag of the iterations' settings: fine-tuning steps, correction weight and labels."""
         return (f"ft{self.dagger_steps}" if self.dagger_steps else "") + \
-            (f"cw{self.correction_weight:g}" if self.correction_weight != 1.0 else "")
+            (f"cw{self.correction_weight:g}" if self.correction_weight != 1.0 else "") + self._labels()
+
+    def _labels(self) -> str:
+        """The name tag of the labelling filter's settings (the only ones the first iteration's file depends on)."""
+        return f"sep{self.label_separation_m:g}" if self.label_separation_m != LABEL_SEPARATION_M else ""
 
     @property
     def driver(self) -> "OfflineSpec":
@@ -168,15 +178,21 @@ class OfflineSpec:
         if self.dagger < 1:
             raise ValueError(f"{self.name} is no DAgger iteration (dagger = {self.dagger})")
         first = self.dagger == 1  # its driver is the model without DAgger, shared by every chain
-        return dataclasses.replace(self, dagger=self.dagger - 1, dagger_steps=0 if first else self.dagger_steps,
-                                   correction_weight=1.0 if first else self.correction_weight)
+        if first:
+            return self._base()
+        return dataclasses.replace(self, dagger=self.dagger - 1)
+
+    def _base(self) -> "OfflineSpec":
+        return dataclasses.replace(self, dagger=0, dagger_steps=0, correction_weight=1.0,
+                                   label_separation_m=LABEL_SEPARATION_M)
 
     def dagger_datasets(self) -> list[str]:
         """The file names (in OUT/datasets) of the relabelled episodes this run trains on besides
         ``data``: iteration j's (j = 1..dagger), driven by the run of iteration j - 1 (the first
-        iteration's driver, the model without DAgger, is shared by every chain)."""
-        base = dataclasses.replace(self, dagger=0, dagger_steps=0, correction_weight=1.0).name
-        return [f"dagger{j}{self._chain() if j > 1 else ''}_{base}.npz" for j in range(1, self.dagger + 1)]
+        iteration's driver, the model without DAgger, is shared by every chain; its file depends on
+        the labels' settings alone)."""
+        base = self._base().name
+        return [f"dagger{j}{self._chain() if j > 1 else self._labels()}_{base}.npz" for j in range(1, self.dagger + 1)]
 
 
 @dataclass(frozen=True)
@@ -228,6 +244,7 @@ class Plan:
     # The datasets (names) whose source shipped when the plan was made: a file shipped while the
     # experiment runs does not change the source of a dataset whose run it planned.
     shipped_names: tuple[str, ...] = ()
+    label_separation_m: float = LABEL_SEPARATION_M  # the DAgger labels' AUV spacing (m)
 
     def folder_settings(self) -> dict:
         """The experiment folder's stamp (:mod:`fisher.experiments.folder`)."""
@@ -347,13 +364,14 @@ def _grid(experiment: str, quick: bool, agents, seeds):
 
 
 def _fisher(n: int, seed: int, quick: bool, history_weight: float = 0.0, action_tokens: bool = True,
-            dagger: int = 0, dagger_steps: int = 0, correction_weight: float = 1.0) -> list[OfflineSpec]:
+            dagger: int = 0, dagger_steps: int = 0, correction_weight: float = 1.0,
+            label_separation_m: float = LABEL_SEPARATION_M) -> list[OfflineSpec]:
     """FISHER's stage 2 for tables II and III: MAIGDT on the expert datasets of scenarios 1-5, then
     each of ``dagger`` DAgger iterations' runs (the last is the one evaluated)."""
     o = OfflineSpec("maigdt", tuple(DataSpec("expert", s, n) for s in _train_scenarios(quick)), "4", n, seed,
                     history_weight, action_tokens)
-    return [dataclasses.replace(o, dagger=k, dagger_steps=dagger_steps if k else 0,
-                                correction_weight=correction_weight if k else 1.0) for k in range(dagger + 1)]
+    return [o] + [dataclasses.replace(o, dagger=k, dagger_steps=dagger_steps, correction_weight=correction_weight,
+                                      label_separation_m=label_separation_m) for k in range(1, dagger + 1)]
 
 
 def check_dagger_steps(dagger_steps, dagger: int) -> int:
@@ -379,6 +397,18 @@ def check_dagger_correction_weight(weight, dagger: int) -> float:
         raise ValueError(f"dagger_correction_weight: weights the DAgger iterations' corrections; give dagger >= 1 "
                          f"with it (got {weight:g}, dagger 0)")
     return weight
+
+
+def check_dagger_label_separation(separation_m, dagger: int) -> float:
+    """The DAgger labels' AUV spacing (m) as a float, or a ValueError naming the parameter and its range."""
+    if isinstance(separation_m, bool) or not isinstance(separation_m, (int, float)) or \
+            not np.isfinite(separation_m) or not 1.0 <= separation_m < 30.0:
+        raise ValueError(f"dagger_label_separation_m must be a number of metres in [1, 30) (default "
+                         f"{LABEL_SEPARATION_M:g}: the CBF filter's), got {separation_m!r}")
+    if separation_m != LABEL_SEPARATION_M and not dagger:
+        raise ValueError(f"dagger_label_separation_m: the spacing of the DAgger iterations' labels; give dagger >= 1 "
+                         f"with it (got {separation_m:g}, dagger 0)")
+    return float(separation_m)
 
 
 def run_steps(o: OfflineSpec, steps: int) -> int:
@@ -425,7 +455,7 @@ def _train_scenarios(quick: bool) -> tuple[str, ...]:
 def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weight: float = 0.0,
          algorithms=None, steps: int | None = None, history_weight: float = 0.0, action_tokens: bool = True,
          shipped_sources: bool = False, safety_filter: bool = False, dagger: int = 0, dagger_steps: int = 0,
-         dagger_correction_weight: float = 1.0) -> Plan:
+         dagger_correction_weight: float = 1.0, dagger_label_separation_m: float = LABEL_SEPARATION_M) -> Plan:
     """The tasks of ``experiment``; ``agents``/``seeds`` restrict its grid of N and training seeds,
     ``algorithms`` its learners (a subset of ``LEARNERS[experiment]``; the experts' rows stay);
     ``bc_weight``: the BC term of the MADAC source runs (not in the paper; 0: the paper's MADAC);
@@ -441,7 +471,9 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
     paper; 0: each iteration's model trained afresh for ``steps``): each iteration's model starts from
     the previous one's and is fine-tuned for that many steps (rows "FISHER + DAgger (K = k, fine-tuned S
     steps)"); ``dagger_correction_weight`` W (not in the paper; 1: uniform): the iterations' training
-    windows whose label the filter changed drawn W times as often as the others."""
+    windows whose label the filter changed drawn W times as often as the others;
+    ``dagger_label_separation_m`` (not in the paper; default the CBF filter's 3 m): the distance the
+    labelling filter keeps between the AUVs' look-ahead points (rows "..., labels keep D m apart")."""
     if experiment not in STAGE2:
         raise ValueError(f"experiment must be one of {STAGE2}, got {experiment!r}")
     if steps is not None and (isinstance(steps, bool) or not isinstance(steps, int) or not 1 <= steps <= 10 ** 8):
@@ -467,6 +499,7 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
     dagger = check_dagger(dagger, experiment)
     dagger_steps = check_dagger_steps(dagger_steps, dagger)
     cw = check_dagger_correction_weight(dagger_correction_weight, dagger)
+    sep = check_dagger_label_separation(dagger_label_separation_m, dagger)
     if dagger and algorithms is not None and "maigdt" not in algorithms:
         raise ValueError(f"dagger: iterations of the FISHER (maigdt) models, but algorithms {sorted(algorithms)} "
                          "trains none")
@@ -516,7 +549,7 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
                         evals += [EvalSpec(f"SAC+CTDE ({setting})", f"run:{spec.name}", "4", 2, cond, s,
                                            episodes=episodes) for cond in conditions]
             for s in (ss if "maigdt" in learners else ()):
-                runs = _fisher(n, s, quick, hw, na, dagger, dagger_steps, cw)
+                runs = _fisher(n, s, quick, hw, na, dagger, dagger_steps, cw, sep)
                 offline += runs
                 for label, o in _fisher_rows(runs):
                     evals += [EvalSpec(label, f"offline:{o.name}", "4", n, cond, s, demo="4", episodes=episodes)
@@ -526,7 +559,7 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
             for g in ("G1", "G2"):
                 evals.append(EvalSpec("APF", "apf", g, n, episodes=episodes))
                 for s in ss:
-                    runs = _fisher(n, s, quick, hw, na, dagger, dagger_steps, cw)
+                    runs = _fisher(n, s, quick, hw, na, dagger, dagger_steps, cw, sep)
                     offline += [o for o in runs if o not in offline]
                     evals += [EvalSpec(label, f"offline:{o.name}", g, n, seed=s, demo="choice", episodes=episodes)
                               for label, o in _fisher_rows(runs)]
@@ -538,15 +571,19 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
     trained = [_source(d, quick, bc_weight) for d in datasets if d.name not in shipped]
     sources = list({r.name: r for r in trained + sources}.values())
     return Plan(experiment, quick, tuple(sources), tuple(datasets), tuple(offline), tuple(evals), bc_weight,
-                offline_steps(quick, steps), hw, na, dagger, dagger_steps, cw, shipped_sources, shipped_names=shipped)
+                offline_steps(quick, steps), hw, na, dagger, dagger_steps, cw, shipped_sources, shipped_names=shipped,
+                label_separation_m=sep)
 
 
-def dagger_label(k: int, dagger_steps: int = 0, correction_weight: float = 1.0) -> str:
+def dagger_label(k: int, dagger_steps: int = 0, correction_weight: float = 1.0,
+                 label_separation_m: float = LABEL_SEPARATION_M) -> str:
     """The row label of FISHER's models after k DAgger iterations (each fine-tuned for ``dagger_steps``,
-    the filter's corrections drawn ``correction_weight`` times as often)."""
+    the filter's corrections drawn ``correction_weight`` times as often, its labels keeping the AUVs'
+    look-ahead points ``label_separation_m`` apart)."""
     steps = f", fine-tuned {dagger_steps} steps" if dagger_steps else ""
     weight = f", corrections x {correction_weight:g}" if correction_weight != 1.0 else ""
-    return f"FISHER + DAgger (K = {k}{steps}{weight})"
+    sep = f", labels keep {label_separation_m:g} m apart" if label_separation_m != LABEL_SEPARATION_M else ""
+    return f"FISHER + DAgger (K = {k}{steps}{weight}{sep})"
 
 
 def _fisher_rows(runs: list[OfflineSpec]) -> list[tuple[str, OfflineSpec]]:
@@ -554,7 +591,8 @@ def _fisher_rows(runs: list[OfflineSpec]) -> list[tuple[str, OfflineSpec]]:
     last = runs[-1]
     if len(runs) == 1:
         return [("FISHER", runs[0])]
-    return [("FISHER", runs[0]), (dagger_label(last.dagger, last.dagger_steps, last.correction_weight), last)]
+    return [("FISHER", runs[0]), (dagger_label(last.dagger, last.dagger_steps, last.correction_weight,
+                                               last.label_separation_m), last)]
 
 
 # --------------------------------------------------------------------------------------------------
@@ -596,18 +634,28 @@ def collect_one(source: str, algorithm: str, expert: str, data_doc: dict, path: 
 def dagger_identity(spec: OfflineSpec, quick: bool, driver_digest: str) -> dict:
     """What a complete relabelled dataset of ``spec``'s newest DAgger iteration (k = spec.dagger)
     holds (:func:`fisher.data.dataset.holds_episodes`'s arguments): the episodes of iteration k's
-    layouts, driven by the model of iteration k - 1 whose policy file has ``driver_digest``."""
+    layouts, driven by the model of iteration k - 1 whose policy file has ``driver_digest``, and
+    labelled through the CBF filter with the spec's AUV spacing."""
     k = spec.dagger
     if k < 1:
         raise ValueError(f"dagger_identity: {spec.name} is no DAgger iteration (dagger = {k})")
     driver = spec.driver.name
     start, episodes = DAGGER_SEED + DAGGER_SEED_STRIDE * (k - 1), dagger_episodes(quick)
+    sep = f" (separation {spec.label_separation_m:g} m)" if spec.label_separation_m != LABEL_SEPARATION_M else ""
     return dict(episodes=episodes, seeds=range(start, start + episodes), scenario=spec.scenario,
-                n_agents=spec.n_agents, expert=f"maigdt:{driver}@{driver_digest[:12]} labelled by cbf:maigdt:{driver}")
+                n_agents=spec.n_agents,
+                expert=f"maigdt:{driver}@{driver_digest[:12]} labelled by cbf{sep}:maigdt:{driver}")
 
 
 def _offline_spec(doc: dict) -> OfflineSpec:
     return OfflineSpec(**dict(doc, data=tuple(DataSpec(**d) for d in doc["data"])))
+
+
+def dagger_labeller(spec: OfflineSpec, policy):
+    """The labeller of ``spec``'s DAgger episodes: ``policy`` through the CBF filter, whose AUV spacing
+    is the spec's ``label_separation_m``."""
+    from fisher.experts.safety import SafetyFilter
+    return SafetyFilter(policy, SafetyFilterConfig(separation_m=spec.label_separation_m))
 
 
 def collect_dagger_one(spec_doc: dict, quick: bool, out: str) -> str:
@@ -616,14 +664,13 @@ def collect_dagger_one(spec_doc: dict, quick: bool, out: str) -> str:
 
     The finished run of iteration k - 1 drives, conditioned on the demonstration its run
     carries, on iteration k's randomised layouts; each visited state is labelled with the same
-    model's action through the CBF safety filter (:class:`fisher.experts.dagger.Relabelled`),
-    which differs from the applied one only where a barrier condition would fail.  The
-    demonstration's states go with every episode, so that training reads z from what the driver
-    read.  RuntimeError if the driving run has not finished."""
+    model's action through the CBF safety filter (:class:`fisher.experts.dagger.Relabelled`;
+    its AUV spacing ``label_separation_m``), which differs from the applied one only where a barrier
+    condition would fail.  The demonstration's states go with every episode, so that training reads
+    z from what the driver read.  RuntimeError if the driving run has not finished."""
     from fisher.data.dataset import holds_episodes, record_dataset
     from fisher.experiments.locks import task_lock
     from fisher.experts.dagger import Relabelled
-    from fisher.experts.safety import SafetyFilter
     from fisher.learn.offline import run_finished
     from fisher.learn.policy import POLICY_FILE
     from fisher.learn.runfiles import file_digest
@@ -640,7 +687,7 @@ def collect_dagger_one(spec_doc: dict, quick: bool, out: str) -> str:
             return str(path)
         env = make_env(which["scenario"], which["n_agents"], sim="sim2", randomize=True)
         model = make_policy(f"maigdt:{driver}")
-        policy = Relabelled(model, SafetyFilter(make_policy(f"maigdt:{driver}")), conditioning=model.demo)
+        policy = Relabelled(model, dagger_labeller(spec, make_policy(f"maigdt:{driver}")), conditioning=model.demo)
         one_inference_thread()
         record_dataset(env, policy, which["seeds"], scenario=which["scenario"], expert=which["expert"],
                        randomize=True, path=path, progress=False, labels="expert_action")
@@ -843,7 +890,8 @@ def run_experiment(experiment: str, out, quick: bool = False, backend: str = "lo
                    bc_weight: float = 0.0, algorithms=None, steps: int | None = None,
                    history_weight: float = 0.0, action_tokens: bool = True, shipped_sources: bool = False,
                    safety_filter: bool = False, dagger: int = 0, dagger_steps: int = 0,
-                   dagger_correction_weight: float = 1.0) -> dict:
+                   dagger_correction_weight: float = 1.0,
+                   dagger_label_separation_m: float = LABEL_SEPARATION_M) -> dict:
     """Run (or continue) a stage-2 experiment in folder ``out``; writes NAME.csv, NAME.md and NAME.png.
     ``bc_weight``: the BC term of the MADAC runs that make the expert datasets (not in the paper);
     ``steps``: gradient steps of the offline runs (default 20000; quick: 40); ``history_weight``:
@@ -853,10 +901,12 @@ def run_experiment(experiment: str, out, quick: bool = False, backend: str = "lo
     ``safety_filter``: FISHER's evaluations also through the CBF safety filter (table2, table3);
     ``dagger``: DAgger iterations of each FISHER model (table2, table3; rows "FISHER + DAgger (K = dagger)");
     ``dagger_steps``: each iteration fine-tuned from the previous model for that many steps (0: afresh);
-    ``dagger_correction_weight``: the iterations' draw weight of the filter's corrections (1: uniform).
+    ``dagger_correction_weight``: the iterations' draw weight of the filter's corrections (1: uniform);
+    ``dagger_label_separation_m``: the labelling filter's AUV spacing (m).
     Returns {"offline": {run name: log rows}, "evals": {eval name: doc}, "plan": Plan}."""
     p = plan(experiment, quick, agents, seeds, bc_weight, algorithms, steps, history_weight, action_tokens,
-             shipped_sources, safety_filter, dagger, dagger_steps, dagger_correction_weight)
+             shipped_sources, safety_filter, dagger, dagger_steps, dagger_correction_weight,
+             dagger_label_separation_m)
     check_backend(backend, workers, address)
     out = Path(out).resolve()  # the paths stored in run configs do not depend on how OUT was typed
     p = in_folder(p, out)
@@ -911,7 +961,8 @@ def run_experiment(experiment: str, out, quick: bool = False, backend: str = "lo
     full = in_folder(plan(experiment, quick, bc_weight=bc_weight, steps=steps, history_weight=history_weight,
                           action_tokens=action_tokens, shipped_sources=shipped_sources,
                           safety_filter=safety_filter, dagger=dagger, dagger_steps=dagger_steps,
-                          dagger_correction_weight=dagger_correction_weight), out)
+                          dagger_correction_weight=dagger_correction_weight,
+                          dagger_label_separation_m=dagger_label_separation_m), out)
     stage2_outputs.write(experiment, out, completed(out, full, result), quick)
     return result
 
@@ -919,12 +970,13 @@ def run_experiment(experiment: str, out, quick: bool = False, backend: str = "lo
 def unshown_dagger(out, p: Plan) -> int:
     """The most DAgger iterations beyond ``p.dagger`` of which OUT/runs holds a run of one of the
     plan's FISHER models, in the plan's chain (fresh, or fine-tuned for ``p.dagger_steps``, with the
-    plan's correction weight; 0: none):
+    plan's correction weight and label spacing; 0: none):
     rows a table of this plan leaves out."""
     bases = [o for o in p.offline if o.algorithm == "maigdt" and o.dagger == 0]
     return max((k for o in bases for k in range(p.dagger + 1, MAX_DAGGER + 1)
                 if (Path(out) / "runs" / dataclasses.replace(o, dagger=k, dagger_steps=p.dagger_steps,
-                                                             correction_weight=p.correction_weight).name
+                                                             correction_weight=p.correction_weight,
+                                                             label_separation_m=p.label_separation_m).name
                     ).is_dir()), default=0)
 
 
@@ -932,7 +984,8 @@ def report_experiment(experiment: str, out, quick: bool = False, bc_weight: floa
                       steps: int | None = None, history_weight: float = 0.0,
                       action_tokens: bool = True, shipped_sources: bool = False,
                       safety_filter: bool = False, dagger: int = 0, dagger_steps: int = 0,
-                      dagger_correction_weight: float = 1.0) -> dict | None:
+                      dagger_correction_weight: float = 1.0,
+                      dagger_label_separation_m: float = LABEL_SEPARATION_M) -> dict | None:
     """Write NAME.csv, NAME.md and NAME.png from the tasks of ``experiment`` done in ``out`` and return
     what they show (as :func:`completed`); trains and evaluates nothing, and writes nothing (None)
     where nothing the outputs show is done yet."""
@@ -940,7 +993,8 @@ def report_experiment(experiment: str, out, quick: bool = False, bc_weight: floa
     full = in_folder(plan(experiment, quick, bc_weight=bc_weight, steps=steps, history_weight=history_weight,
                           action_tokens=action_tokens, shipped_sources=shipped_sources,
                           safety_filter=safety_filter, dagger=dagger, dagger_steps=dagger_steps,
-                          dagger_correction_weight=dagger_correction_weight), out)
+                          dagger_correction_weight=dagger_correction_weight,
+                          dagger_label_separation_m=dagger_label_separation_m), out)
     shown = completed(out, full, {"offline": {}, "evals": {}})
     p = shown["plan"]
     done = {"fig8": bool(p.offline), "fig9": any(e.label == "FISHER" for e in p.evals),

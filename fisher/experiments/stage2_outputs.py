@@ -298,14 +298,17 @@ def _dagger_note(p) -> str:
     """What the tables say of their "FISHER + DAgger (K = k)" rows, where they have some."""
     if not any(e.label.startswith("FISHER + DAgger") for e in p.evals):
         return ""
-    from fisher.experiments.stage2 import DAGGER_SEED, DAGGER_SEED_STRIDE, dagger_episodes
+    from fisher.experiments.stage2 import DAGGER_SEED, DAGGER_SEED_STRIDE, LABEL_SEPARATION_M, dagger_episodes
     n = dagger_episodes(p.quick)
     filtered = any(e.label.startswith("FISHER + DAgger") and e.safety_filter for e in p.evals)
     return (f" FISHER + DAgger (K = {p.dagger}; not in the paper): each FISHER model after {p.dagger} DAgger "
             f"iteration{'s' if p.dagger > 1 else ''}. In iteration k the model of iteration k - 1 drives {n} "
             f"randomised scenario-4 layouts (seeds {DAGGER_SEED} + {DAGGER_SEED_STRIDE} (k - 1) to "
             f"{DAGGER_SEED} + {DAGGER_SEED_STRIDE} (k - 1) + {n - 1}), each visited state labelled with the same "
-            "model's action through the CBF filter, and "
+            "model's action through the CBF filter"
+            + (f" (keeping the AUVs' look-ahead points {p.label_separation_m:g} m apart, not the filter's "
+               f"{LABEL_SEPARATION_M:g} m)" if p.label_separation_m != LABEL_SEPARATION_M else "")
+            + ", and "
             + (f"that model is fine-tuned for {p.dagger_steps} gradient steps (a fresh optimiser)" if p.dagger_steps
                else "MAIGDT is trained afresh")
             + ", with the same settings, on the expert datasets and all the relabelled episodes so far (their z from "
