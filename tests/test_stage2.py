@@ -757,9 +757,9 @@ def test_dagger_iterations_relabel_each_models_episodes_and_train_on_them(quick_
     from fisher.learn.runfiles import file_digest
 
     class HalvingFilter:  # stands in for the CBF filter, so that every label shows where it came from
-        def __init__(self, policy, config):
+        def __init__(self, policy, config=None):  # the labeller's config is given, the evaluations' not
             self.policy = policy
-            assert config.separation_m == 3.0  # the filter's own spacing: no --dagger-label-separation
+            assert config is None or config.separation_m == 3.0  # no --dagger-label-separation: the filter's own
 
         def reset(self, env):
             self.policy.reset(env)
