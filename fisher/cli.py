@@ -372,8 +372,11 @@ def cmd_collect(args) -> int:
         _check_fits("--label-with", args.label_with, labeller, env)
         # A demonstration-conditioned driver's demonstration goes with each episode: training reads z from it.
         conditioning = getattr(policy, "demo", None)
-        policy, spec, labels = Relabelled(policy, labeller, conditioning), \
-            f"{spec} labelled by {args.label_with.strip()}", "expert_action"
+        try:
+            policy = Relabelled(policy, labeller, conditioning)
+        except ValueError as e:
+            raise UsageError(f"--label-with {args.label_with.strip()!r}: {e}") from None
+        spec, labels = f"{spec} labelled by {args.label_with.strip()}", "expert_action"
     seeds = range(args.seed, args.seed + args.episodes)
     try:
         # Rewritten after every episode, as fisher demos: an interrupt keeps the episodes done.
@@ -926,7 +929,8 @@ def build_parser() -> argparse.ArgumentParser:
     o.add_argument("--nominal", action="store_true", help="no randomisation (default: randomised for diversity)")
     o.add_argument("--label-with", metavar="SPEC",
                    help="DAgger (not in the paper): --policy drives and each visited state is recorded with this "
-                        "controller's action (e.g. cbf:madac:pretrained); the applied actions go to the extras")
+                        "controller's action (e.g. cbf:madac:pretrained; not apf, which in sim2 flies a sim1 plan of "
+                        "its own); the applied actions go to the extras")
     o.add_argument("--out", required=True, help="the dataset file to write (.npz; refused if it exists)")
     o.add_argument("--quiet", action="store_true")
     o.set_defaults(func=cmd_collect)

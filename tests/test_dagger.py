@@ -91,6 +91,23 @@ def test_a_bad_labeller_is_refused_before_any_file(tmp_path):
     assert code != 0 and not out.exists()
 
 
+def test_a_labeller_that_flies_its_own_plan_is_refused(tmp_path, capsys):
+    # sim2sim APF runs a sim1 episode of its own beside the sim2 one.  Asked about the states a learner
+    # drove to, it steers back to that plan: measured as a labeller of a MAIGDT driver at N = 4, 82 % of
+    # its turn rates were at the limit and its speeds at 0 or 2.4 m/s.
+    from fisher.cli import main
+    from fisher.policies import make_policy
+    for spec in ("apf", "cbf:apf"):
+        with pytest.raises(ValueError, match="flies a plan of its own"):
+            Relabelled(PursuitPolicy(), make_policy(spec, "sim2"))
+    Relabelled(PursuitPolicy(), SafetyFilter(PursuitPolicy()))  # a filter on a closed-loop policy labels
+    out = tmp_path / "apf.npz"
+    assert main(["collect", "--policy", "madac:pretrained", "--scenario", "1", "--agents", "2", "--episodes", "1",
+                 "--label-with", "apf", "--out", str(out), "--quiet"]) == 2
+    assert "--label-with 'apf': labeller sim2sim-apf flies a plan of its own" in capsys.readouterr().err
+    assert not out.exists()
+
+
 def test_a_conditioned_drivers_demonstration_goes_with_every_episode_and_survives_the_file(tmp_path):
     """What a demonstration-conditioned driver read is stored per episode (and read back), so that
     training on the labels can condition on it; a malformed one is refused before any episode."""

@@ -16,6 +16,16 @@ import numpy as np
 from fisher.protocol import episode_extras
 
 
+def follows_own_plan(policy) -> bool:
+    """Whether ``policy`` (or a policy it wraps, as ``.policy``) acts from a plan of its own rather than
+    from the state it is given (``follows_own_plan = True``: the sim2sim experts)."""
+    while policy is not None:
+        if getattr(policy, "follows_own_plan", False):
+            return True
+        policy = getattr(policy, "policy", None)
+    return False
+
+
 class Relabelled:
     """``driver`` acts; ``labeller``'s action at each visited state is kept as the label.
 
@@ -38,6 +48,11 @@ class Relabelled:
         for role, pol in (("driver", driver), ("labeller", labeller)):
             if not (callable(getattr(pol, "act", None)) and callable(getattr(pol, "reset", None))):
                 raise TypeError(f"{role} must be a policy (reset(env), act(obs, world)), got {type(pol).__name__}")
+        if follows_own_plan(labeller):
+            raise ValueError(f"labeller {getattr(labeller, 'name', type(labeller).__name__)} flies a plan of its own "
+                             "(sim2sim: a sim1 episode beside the sim2 one), not from the state it is shown: its "
+                             "labels would steer back to that plan. Label with a controller that acts on the state, "
+                             "e.g. mpc, cbf:POLICY or a learned policy")
         if conditioning is not None:
             conditioning = np.asarray(conditioning, np.float32)
             if conditioning.ndim != 3 or len(conditioning) < 2 or not np.all(np.isfinite(conditioning)):

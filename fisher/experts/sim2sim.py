@@ -52,6 +52,10 @@ class Sim2SimPolicy:
     extras with a ``reference_`` prefix.
     """
 
+    # Its actions fly its own sim1 plan, whatever state the sim2 AUVs are in: asked about states another
+    # policy drove to, it steers back to that plan (no DAgger labeller: fisher.experts.dagger).
+    follows_own_plan = True
+
     def __init__(self, reference_policy, tracker: WaypointTracker | None = None, sim1_action_mode: str = "velocity",
                  preview: bool = True, name: str | None = None):
         self.reference_policy = reference_policy
