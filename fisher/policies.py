@@ -107,6 +107,11 @@ def _apf(arg, sim):
     return Sim2SimPolicy(APFPolicy())
 
 
+def _apf_feedback(arg, sim):
+    from fisher.experts.apf_feedback import APFFeedbackPolicy
+    return APFFeedbackPolicy()
+
+
 def _apf_rl(arg, sim):
     # The paper's RL sim2sim tracker (the shipped one) in place of the LQR tracker.
     from fisher.experts.apf import APFPolicy
@@ -171,6 +176,9 @@ register_policy(PolicyEntry("pursuit", _pursuit, ("sim1", "sim2"), None,
                             "pure pursuit of a slot beside the target; knows nothing of obstacles"))
 register_policy(PolicyEntry("apf", _apf, ("sim1", "sim2"), None,
                             "artificial potential field expert (sim2: flown through the sim2sim tracker)"))
+register_policy(PolicyEntry("apf-feedback", _apf_feedback, ("sim2",), None,
+                            "the APF's field computed afresh on the true state each step, through the LQR tracker "
+                            "(a DAgger labeller; not in the paper)"))
 register_policy(PolicyEntry("apf-rl", _apf_rl, ("sim2",), None,
                             "APF expert flown through the RL sim2sim tracker (SAC) instead of the LQR one"))
 register_policy(PolicyEntry("mpc", _mpc, ("sim2",), None,

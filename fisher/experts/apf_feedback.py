@@ -1,0 +1,94 @@
+"""The APF expert as a state-feedback controller for sim2: each step's command from the state it is given.
+
+The sim2sim APF (:class:`fisher.experts.sim2sim.Sim2SimPolicy`) flies a sim1 plan of its own, so asked
+about a state another policy drove to, it steers back to that plan.  This policy computes the same
+potential field on the AUVs' true positions instead, every step afresh:
+
+1. The field (formation slot, obstacles, other AUVs) gives the desired velocity over ground, v_field.
+2. The next step's reference velocity v_ref starts from the AUV's own: its course over ground (its
+   heading while slower than ``rest_speed_mps``) turns towards v_field's at the rate
+   course error / ``turn_time_s`` (at most w_max), its speed goes towards |v_field| cos(course error)
+   by at most the APF's ``accel_max_mps2`` dt.  A proportional turn, not the APF unicycle's
+   full-rate one: away from the course the APF itself would fly, the unicycle's turn rate sits at
+   the limit until the heading is within w_max dt (4.6 degrees), and labels from it are bang-bang.
+3. The LQR waypoint tracker turns that into (v_des, w_des) for the Fossen AUV: reference position the
+   AUV's own (no position error), velocity v_ref, acceleration (v_ref - v_now) / dt, so its
+   feed-forward is the turn and speed change asked for and its feedback the heading and
+   body-velocity errors.
+
+The formation (slots, trail, squeeze) is the APF's own and keeps its memory over the episode, as the
+APF's does: slots go to AUVs once, at reset.  Used as a DAgger labeller (:mod:`fisher.experts.dagger`),
+its labels say where the APF would go from each visited state, including its pace behind the target.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from fisher.dynamics.angles import wrap_angle
+from fisher.experts.apf import APFConfig, APFPolicy
+from fisher.experts.tracker import WaypointTracker
+from fisher.sim.batch import WorldState
+
+
+class _FieldAPF(APFPolicy):
+    """The APF with its unicycle left out: ``act`` gives the field's desired velocity (N, 2)."""
+
+    def _unicycle(self, v_des: np.ndarray) -> np.ndarray:
+        return v_des
+
+
+class APFFeedbackPolicy:
+    """``reset(env)`` on a sim2 env, then ``act(obs, world) -> (N, 2)`` [v_des_mps, w_des_radps]
+    from the true world state (obs unused).  ``rest_speed_mps``: below this speed over ground the
+    course is noise and the heading stands for it.  ``turn_time_s``: the time constant of the turn
+    towards the field's course (module docstring, 2)."""
+
+    name = "apf-feedback"
+
+    def __init__(self, config: APFConfig = APFConfig(), rest_speed_mps: float = 0.2, turn_time_s: float = 1.0):
+        if not isinstance(config, APFConfig):
+            raise TypeError(f"config must be an APFConfig, got {type(config).__name__}")
+        if not 0.0 < rest_speed_mps < 2.0:
+            raise ValueError(f"rest_speed_mps must be in (0, 2) m/s, got {rest_speed_mps}")
+        if not 0.0 < turn_time_s <= 30.0:
+            raise ValueError(f"turn_time_s must be in (0, 30] s, got {turn_time_s}")
+        self.apf = _FieldAPF(config)
+        self.rest_speed_mps, self.turn_time_s = float(rest_speed_mps), float(turn_time_s)
+        self.tracker: WaypointTracker | None = None
+
+    def reset(self, env) -> None:
+        if env.config.sim != "sim2":
+            raise ValueError(f"APFFeedbackPolicy drives sim2 (Fossen AUVs); got a {env.config.sim} env")
+        self.apf.reset(env)
+        lim = env.config.limits
+        self.dt_s, self.w_max = float(lim.dt_s), float(lim.w_max_radps)
+        self.tracker = WaypointTracker.for_env(env)
+        world = env.world()
+        self.tracker.reset(env.n_agents, world.auv_state[:, 2])
+
+    def act(self, obs, world: WorldState) -> np.ndarray:
+        """Commands (N, 2) [v_des_mps, w_des_radps] inside the action box."""
+        if self.tracker is None:
+            raise RuntimeError("APFFeedbackPolicy.act called before reset(env)")
+        vel = np.asarray(world.auv_vel_xy, float)
+        speed = np.hypot(vel[:, 0], vel[:, 1])
+        heading = np.asarray(world.auv_state[:, 2], float)
+        course = np.where(speed > self.rest_speed_mps, np.arctan2(vel[:, 1], vel[:, 0]), heading)
+        v_field = self.apf.act(obs, world)
+        sp_field = np.hypot(v_field[:, 0], v_field[:, 1])
+        err = np.where(sp_field > 1e-9, wrap_angle(np.arctan2(v_field[:, 1], v_field[:, 0]) - course), 0.0)
+        dt, cfg = self.dt_s, self.apf.config
+        # as the APF's unicycle: an AUV asked to (nearly) wait turns only as much as it is asked to move
+        w_lim = self.w_max * np.minimum(sp_field / cfg.turn_speed_mps, 1.0)
+        turn = np.clip(err / self.turn_time_s, -w_lim, w_lim)
+        goal = sp_field * np.maximum(np.cos(err), 0.0)
+        da = cfg.accel_max_mps2 * dt
+        new_speed = np.clip(goal, np.maximum(speed - da, 0.0), np.minimum(speed + da, self.apf.v_max))
+        new_course = course + turn * dt
+        v_ref = new_speed[:, None] * np.stack([np.cos(new_course), np.sin(new_course)], axis=1)
+        p = np.asarray(world.auv_state[:, :2], float)
+        return self.tracker.act(world.auv_state, vel, p, v_ref, (v_ref - vel) / self.dt_s)
+
+    def episode_extras(self) -> dict[str, np.ndarray]:
+        """The APF's squeeze factor per step (``apf_squeeze`` (T,))."""
+        return self.apf.episode_extras()
