@@ -29,6 +29,16 @@ class Policy(Protocol):
     def act(self, obs: np.ndarray, world: Any) -> np.ndarray: ...
 
 
+def observe_applied(policy: Policy, action: np.ndarray) -> None:
+    """Tell ``policy`` the actions (N, 2) the AUVs were given this step, where they were not its own
+    (a filter changed them, or another policy drove while it only labelled), by its
+    ``observe_applied(action)`` method if it has one.  A controller that penalises the change of
+    its input (the MPC expert) takes the change from these."""
+    hook = getattr(policy, "observe_applied", None)
+    if hook is not None:
+        hook(np.asarray(action, float))
+
+
 def episode_extras(policy: Policy) -> dict[str, np.ndarray]:
     """The optional per-episode arrays a policy reports (solver failures, tracking
     errors), from its ``episode_extras()`` method if it has one."""

@@ -8,6 +8,7 @@ from fisher import make_env
 from fisher.data.dataset import load_dataset, record_dataset
 from fisher.data.rollout import rollout
 from fisher.experts.dagger import Relabelled
+from fisher.experts.mpc import MPCPolicy
 from fisher.experts.pursuit import PursuitPolicy
 from fisher.experts.safety import SafetyFilter
 from fisher.sim.scenarios import get_scenario
@@ -58,6 +59,33 @@ def test_the_filters_labels_say_which_barrier_changed_them_and_survive_the_file(
     plain = record_dataset(env, Relabelled(PursuitPolicy(), PursuitPolicy()), [3], scenario="4", expert="x",
                            randomize=True, progress=False, labels="expert_action")
     assert "label_barriers" not in plain.episodes[0].extras
+
+
+def test_the_labeller_is_told_the_applied_action_and_mpc_measures_its_input_rate_from_it():
+    class Told(_Constant):
+        def reset(self, env):
+            super().reset(env)
+            self.told = []
+
+        def observe_applied(self, action):
+            self.told.append(action)
+
+    env = make_env("1", 2, sim="sim2")
+    labeller = Told([0.5, 0.0])
+    relabel = Relabelled(_Constant([9.0, 0.3]), SafetyFilter(labeller))  # through a wrapper, too
+    rec = rollout(env, relabel, seed=2)
+    applied = np.array(labeller.told)
+    assert len(applied) == rec.n_steps
+    np.testing.assert_allclose(applied, np.tile([2.4, 0.3], (rec.n_steps, 2, 1)))  # the driver's, clipped
+
+    mpc = MPCPolicy()
+    env.reset(seed=2)
+    relabel = Relabelled(_Constant([1.1, -0.2]), mpc)
+    relabel.reset(env)
+    relabel.act(None, env.world())
+    np.testing.assert_allclose(mpc._a_prev, [[1.1, -0.2], [1.1, -0.2]])
+    with pytest.raises(ValueError, match="shape"):
+        mpc.observe_applied(np.zeros(2))
 
 
 def test_a_labeller_of_another_shape_or_a_non_policy_is_refused():

@@ -123,13 +123,19 @@ def test_the_filter_holds_two_auvs_driven_at_each_other_apart():
             from gymnasium.spaces import Box
             return Box(LOW.astype(np.float32), HIGH.astype(np.float32))
 
-    f = SafetyFilter(HeadOn())
+    class Told(HeadOn):
+        def observe_applied(self, action):
+            self.told = action
+
+    f = SafetyFilter(Told())
     f.reset(Env())
     u = f.act(None, World())
     A, b, _ = separation_rows(World.auv_state, World.auv_vel_xy, World.current_xy, f.config)
     assert np.all(np.einsum("ikd,id->ik", A, u) >= b - 1e-9)  # every pair's condition holds
     assert np.all(u[:, 0] < 2.4) and f.interventions == 2  # both slowed, as little as the condition needs
     assert f.separation_interventions == 2 and f.obstacle_interventions == 0 and list(f.last_barriers) == [2, 2]
+    # the wrapped policy is told what the AUVs got (an MPC measures its input-rate term from it)
+    np.testing.assert_array_equal(f.policy.told, u)
 
 
 def test_the_filter_keeps_a_policy_blind_to_obstacles_out_of_the_danger_zone():

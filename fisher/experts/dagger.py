@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fisher.protocol import episode_extras
+from fisher.protocol import episode_extras, observe_applied
 
 
 def follows_own_plan(policy) -> bool:
@@ -79,6 +79,9 @@ class Relabelled:
         barriers = getattr(self.labeller, "last_barriers", None)
         if barriers is not None:
             self._barriers.append(np.asarray(barriers, np.int8))
+        # what the AUVs get is the driver's action (clipped by the env): a labeller that remembers its
+        # last input (the MPC's input-rate term) remembers that one, not its unapplied label
+        observe_applied(self.labeller, np.clip(action, self._low, self._high))
         return action
 
     def episode_extras(self) -> dict[str, np.ndarray]:

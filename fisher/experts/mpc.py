@@ -344,6 +344,14 @@ class MPCPolicy:
         self._t += 1
         return act
 
+    def observe_applied(self, action) -> None:
+        """The actions (N, 2) the AUVs got this step instead of this policy's (a safety filter's, or
+        a DAgger driver's while MPC labels): the next step's input-rate term is measured from them."""
+        action = np.asarray(action, float)
+        if action.shape != self._a_prev.shape:
+            raise ValueError(f"action must have shape {self._a_prev.shape}, got {action.shape}")
+        self._a_prev = np.clip(action, self.a_lo, self.a_hi)
+
     def _plan(self, world: WorldState, deadline: float | None, chain: int,
               update_formation: bool = True) -> tuple[bool, bool]:
         """Update the formation and re-plan from ``world``; (solved, stopped by the deadline)."""

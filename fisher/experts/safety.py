@@ -31,6 +31,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fisher.protocol import observe_applied
+
 
 @dataclass(frozen=True)
 class SafetyFilterConfig:
@@ -187,7 +189,13 @@ class SafetyFilter:
         self.interventions += int(np.count_nonzero(self.last_barriers))
         self.obstacle_interventions += int(np.count_nonzero(self.last_barriers & 1))
         self.separation_interventions += int(np.count_nonzero(self.last_barriers & 2))
+        if self.last_barriers.any():
+            observe_applied(self.policy, out)  # what the AUVs get is the filtered action
         return out
+
+    def observe_applied(self, action) -> None:
+        """Passed on to the wrapped policy (as the DAgger relabeller uses it)."""
+        observe_applied(self.policy, action)
 
     def episode_extras(self) -> dict[str, np.ndarray]:
         """The wrapped policy's extras and, each (1,), ``cbf_interventions`` (AUV-steps changed this
