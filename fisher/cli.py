@@ -696,7 +696,8 @@ def cmd_reproduce(args) -> int:
     for flag, given in (("--safety-filter", args.safety_filter), ("--dagger", args.dagger is not None),
                         ("--dagger-steps", args.dagger_steps is not None),
                         ("--dagger-correction-weight", args.dagger_correction_weight is not None),
-                        ("--dagger-label-separation", args.dagger_label_separation is not None)):
+                        ("--dagger-label-separation", args.dagger_label_separation is not None),
+                        ("--dagger-labeller", args.dagger_labeller is not None)):
         if given:
             raise UsageError(f"{flag}: an option of table2 and table3; {args.figure} has no FISHER rows")
     if args.shipped_sources:
@@ -751,7 +752,8 @@ def _stage2_options(args) -> dict:
                 dagger=args.dagger or 0, dagger_steps=args.dagger_steps or 0,
                 dagger_correction_weight=args.dagger_correction_weight or 1.0,
                 **({} if args.dagger_label_separation is None
-                   else {"dagger_label_separation_m": args.dagger_label_separation}))
+                   else {"dagger_label_separation_m": args.dagger_label_separation}),
+                **({} if args.dagger_labeller is None else {"dagger_labeller": args.dagger_labeller}))
 
 
 def _report(args) -> int:
@@ -775,7 +777,8 @@ def _report(args) -> int:
                                       ("--safety-filter", args.safety_filter or None),
                                       ("--dagger", args.dagger), ("--dagger-steps", args.dagger_steps),
                                       ("--dagger-correction-weight", args.dagger_correction_weight),
-                                      ("--dagger-label-separation", args.dagger_label_separation)))
+                                      ("--dagger-label-separation", args.dagger_label_separation),
+                                      ("--dagger-labeller", args.dagger_labeller)))
              if v is not None]
     if wrong:
         raise UsageError(f"{', '.join(wrong)}: not an option of {args.figure}")
@@ -810,6 +813,7 @@ def _note_unshown_dagger(out: Path, p) -> None:
         steps += f" --dagger-correction-weight {p.correction_weight:g}" if p.correction_weight != 1.0 else ""
         steps += (f" --dagger-label-separation {p.label_separation_m:g}"
                   if p.label_separation_m != LABEL_SEPARATION_M else "")
+        steps += f" --dagger-labeller {p.labeller}" if p.labeller != "self" else ""
         print(f"note: {out / 'runs'} also holds DAgger iterations of these models up to K = {k}, which this table "
               f"leaves out; --dagger {k}{steps} shows them", file=sys.stderr)
 
@@ -826,7 +830,7 @@ def _reproduce_stage2(args) -> int:
         takes = "--agents, --algorithms, --bc-weight, --shipped-sources" if args.figure == "datasets" else \
             "--agents, --seeds, --algorithms, --bc-weight, --steps, --history-weight, --no-action-tokens, " \
             "--shipped-sources" + (", --safety-filter, --dagger, --dagger-steps, --dagger-correction-weight, "
-                                   "--dagger-label-separation"
+                                   "--dagger-label-separation, --dagger-labeller"
                                   if args.figure in ("table2", "table3")
                                    else "")
         raise UsageError(f"{', '.join(stage1_only)}: options of fig6/fig7 only; {args.figure} takes --quick, "
@@ -1088,6 +1092,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="table2, table3, with --dagger: the CBF filter that labels the DAgger iterations' states "
                         "keeps the AUVs' look-ahead points D m apart (default 3, the filter's; not in the paper; "
                         "the MPC expert keeps 8.5 m); rows 'FISHER + DAgger (K = K, ..., labels keep D m apart)'")
+    r.add_argument("--dagger-labeller", choices=("self", "apf-feedback"), default=None,
+                   help="table2, table3, with --dagger: whose action, through the CBF filter, labels the DAgger "
+                        "iterations' states: self (default: the driving model's own) or apf-feedback (the APF's "
+                        "field computed on each visited state: tracking labels too; not in the paper); rows "
+                        "'FISHER + DAgger (K = K, ..., labelled by apf-feedback)'")
     r.add_argument("--report", action="store_true",
                    help="only write NAME.csv/.md/.png from what is finished in OUT (runs, evaluations, datasets) of "
                         "an experiment folder, perhaps still being run by another process; trains nothing")

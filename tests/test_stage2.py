@@ -745,6 +745,46 @@ def test_dagger_label_spacing_chains_apart_from_its_first_file_and_reaches_the_l
     assert not (tmp_path / "t").exists()
 
 
+def test_dagger_apf_labeller_chains_apart_and_labels_with_the_apf_on_the_state(capsys, tmp_path):
+    """--dagger-labeller apf-feedback: the APF's field on the visited state labels, through the filter, so its
+    files and runs are their own from the first iteration on, and the files say so."""
+    from fisher.experiments.stage2 import dagger_identity, dagger_label, dagger_labeller
+    from fisher.experts.apf_feedback import APFFeedbackPolicy
+    from fisher.experts.pursuit import PursuitPolicy
+    own = [o for o in plan("table3", agents=[3], seeds=[0], dagger=2, dagger_steps=3000).offline]
+    p = plan("table3", agents=[3], seeds=[0], dagger=2, dagger_steps=3000, dagger_labeller="apf-feedback",
+             dagger_label_separation_m=8)
+    apf = list(p.offline)
+    assert apf[0] == own[0] and p.labeller == "apf-feedback"
+    assert [o.name for o in apf[1:]] == [own[k].name + "sep8apffb" for k in (1, 2)]
+    assert apf[2].dagger_datasets() == [f"dagger1sep8apffb_{own[0].name}.npz",
+                                        f"dagger2ft3000sep8apffb_{own[0].name}.npz"]
+    labeller = dagger_labeller(apf[1], PursuitPolicy())
+    assert isinstance(labeller.policy, APFFeedbackPolicy) and labeller.config.separation_m == 8.0
+    assert isinstance(dagger_labeller(own[1], PursuitPolicy()).policy, PursuitPolicy)  # "self": the given model
+    ident = dagger_identity(apf[1], quick=False, driver_digest="0" * 64)["expert"]
+    assert ident.endswith("labelled by cbf (separation 8 m):apf-feedback") and own[0].name in ident
+    label = dagger_label(2, 3000, 1.0, 8.0, "apf-feedback")
+    assert label == "FISHER + DAgger (K = 2, fine-tuned 3000 steps, labels keep 8 m apart, labelled by apf-feedback)"
+    assert label in {e.label for e in p.evals}
+    with pytest.raises(ValueError, match="labeller"):
+        dataclasses.replace(own[0], labeller="apf-feedback")  # no DAgger, no labels
+    for kwargs, says in ((dict(dagger_labeller="apf-feedback"), "give dagger >= 1 with it"),
+                         (dict(dagger=1, dagger_labeller="apf"),
+                          r"dagger_labeller must be one of \['self', 'apf-feedback'\]")):
+        with pytest.raises(ValueError, match=says):
+            plan("table2", **kwargs)
+    t = str(tmp_path / "t")
+    assert main(["reproduce", "table2", "--quick", "--out", t, "--dagger-labeller", "apf-feedback"]) == 2
+    assert "give dagger >= 1" in capsys.readouterr().err
+    assert main(["reproduce", "fig6", "--quick", "--out", t, "--dagger-labeller", "apf-feedback"]) == 2
+    assert "--dagger-labeller: an option of table2 and table3" in capsys.readouterr().err
+    with pytest.raises(SystemExit):  # argparse's own refusal of another labeller
+        main(["reproduce", "table2", "--quick", "--out", t, "--dagger", "1", "--dagger-labeller", "apf"])
+    assert "invalid choice: 'apf'" in capsys.readouterr().err
+    assert not (tmp_path / "t").exists()
+
+
 def test_dagger_iterations_relabel_each_models_episodes_and_train_on_them(quick_stage2, tmp_path, monkeypatch,
                                                                            capsys):
     import shutil

@@ -88,6 +88,10 @@ DATASET_SEED, EVAL_SEED = 300_000, 400_000
 # datasets' and the evaluations' seeds for up to MAX_DAGGER iterations.
 DAGGER_SEED, DAGGER_SEED_STRIDE = 310_000, 10_000
 LABEL_SEPARATION_M = SafetyFilterConfig.separation_m  # the DAgger labels' AUV spacing unless set (m)
+# Whose action, through the CBF filter, labels a DAgger iteration's states (not in the paper), and the
+# tag its runs and files are named with: the driving model's own, or the APF's field computed on the
+# visited state (fisher.experts.apf_feedback: tracking labels as well as safety ones).
+DAGGER_LABELLERS = {"self": "", "apf-feedback": "apffb"}
 OFFLINE_STEPS = 20_000  # gradient steps of an offline run (the paper gives none; --steps changes it)
 SAC_SETTINGS = ("cooperative", "mixed", "split")
 
@@ -144,11 +148,16 @@ class OfflineSpec:
     # DAgger: the distance (m) the labelling CBF filter keeps between the AUVs' look-ahead points
     # (SafetyFilterConfig.separation_m; the filter's default, 3 m, unless set).
     label_separation_m: float = LABEL_SEPARATION_M
+    # DAgger: whose action the filter labels with (DAGGER_LABELLERS; "self": the driving model's).
+    labeller: str = "self"
 
     def __post_init__(self):
+        if self.labeller not in DAGGER_LABELLERS:
+            raise ValueError(f"OfflineSpec: labeller must be one of {list(DAGGER_LABELLERS)}, got {self.labeller!r}")
         for name, value, default in (("dagger_steps", self.dagger_steps, 0),
                                      ("correction_weight", self.correction_weight, 1.0),
-                                     ("label_separation_m", self.label_separation_m, LABEL_SEPARATION_M)):
+                                     ("label_separation_m", self.label_separation_m, LABEL_SEPARATION_M),
+                                     ("labeller", self.labeller, "self")):
             if value != default and not self.dagger:
                 raise ValueError(f"OfflineSpec: {name} ({value}) is a setting of DAgger iterations; the run without "
                                  "DAgger (dagger 0) has none")
@@ -169,8 +178,9 @@ class OfflineSpec:
             (f"cw{self.correction_weight:g}" if self.correction_weight != 1.0 else "") + self._labels()
 
     def _labels(self) -> str:
-        """The name tag of the labelling filter's settings (the only ones the first iteration's file depends on)."""
-        return f"sep{self.label_separation_m:g}" if self.label_separation_m != LABEL_SEPARATION_M else ""
+        """The name tag of the labels' settings (the only ones the first iteration's file depends on)."""
+        sep = f"sep{self.label_separation_m:g}" if self.label_separation_m != LABEL_SEPARATION_M else ""
+        return sep + DAGGER_LABELLERS[self.labeller]
 
     @property
     def driver(self) -> "OfflineSpec":
@@ -184,7 +194,7 @@ class OfflineSpec:
 
     def _base(self) -> "OfflineSpec":
         return dataclasses.replace(self, dagger=0, dagger_steps=0, correction_weight=1.0,
-                                   label_separation_m=LABEL_SEPARATION_M)
+                                   label_separation_m=LABEL_SEPARATION_M, labeller="self")
 
     def dagger_datasets(self) -> list[str]:
         """The file names (in OUT/datasets) of the relabelled episodes this run trains on besides
@@ -245,6 +255,7 @@ class Plan:
     # experiment runs does not change the source of a dataset whose run it planned.
     shipped_names: tuple[str, ...] = ()
     label_separation_m: float = LABEL_SEPARATION_M  # the DAgger labels' AUV spacing (m)
+    labeller: str = "self"  # whose action the DAgger labels are (DAGGER_LABELLERS)
 
     def folder_settings(self) -> dict:
         """The experiment folder's stamp (:mod:`fisher.experiments.folder`)."""
@@ -365,13 +376,14 @@ def _grid(experiment: str, quick: bool, agents, seeds):
 
 def _fisher(n: int, seed: int, quick: bool, history_weight: float = 0.0, action_tokens: bool = True,
             dagger: int = 0, dagger_steps: int = 0, correction_weight: float = 1.0,
-            label_separation_m: float = LABEL_SEPARATION_M) -> list[OfflineSpec]:
+            label_separation_m: float = LABEL_SEPARATION_M, labeller: str = "self") -> list[OfflineSpec]:
     """FISHER's stage 2 for tables II and III: MAIGDT on the expert datasets of scenarios 1-5, then
     each of ``dagger`` DAgger iterations' runs (the last is the one evaluated)."""
     o = OfflineSpec("maigdt", tuple(DataSpec("expert", s, n) for s in _train_scenarios(quick)), "4", n, seed,
                     history_weight, action_tokens)
     return [o] + [dataclasses.replace(o, dagger=k, dagger_steps=dagger_steps, correction_weight=correction_weight,
-                                      label_separation_m=label_separation_m) for k in range(1, dagger + 1)]
+                                      label_separation_m=label_separation_m, labeller=labeller)
+                  for k in range(1, dagger + 1)]
 
 
 def check_dagger_steps(dagger_steps, dagger: int) -> int:
@@ -409,6 +421,17 @@ def check_dagger_label_separation(separation_m, dagger: int) -> float:
         raise ValueError(f"dagger_label_separation_m: the spacing of the DAgger iterations' labels; give dagger >= 1 "
                          f"with it (got {separation_m:g}, dagger 0)")
     return float(separation_m)
+
+
+def check_dagger_labeller(labeller, dagger: int) -> str:
+    """The DAgger labeller's name (DAGGER_LABELLERS), or a ValueError naming the parameter and its values."""
+    if not isinstance(labeller, str) or labeller not in DAGGER_LABELLERS:
+        raise ValueError(f"dagger_labeller must be one of {list(DAGGER_LABELLERS)} (default 'self': the driving "
+                         f"model's own action through the CBF filter), got {labeller!r}")
+    if labeller != "self" and not dagger:
+        raise ValueError(f"dagger_labeller: labels the DAgger iterations' states; give dagger >= 1 with it (got "
+                         f"{labeller!r}, dagger 0)")
+    return labeller
 
 
 def run_steps(o: OfflineSpec, steps: int) -> int:
@@ -455,7 +478,8 @@ def _train_scenarios(quick: bool) -> tuple[str, ...]:
 def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weight: float = 0.0,
          algorithms=None, steps: int | None = None, history_weight: float = 0.0, action_tokens: bool = True,
          shipped_sources: bool = False, safety_filter: bool = False, dagger: int = 0, dagger_steps: int = 0,
-         dagger_correction_weight: float = 1.0, dagger_label_separation_m: float = LABEL_SEPARATION_M) -> Plan:
+         dagger_correction_weight: float = 1.0, dagger_label_separation_m: float = LABEL_SEPARATION_M,
+         dagger_labeller: str = "self") -> Plan:
     """The tasks of ``experiment``; ``agents``/``seeds`` restrict its grid of N and training seeds,
     ``algorithms`` its learners (a subset of ``LEARNERS[experiment]``; the experts' rows stay);
     ``bc_weight``: the BC term of the MADAC source runs (not in the paper; 0: the paper's MADAC);
@@ -473,7 +497,10 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
     steps)"); ``dagger_correction_weight`` W (not in the paper; 1: uniform): the iterations' training
     windows whose label the filter changed drawn W times as often as the others;
     ``dagger_label_separation_m`` (not in the paper; default the CBF filter's 3 m): the distance the
-    labelling filter keeps between the AUVs' look-ahead points (rows "..., labels keep D m apart")."""
+    labelling filter keeps between the AUVs' look-ahead points (rows "..., labels keep D m apart");
+    ``dagger_labeller`` (not in the paper; "self": the driving model's own action): whose action the filter
+    labels with, "apf-feedback" for the APF's field on the visited state (rows "..., labelled by
+    apf-feedback")."""
     if experiment not in STAGE2:
         raise ValueError(f"experiment must be one of {STAGE2}, got {experiment!r}")
     if steps is not None and (isinstance(steps, bool) or not isinstance(steps, int) or not 1 <= steps <= 10 ** 8):
@@ -500,6 +527,7 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
     dagger_steps = check_dagger_steps(dagger_steps, dagger)
     cw = check_dagger_correction_weight(dagger_correction_weight, dagger)
     sep = check_dagger_label_separation(dagger_label_separation_m, dagger)
+    labeller = check_dagger_labeller(dagger_labeller, dagger)
     if dagger and algorithms is not None and "maigdt" not in algorithms:
         raise ValueError(f"dagger: iterations of the FISHER (maigdt) models, but algorithms {sorted(algorithms)} "
                          "trains none")
@@ -549,7 +577,7 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
                         evals += [EvalSpec(f"SAC+CTDE ({setting})", f"run:{spec.name}", "4", 2, cond, s,
                                            episodes=episodes) for cond in conditions]
             for s in (ss if "maigdt" in learners else ()):
-                runs = _fisher(n, s, quick, hw, na, dagger, dagger_steps, cw, sep)
+                runs = _fisher(n, s, quick, hw, na, dagger, dagger_steps, cw, sep, labeller)
                 offline += runs
                 for label, o in _fisher_rows(runs):
                     evals += [EvalSpec(label, f"offline:{o.name}", "4", n, cond, s, demo="4", episodes=episodes)
@@ -559,7 +587,7 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
             for g in ("G1", "G2"):
                 evals.append(EvalSpec("APF", "apf", g, n, episodes=episodes))
                 for s in ss:
-                    runs = _fisher(n, s, quick, hw, na, dagger, dagger_steps, cw, sep)
+                    runs = _fisher(n, s, quick, hw, na, dagger, dagger_steps, cw, sep, labeller)
                     offline += [o for o in runs if o not in offline]
                     evals += [EvalSpec(label, f"offline:{o.name}", g, n, seed=s, demo="choice", episodes=episodes)
                               for label, o in _fisher_rows(runs)]
@@ -572,18 +600,19 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
     sources = list({r.name: r for r in trained + sources}.values())
     return Plan(experiment, quick, tuple(sources), tuple(datasets), tuple(offline), tuple(evals), bc_weight,
                 offline_steps(quick, steps), hw, na, dagger, dagger_steps, cw, shipped_sources, shipped_names=shipped,
-                label_separation_m=sep)
+                label_separation_m=sep, labeller=labeller)
 
 
 def dagger_label(k: int, dagger_steps: int = 0, correction_weight: float = 1.0,
-                 label_separation_m: float = LABEL_SEPARATION_M) -> str:
+                 label_separation_m: float = LABEL_SEPARATION_M, labeller: str = "self") -> str:
     """The row label of FISHER's models after k DAgger iterations (each fine-tuned for ``dagger_steps``,
     the filter's corrections drawn ``correction_weight`` times as often, its labels keeping the AUVs'
     look-ahead points ``label_separation_m`` apart)."""
     steps = f", fine-tuned {dagger_steps} steps" if dagger_steps else ""
     weight = f", corrections x {correction_weight:g}" if correction_weight != 1.0 else ""
     sep = f", labels keep {label_separation_m:g} m apart" if label_separation_m != LABEL_SEPARATION_M else ""
-    return f"FISHER + DAgger (K = {k}{steps}{weight}{sep})"
+    who = f", labelled by {labeller}" if labeller != "self" else ""
+    return f"FISHER + DAgger (K = {k}{steps}{weight}{sep}{who})"
 
 
 def _fisher_rows(runs: list[OfflineSpec]) -> list[tuple[str, OfflineSpec]]:
@@ -592,7 +621,7 @@ def _fisher_rows(runs: list[OfflineSpec]) -> list[tuple[str, OfflineSpec]]:
     if len(runs) == 1:
         return [("FISHER", runs[0])]
     return [("FISHER", runs[0]), (dagger_label(last.dagger, last.dagger_steps, last.correction_weight,
-                                               last.label_separation_m), last)]
+                                               last.label_separation_m, last.labeller), last)]
 
 
 # --------------------------------------------------------------------------------------------------
@@ -635,7 +664,8 @@ def dagger_identity(spec: OfflineSpec, quick: bool, driver_digest: str) -> dict:
     """What a complete relabelled dataset of ``spec``'s newest DAgger iteration (k = spec.dagger)
     holds (:func:`fisher.data.dataset.holds_episodes`'s arguments): the episodes of iteration k's
     layouts, driven by the model of iteration k - 1 whose policy file has ``driver_digest``, and
-    labelled through the CBF filter with the spec's AUV spacing."""
+    labelled through the CBF filter with the spec's AUV spacing: the driver's own actions, or the
+    spec's labeller's."""
     k = spec.dagger
     if k < 1:
         raise ValueError(f"dagger_identity: {spec.name} is no DAgger iteration (dagger = {k})")
@@ -644,7 +674,8 @@ def dagger_identity(spec: OfflineSpec, quick: bool, driver_digest: str) -> dict:
     sep = f" (separation {spec.label_separation_m:g} m)" if spec.label_separation_m != LABEL_SEPARATION_M else ""
     return dict(episodes=episodes, seeds=range(start, start + episodes), scenario=spec.scenario,
                 n_agents=spec.n_agents,
-                expert=f"maigdt:{driver}@{driver_digest[:12]} labelled by cbf{sep}:maigdt:{driver}")
+                expert=f"maigdt:{driver}@{driver_digest[:12]} labelled by cbf{sep}:"
+                       + (f"maigdt:{driver}" if spec.labeller == "self" else spec.labeller))
 
 
 def _offline_spec(doc: dict) -> OfflineSpec:
@@ -652,9 +683,13 @@ def _offline_spec(doc: dict) -> OfflineSpec:
 
 
 def dagger_labeller(spec: OfflineSpec, policy):
-    """The labeller of ``spec``'s DAgger episodes: ``policy`` through the CBF filter, whose AUV spacing
-    is the spec's ``label_separation_m``."""
+    """The labeller of ``spec``'s DAgger episodes through the CBF filter, whose AUV spacing is the spec's
+    ``label_separation_m``: ``policy`` (a copy of the driving model) for labeller "self", else the
+    spec's labeller."""
     from fisher.experts.safety import SafetyFilter
+    if spec.labeller != "self":
+        from fisher.policies import make_policy
+        policy = make_policy(spec.labeller, "sim2")
     return SafetyFilter(policy, SafetyFilterConfig(separation_m=spec.label_separation_m))
 
 
@@ -666,8 +701,9 @@ def collect_dagger_one(spec_doc: dict, quick: bool, out: str) -> str:
     carries, on iteration k's randomised layouts; each visited state is labelled with the same
     model's action through the CBF safety filter (:class:`fisher.experts.dagger.Relabelled`;
     its AUV spacing ``label_separation_m``), which differs from the applied one only where a barrier
-    condition would fail.  The demonstration's states go with every episode, so that training reads
-    z from what the driver read.  RuntimeError if the driving run has not finished."""
+    condition would fail, or with the spec's ``labeller``'s action through it.  The demonstration's
+    states go with every episode, so that training reads z from what the driver read.  RuntimeError if
+    the driving run has not finished."""
     from fisher.data.dataset import holds_episodes, record_dataset
     from fisher.experiments.locks import task_lock
     from fisher.experts.dagger import Relabelled
@@ -891,7 +927,7 @@ def run_experiment(experiment: str, out, quick: bool = False, backend: str = "lo
                    history_weight: float = 0.0, action_tokens: bool = True, shipped_sources: bool = False,
                    safety_filter: bool = False, dagger: int = 0, dagger_steps: int = 0,
                    dagger_correction_weight: float = 1.0,
-                   dagger_label_separation_m: float = LABEL_SEPARATION_M) -> dict:
+                   dagger_label_separation_m: float = LABEL_SEPARATION_M, dagger_labeller: str = "self") -> dict:
     """Run (or continue) a stage-2 experiment in folder ``out``; writes NAME.csv, NAME.md and NAME.png.
     ``bc_weight``: the BC term of the MADAC runs that make the expert datasets (not in the paper);
     ``steps``: gradient steps of the offline runs (default 20000; quick: 40); ``history_weight``:
@@ -902,11 +938,12 @@ def run_experiment(experiment: str, out, quick: bool = False, backend: str = "lo
     ``dagger``: DAgger iterations of each FISHER model (table2, table3; rows "FISHER + DAgger (K = dagger)");
     ``dagger_steps``: each iteration fine-tuned from the previous model for that many steps (0: afresh);
     ``dagger_correction_weight``: the iterations' draw weight of the filter's corrections (1: uniform);
-    ``dagger_label_separation_m``: the labelling filter's AUV spacing (m).
+    ``dagger_label_separation_m``: the labelling filter's AUV spacing (m);
+    ``dagger_labeller``: whose action the filter labels with ("self" or "apf-feedback").
     Returns {"offline": {run name: log rows}, "evals": {eval name: doc}, "plan": Plan}."""
     p = plan(experiment, quick, agents, seeds, bc_weight, algorithms, steps, history_weight, action_tokens,
              shipped_sources, safety_filter, dagger, dagger_steps, dagger_correction_weight,
-             dagger_label_separation_m)
+             dagger_label_separation_m, dagger_labeller)
     check_backend(backend, workers, address)
     out = Path(out).resolve()  # the paths stored in run configs do not depend on how OUT was typed
     p = in_folder(p, out)
@@ -962,7 +999,8 @@ def run_experiment(experiment: str, out, quick: bool = False, backend: str = "lo
                           action_tokens=action_tokens, shipped_sources=shipped_sources,
                           safety_filter=safety_filter, dagger=dagger, dagger_steps=dagger_steps,
                           dagger_correction_weight=dagger_correction_weight,
-                          dagger_label_separation_m=dagger_label_separation_m), out)
+                          dagger_label_separation_m=dagger_label_separation_m,
+                          dagger_labeller=dagger_labeller), out)
     stage2_outputs.write(experiment, out, completed(out, full, result), quick)
     return result
 
@@ -970,13 +1008,14 @@ def run_experiment(experiment: str, out, quick: bool = False, backend: str = "lo
 def unshown_dagger(out, p: Plan) -> int:
     """The most DAgger iterations beyond ``p.dagger`` of which OUT/runs holds a run of one of the
     plan's FISHER models, in the plan's chain (fresh, or fine-tuned for ``p.dagger_steps``, with the
-    plan's correction weight and label spacing; 0: none):
+    plan's correction weight and labels; 0: none):
     rows a table of this plan leaves out."""
     bases = [o for o in p.offline if o.algorithm == "maigdt" and o.dagger == 0]
     return max((k for o in bases for k in range(p.dagger + 1, MAX_DAGGER + 1)
                 if (Path(out) / "runs" / dataclasses.replace(o, dagger=k, dagger_steps=p.dagger_steps,
                                                              correction_weight=p.correction_weight,
-                                                             label_separation_m=p.label_separation_m).name
+                                                             label_separation_m=p.label_separation_m,
+                                                             labeller=p.labeller).name
                     ).is_dir()), default=0)
 
 
@@ -985,7 +1024,8 @@ def report_experiment(experiment: str, out, quick: bool = False, bc_weight: floa
                       action_tokens: bool = True, shipped_sources: bool = False,
                       safety_filter: bool = False, dagger: int = 0, dagger_steps: int = 0,
                       dagger_correction_weight: float = 1.0,
-                      dagger_label_separation_m: float = LABEL_SEPARATION_M) -> dict | None:
+                      dagger_label_separation_m: float = LABEL_SEPARATION_M,
+                      dagger_labeller: str = "self") -> dict | None:
     """Write NAME.csv, NAME.md and NAME.png from the tasks of ``experiment`` done in ``out`` and return
     what they show (as :func:`completed`); trains and evaluates nothing, and writes nothing (None)
     where nothing the outputs show is done yet."""
@@ -994,7 +1034,8 @@ def report_experiment(experiment: str, out, quick: bool = False, bc_weight: floa
                           action_tokens=action_tokens, shipped_sources=shipped_sources,
                           safety_filter=safety_filter, dagger=dagger, dagger_steps=dagger_steps,
                           dagger_correction_weight=dagger_correction_weight,
-                          dagger_label_separation_m=dagger_label_separation_m), out)
+                          dagger_label_separation_m=dagger_label_separation_m,
+                          dagger_labeller=dagger_labeller), out)
     shown = completed(out, full, {"offline": {}, "evals": {}})
     p = shown["plan"]
     done = {"fig8": bool(p.offline), "fig9": any(e.label == "FISHER" for e in p.evals),

@@ -304,8 +304,10 @@ def _dagger_note(p) -> str:
     return (f" FISHER + DAgger (K = {p.dagger}; not in the paper): each FISHER model after {p.dagger} DAgger "
             f"iteration{'s' if p.dagger > 1 else ''}. In iteration k the model of iteration k - 1 drives {n} "
             f"randomised scenario-4 layouts (seeds {DAGGER_SEED} + {DAGGER_SEED_STRIDE} (k - 1) to "
-            f"{DAGGER_SEED} + {DAGGER_SEED_STRIDE} (k - 1) + {n - 1}), each visited state labelled with the same "
-            "model's action through the CBF filter"
+            f"{DAGGER_SEED} + {DAGGER_SEED_STRIDE} (k - 1) + {n - 1}), each visited state labelled with "
+            + ("the same model's action" if p.labeller == "self" else
+               f"the action of {p.labeller} (the APF's field computed on that state, flown through the LQR tracker)")
+            + " through the CBF filter"
             + (f" (keeping the AUVs' look-ahead points {p.label_separation_m:g} m apart, not the filter's "
                f"{LABEL_SEPARATION_M:g} m)" if p.label_separation_m != LABEL_SEPARATION_M else "")
             + ", and "
