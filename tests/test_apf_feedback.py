@@ -17,7 +17,7 @@ from fisher.table1 import D_MIN_M
 
 def test_flying_itself_it_holds_the_apf_distance_without_danger():
     env = make_env("4", 4, sim="sim2", randomize=True)
-    rec = rollout(env, make_policy("apf-feedback", "sim2"), seed=400001)
+    rec = rollout(env, make_policy("apf-feedback", "sim2"), seed=400001)  # it squeezes through the gap
     m = metrics(rec)
     assert rec.termination_reason == "time_limit", rec.termination_reason  # no collision, no lost target
     assert abs(m["min_distance_mean"] - D_MIN_M) < 1.0, m
@@ -62,6 +62,36 @@ def test_its_command_follows_the_state_it_is_shown():
     assert left[0, 1] < base[0, 1] - 0.1, (base, left)  # turned left of its course: it turns right
 
 
+def test_auvs_that_swapped_places_are_given_each_others_slots():
+    """Shown the AUVs swapped, it labels as if their names were swapped: no AUV is sent across the
+    formation, through the other, to the slot it was given at reset."""
+    env = make_env("1", 2, sim="sim2")
+    env.reset(seed=4)
+    labeller = APFFeedbackPolicy()
+    labeller.reset(env)
+    driver = PursuitPolicy()
+    driver.reset(env)
+    for _ in range(120):
+        w = env.world()
+        labeller.act(None, w)
+        a = driver.act(None, w)
+        env.step({ag: a[i] for i, ag in enumerate(env.possible_agents)})
+    w = env.world()
+    assert np.hypot(*(w.auv_state[0, :2] - w.auv_state[1, :2])) > 5.0  # two distinct places to swap
+    keep = copy.deepcopy(labeller).act(None, w)
+    swapped = copy.deepcopy(labeller)
+    out = swapped.act(None, dataclasses.replace(w, auv_state=w.auv_state[::-1].copy(),
+                                                auv_vel_xy=w.auv_vel_xy[::-1].copy()))
+    assert swapped.reassignments == labeller.reassignments + 1
+    np.testing.assert_allclose(out[::-1], keep, atol=0.05)
+    held = copy.deepcopy(labeller)
+    held.reassign_saving_m2 = 1e6  # never reassigned: AUV 0 is sent to its old slot, across the formation
+    out = held.act(None, dataclasses.replace(w, auv_state=w.auv_state[::-1].copy(),
+                                             auv_vel_xy=w.auv_vel_xy[::-1].copy()))
+    assert held.episode_extras()["slot_reassignments"].tolist() == [labeller.reassignments]
+    assert np.abs(out[::-1] - keep).max() > 0.2
+
+
 def test_it_is_a_labeller_dagger_accepts():
     env = make_env("1", 2, sim="sim2")
     relabel = Relabelled(PursuitPolicy(), APFFeedbackPolicy())
@@ -75,6 +105,8 @@ def test_it_is_a_labeller_dagger_accepts():
 def test_bad_input_is_refused():
     with pytest.raises(ValueError, match="rest_speed_mps"):
         APFFeedbackPolicy(rest_speed_mps=0.0)
+    with pytest.raises(ValueError, match="reassign_saving_m2"):
+        APFFeedbackPolicy(reassign_saving_m2=-1.0)
     with pytest.raises(TypeError, match="config"):
         APFFeedbackPolicy(config={"gain_per_s": 1.0})
     with pytest.raises(ValueError, match="sim2"):
