@@ -21,10 +21,10 @@ The formation (trail, squeeze) is the APF's own and keeps its memory over the ep
 to the AUVs again whenever another assignment saves more than ``reassign_saving_m2`` of the total squared
 distance (as :func:`fisher.experts.formation.assign_slots` measures it).  The APF assigns them once, at
 reset, which holds for its own episode, but an AUV that another policy flew to a different slot would
-be labelled to cross the formation to its old one, through the other AUVs.  The saving is absolute, not
-relative: close to their slots, as in the APF's own flight, a swap saves little and is not made (a
-swap there, in a squeeze, sent two AUVs through each other).  Used as a DAgger labeller (:mod:`fisher.experts.dagger`),
-its labels say where the APF would go from each visited state, including its pace behind the target.
+be labelled to cross the formation to its old one, through the other AUVs.  In the APF's own flight
+the AUVs stay close to their slots and no swap saves that much.  Used as a DAgger labeller
+(:mod:`fisher.experts.dagger`), its labels say where the APF would go from each visited state,
+including its pace behind the target.
 """
 from __future__ import annotations
 
