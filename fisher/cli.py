@@ -933,8 +933,9 @@ def build_parser() -> argparse.ArgumentParser:
     o.add_argument("--nominal", action="store_true", help="no randomisation (default: randomised for diversity)")
     o.add_argument("--label-with", metavar="SPEC",
                    help="DAgger (not in the paper): --policy drives and each visited state is recorded with this "
-                        "controller's action (e.g. cbf:madac:pretrained; not apf, which in sim2 flies a sim1 plan of "
-                        "its own); the applied actions go to the extras")
+                        "controller's action (e.g. cbf:apf-feedback, the APF's field on each visited state, or "
+                        "cbf:madac:pretrained; not apf, which in sim2 flies a sim1 plan of its own); the applied "
+                        "actions go to the extras")
     o.add_argument("--out", required=True, help="the dataset file to write (.npz; refused if it exists)")
     o.add_argument("--quiet", action="store_true")
     o.set_defaults(func=cmd_collect)
