@@ -767,6 +767,9 @@ def test_dagger_apf_labeller_chains_apart_and_labels_with_the_apf_on_the_state(c
     label = dagger_label(2, 3000, 1.0, 8.0, "apf-feedback")
     assert label == "FISHER + DAgger (K = 2, fine-tuned 3000 steps, labels keep 8 m apart, labelled by apf-feedback)"
     assert label in {e.label for e in p.evals}
+    from fisher.experiments.stage2_outputs import _dagger_note
+    assert "labelled with the action of apf-feedback" in _dagger_note(p)
+    assert "the same model's action" in _dagger_note(plan("table3", agents=[3], seeds=[0], dagger=1))
     with pytest.raises(ValueError, match="labeller"):
         dataclasses.replace(own[0], labeller="apf-feedback")  # no DAgger, no labels
     for kwargs, says in ((dict(dagger_labeller="apf-feedback"), "give dagger >= 1 with it"),
