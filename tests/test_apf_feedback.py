@@ -24,23 +24,26 @@ def test_flying_itself_it_holds_the_apf_distance_without_danger():
     assert m["danger_time_s"] == 0.0, m
 
 
-def test_its_command_follows_the_state_it_is_shown():
-    """An AUV put 6 m further behind the target is told to go faster, and one turned 60 degrees off its
-    course is told to turn back: the command is feedback on the state, not a plan of its own."""
+def _under_way(seed: int, steps: int):
+    """A scenario-1, N = 2 episode flown ``steps`` steps by pure pursuit while an APFFeedbackPolicy labels
+    every state (so that its memory is the episode's): (its world state, the labeller)."""
     env = make_env("1", 2, sim="sim2")
-    seed = 3
-    # Step the episode a while with a plain driver so that the AUVs are under way.
     env.reset(seed=seed)
-    driver = PursuitPolicy()
+    driver, labeller = PursuitPolicy(), APFFeedbackPolicy()
     driver.reset(env)
-    labeller = APFFeedbackPolicy()
     labeller.reset(env)
-    for _ in range(150):
+    for _ in range(steps):
         w = env.world()
         labeller.act(None, w)
         a = driver.act(None, w)
         env.step({ag: a[i] for i, ag in enumerate(env.possible_agents)})
-    w = env.world()
+    return env.world(), labeller
+
+
+def test_its_command_follows_the_state_it_is_shown():
+    """An AUV put 6 m further behind the target is told to go faster, and one turned 60 degrees off its
+    course is told to turn back: the command is feedback on the state, not a plan of its own."""
+    w, labeller = _under_way(seed=3, steps=150)
     heading = np.arctan2(*w.target_vel[::-1])
     back = np.array([np.cos(heading), np.sin(heading)])
 
@@ -65,18 +68,7 @@ def test_its_command_follows_the_state_it_is_shown():
 def test_auvs_that_swapped_places_are_given_each_others_slots():
     """Shown the AUVs swapped, it labels as if their names were swapped: no AUV is sent across the
     formation, through the other, to the slot it was given at reset."""
-    env = make_env("1", 2, sim="sim2")
-    env.reset(seed=4)
-    labeller = APFFeedbackPolicy()
-    labeller.reset(env)
-    driver = PursuitPolicy()
-    driver.reset(env)
-    for _ in range(120):
-        w = env.world()
-        labeller.act(None, w)
-        a = driver.act(None, w)
-        env.step({ag: a[i] for i, ag in enumerate(env.possible_agents)})
-    w = env.world()
+    w, labeller = _under_way(seed=4, steps=120)
     assert np.hypot(*(w.auv_state[0, :2] - w.auv_state[1, :2])) > 5.0  # two distinct places to swap
     keep = copy.deepcopy(labeller).act(None, w)
     swapped = copy.deepcopy(labeller)
