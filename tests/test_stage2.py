@@ -719,7 +719,7 @@ def test_dagger_label_spacing_chains_apart_from_its_first_file_and_reaches_the_l
     assert [o.name for o in spaced[1:]] == [tuned[k].name + "sep8" for k in (1, 2)]
     assert spaced[1].driver == tuned[0] and spaced[2].driver == spaced[1]
     assert spaced[2].dagger_datasets() == [f"dagger1sep8_{tuned[0].name}.npz", f"dagger2ft3000sep8_{tuned[0].name}.npz"]
-    assert [dagger_labeller(o, PursuitPolicy()).config.separation_m for o in (tuned[1], spaced[1])] == [3.0, 8.0]
+    assert [dagger_labeller(o, PursuitPolicy).config.separation_m for o in (tuned[1], spaced[1])] == [3.0, 8.0]
     # The files record their labeller: one of the filter's default spacing is not this chain's.
     ids = [dagger_identity(o, quick=False, driver_digest="0" * 64)["expert"] for o in (tuned[1], spaced[1])]
     assert ids[0].endswith(f"labelled by cbf:maigdt:{tuned[0].name}")
@@ -759,9 +759,9 @@ def test_dagger_apf_labeller_chains_apart_and_labels_with_the_apf_on_the_state(c
     assert [o.name for o in apf[1:]] == [own[k].name + "sep8apffb" for k in (1, 2)]
     assert apf[2].dagger_datasets() == [f"dagger1sep8apffb_{own[0].name}.npz",
                                         f"dagger2ft3000sep8apffb_{own[0].name}.npz"]
-    labeller = dagger_labeller(apf[1], PursuitPolicy())
+    labeller = dagger_labeller(apf[1], lambda: pytest.fail("the driving model is not loaded to label"))
     assert isinstance(labeller.policy, APFFeedbackPolicy) and labeller.config.separation_m == 8.0
-    assert isinstance(dagger_labeller(own[1], PursuitPolicy()).policy, PursuitPolicy)  # "self": the given model
+    assert isinstance(dagger_labeller(own[1], PursuitPolicy).policy, PursuitPolicy)  # "self": the given model
     ident = dagger_identity(apf[1], quick=False, driver_digest="0" * 64)["expert"]
     assert ident.endswith("labelled by cbf (separation 8 m):apf-feedback") and own[0].name in ident
     label = dagger_label(2, 3000, 1.0, 8.0, "apf-feedback")

@@ -682,14 +682,13 @@ def _offline_spec(doc: dict) -> OfflineSpec:
     return OfflineSpec(**dict(doc, data=tuple(DataSpec(**d) for d in doc["data"])))
 
 
-def dagger_labeller(spec: OfflineSpec, policy):
+def dagger_labeller(spec: OfflineSpec, own_policy):
     """The labeller of ``spec``'s DAgger episodes through the CBF filter, whose AUV spacing is the spec's
-    ``label_separation_m``: ``policy`` (a copy of the driving model) for labeller "self", else the
-    spec's labeller."""
+    ``label_separation_m``: for labeller "self" the policy ``own_policy()`` returns (a copy of the
+    driving model; called only then), else the spec's labeller."""
     from fisher.experts.safety import SafetyFilter
-    if spec.labeller != "self":
-        from fisher.policies import make_policy
-        policy = make_policy(spec.labeller, "sim2")
+    from fisher.policies import make_policy
+    policy = own_policy() if spec.labeller == "self" else make_policy(spec.labeller, "sim2")
     return SafetyFilter(policy, SafetyFilterConfig(separation_m=spec.label_separation_m))
 
 
@@ -723,7 +722,8 @@ def collect_dagger_one(spec_doc: dict, quick: bool, out: str) -> str:
             return str(path)
         env = make_env(which["scenario"], which["n_agents"], sim="sim2", randomize=True)
         model = make_policy(f"maigdt:{driver}")
-        policy = Relabelled(model, dagger_labeller(spec, make_policy(f"maigdt:{driver}")), conditioning=model.demo)
+        labeller = dagger_labeller(spec, lambda: make_policy(f"maigdt:{driver}"))
+        policy = Relabelled(model, labeller, conditioning=model.demo)
         one_inference_thread()
         record_dataset(env, policy, which["seeds"], scenario=which["scenario"], expert=which["expert"],
                        randomize=True, path=path, progress=False, labels="expert_action")
