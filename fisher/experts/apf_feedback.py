@@ -10,8 +10,9 @@ potential field on the AUVs' true positions instead, every step afresh:
    course error / ``turn_time_s`` (at most w_max), its speed goes towards |v_field| cos(course error)
    by at most the APF's ``accel_max_mps2`` dt, and not below the tracker's slowest design speed
    (0.3 m/s) while the field asks it to move: a vehicle turns only under way.  A proportional turn,
-   not the APF unicycle's full-rate one: away from the course the APF itself would fly, the unicycle's turn rate sits at
-   the limit until the heading is within w_max dt (4.6 degrees), and labels from it are bang-bang.
+   not the APF unicycle's full-rate one: away from the course the APF itself would fly, the
+   unicycle's turn rate sits at the limit until the heading is within w_max dt (4.6 degrees), and
+   labels from it are bang-bang.
 3. The LQR waypoint tracker turns that into (v_des, w_des) for the Fossen AUV: reference position the
    AUV's own (no position error), velocity v_ref, acceleration (v_ref - v_now) / dt, so its
    feed-forward is the turn and speed change asked for and its feedback the heading and
@@ -42,6 +43,18 @@ class _FieldAPF(APFPolicy):
 
     def _unicycle(self, v_des: np.ndarray) -> np.ndarray:
         return v_des
+
+    @property
+    def last_slots(self) -> np.ndarray | None:
+        """(N, 2) the slots the last ``act`` pulled towards (row i AUV i's), None before the first."""
+        return self._prev_slot
+
+    def permute_slots(self, perm: np.ndarray) -> None:
+        """AUV i takes the slot of row perm[i], its place along the squeeze and its feed-forward too."""
+        f = self.formation
+        f.b_tab, f.l_tab = f.b_tab[:, perm], f.l_tab[:, perm]
+        if self._prev_slot is not None:
+            self._prev_slot = self._prev_slot[perm]
 
 
 class APFFeedbackPolicy:
@@ -79,18 +92,14 @@ class APFFeedbackPolicy:
         world = env.world()
         self.tracker.reset(env.n_agents, world.auv_state[:, 2])
         self.reassignments = 0
-        self._slots = None  # the slots of the last step (N, 2), row i AUV i's
 
     def _reassign(self, p: np.ndarray) -> None:
         """Give the slots of the last step to the AUVs at ``p`` (N, 2) anew where that is shorter."""
-        slots = self._slots
+        slots = self.apf.last_slots
         perm = assign_slots(p, slots)
         now, best = ((p - slots) ** 2).sum(), ((p - slots[perm]) ** 2).sum()
         if best < now - self.reassign_saving_m2:
-            f = self.apf.formation
-            f.b_tab, f.l_tab = f.b_tab[:, perm], f.l_tab[:, perm]  # AUV i takes the slot of row perm[i]
-            if self.apf._prev_slot is not None:  # the slots' feed-forward velocity goes with them
-                self.apf._prev_slot = self.apf._prev_slot[perm]
+            self.apf.permute_slots(perm)
             self.reassignments += 1
 
     def act(self, obs, world: WorldState) -> np.ndarray:
@@ -101,10 +110,10 @@ class APFFeedbackPolicy:
         speed = np.hypot(vel[:, 0], vel[:, 1])
         heading = np.asarray(world.auv_state[:, 2], float)
         course = np.where(speed > self.rest_speed_mps, np.arctan2(vel[:, 1], vel[:, 0]), heading)
-        if self._slots is not None:
-            self._reassign(np.asarray(world.auv_state[:, :2], float))
+        p = np.asarray(world.auv_state[:, :2], float)
+        if self.apf.last_slots is not None:
+            self._reassign(p)
         v_field = self.apf.act(obs, world)
-        self._slots = self.apf._prev_slot  # the slots this step's field pulled towards
         sp_field = np.hypot(v_field[:, 0], v_field[:, 1])
         err = np.where(sp_field > 1e-9, wrap_angle(np.arctan2(v_field[:, 1], v_field[:, 0]) - course), 0.0)
         dt, cfg = self.dt_s, self.apf.config
@@ -120,8 +129,7 @@ class APFFeedbackPolicy:
         new_speed = np.clip(goal, np.maximum(speed - da, 0.0), np.minimum(speed + da, self.apf.v_max))
         new_course = course + turn * dt
         v_ref = new_speed[:, None] * np.stack([np.cos(new_course), np.sin(new_course)], axis=1)
-        p = np.asarray(world.auv_state[:, :2], float)
-        return self.tracker.act(world.auv_state, vel, p, v_ref, (v_ref - vel) / self.dt_s)
+        return self.tracker.act(world.auv_state, vel, p, v_ref, (v_ref - vel) / dt)
 
     def episode_extras(self) -> dict[str, np.ndarray]:
         """The APF's squeeze factor per step (``apf_squeeze`` (T,)) and ``slot_reassignments`` (1,), how
