@@ -28,6 +28,7 @@ computes from the stored terms; it says what is wrong with a bad file.
 from __future__ import annotations
 
 import datetime as _dt
+import hashlib
 import json
 import re
 from dataclasses import dataclass, replace
@@ -207,6 +208,32 @@ def load_dataset(path) -> Dataset:
             raise fail(f"episode {e}: 'rewards_all_settings' disagree with the stored reward terms")
         episodes.append(rec)
     return Dataset(episodes, meta)
+
+
+# Metadata fields that say when and by which release a file was written, not what it holds.
+_STAMPS = ("created_utc", "software_version")
+
+
+def dataset_digest(path) -> str:
+    """SHA-256 (hex) of what the dataset file at ``path`` holds: every array (name, dtype, shape,
+    bytes) and the metadata less its stamps (``created_utc``, ``software_version``).  The same
+    episodes recorded again, in another session, give the same digest; the file's own bytes do not,
+    since the metadata carries the recording time.  ValueError for a file that is no dataset."""
+    raw = read_npz(Path(path), "demonstration dataset")
+    if "metadata" not in raw or raw["metadata"].shape != () or raw["metadata"].dtype.kind != "U":
+        raise ValueError(f"{path}: key 'metadata' missing or not a JSON string; not a fisher dataset")
+    try:
+        meta = json.loads(str(raw["metadata"]))
+    except json.JSONDecodeError as e:
+        raise ValueError(f"{path}: key 'metadata': not valid JSON ({e})") from None
+    if not isinstance(meta, dict):
+        raise ValueError(f"{path}: key 'metadata': expected a JSON object, got {type(meta).__name__}")
+    h = hashlib.sha256(json.dumps({k: v for k, v in meta.items() if k not in _STAMPS}, sort_keys=True).encode())
+    for key in sorted(k for k in raw if k != "metadata"):
+        a = np.ascontiguousarray(raw[key])
+        h.update(f"\0{key}\0{a.dtype.str}\0{a.shape}\0".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
 
 
 def check_fits(dataset: Dataset, n_agents: int, obs_dim: int, sim: str = "sim2", what: str = "dataset") -> None:

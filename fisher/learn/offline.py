@@ -54,7 +54,7 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from fisher.data.dataset import Dataset, check_fits, check_held_out, load_dataset
+from fisher.data.dataset import Dataset, check_fits, check_held_out, dataset_digest, load_dataset
 from fisher.learn.checkpoint import (load_checkpoint, load_module, load_optimizer, module_arrays, optimizer_arrays,
                                      rng_state, save_checkpoint, set_rng_state)
 from fisher.learn.cql import CQLConfig, CQLLearner
@@ -70,6 +70,9 @@ from fisher.sim.scenarios import get_scenario
 
 CHECKPOINT_FILE = "checkpoint.safetensors"
 CHECKPOINT_KIND = "offline-training"
+# Meta key of a kept copy of a finished run (tools/keep_runs.py): its learner and optimiser state are
+# dropped, so it is read back (rows, datasets, policy file) but never resumed or extended.
+KEPT_KEY = "kept"
 BASE_FIELDS = ("step", "wall_s", "normalised_reward", "eval_return")
 
 # algorithm -> (config class, learner class).
@@ -344,6 +347,10 @@ def train_offline(learner_cfg, cfg: OfflineConfig | None, dataset_paths, out,
     paths, new_interval = _as_paths(dataset_paths), False
     if resume:
         arrays, meta = load_checkpoint(out / CHECKPOINT_FILE, CHECKPOINT_KIND)
+        if KEPT_KEY in meta:
+            raise ValueError(f"{out}: a kept copy of a finished run, without its training state ({meta[KEPT_KEY]}): "
+                             "its rows and policy file are read back, but it cannot be resumed or extended; "
+                             "start a new run from its policy file instead (--init)")
         learner_cfg, cfg = resumed_learner(meta, learner_cfg, out), config_from_json(meta["config"])[1]
         if extend_to is not None:
             check_extend_to(meta, extend_to)
@@ -359,7 +366,7 @@ def train_offline(learner_cfg, cfg: OfflineConfig | None, dataset_paths, out,
             if not p.is_file():
                 raise ValueError(f"dataset {str(p)!r} of the run in {str(out)!r} is not there; if it moved, give its "
                                  "new place (fisher train --resume RUN --dataset FILE ...)")
-            if file_digest(p) != d["sha256"]:
+            if not same_dataset(p, d):
                 raise ValueError(f"{p}: not the dataset this run was trained on (content differs)")
         datasets = [load_dataset(p) for p in paths]
         torch.set_num_threads(cfg.torch_threads)
@@ -381,7 +388,7 @@ def train_offline(learner_cfg, cfg: OfflineConfig | None, dataset_paths, out,
         out.mkdir(exist_ok=True)
         doc = dict(config_to_json(learner_cfg, cfg), derived=run.learner.summary())
         write_json(doc, out / "config.json")
-    run.datasets = [{"path": str(p.resolve()), "sha256": file_digest(p)} for p in paths]
+    run.datasets = [dataset_entry(p) for p in paths]
     if extend_to is not None or new_interval:
         # The new budget or interval, in the checkpoint first (what resume reads), then config.json.
         save_checkpoint(out / CHECKPOINT_FILE, *run.state())
@@ -431,6 +438,21 @@ def _finished(meta: dict) -> bool:
     return meta["counters"]["steps"] >= meta["config"]["offline"]["steps"]
 
 
+def dataset_entry(path) -> dict:
+    """What a run's checkpoint keeps of one of its datasets: where it was, the file's SHA-256 and
+    the digest of what it holds (:func:`fisher.data.dataset.dataset_digest`)."""
+    return {"path": str(Path(path).resolve()), "sha256": file_digest(path), "content_sha256": dataset_digest(path)}
+
+
+def same_dataset(path, stored: dict) -> bool:
+    """True if the file at ``path`` holds the dataset of the checkpoint's entry ``stored``: the same
+    file, or the same episodes and metadata recorded again (runs stored before the content digest
+    existed compare files only)."""
+    if file_digest(path) == stored["sha256"]:
+        return True
+    return "content_sha256" in stored and dataset_digest(path) == stored["content_sha256"]
+
+
 def run_finished(out) -> bool:
     """True if folder ``out`` holds an offline run that has reached its step budget."""
     path = Path(out) / CHECKPOINT_FILE
@@ -443,7 +465,7 @@ def check_trained_on(meta: dict, dataset_paths, out, init=None) -> None:
     initial model file, or None) the file it started from: a finished run is only read back as
     the result of the inputs it is asked about."""
     stored, paths = meta["datasets"], [Path(p) for p in dataset_paths]
-    if len(paths) != len(stored) or any(file_digest(p) != d["sha256"] for p, d in zip(paths, stored)):
+    if len(paths) != len(stored) or not all(same_dataset(p, d) for p, d in zip(paths, stored)):
         raise ValueError(f"{out}: the finished run was trained on other data than {[str(p) for p in paths]} "
                          "hold now; move the run folder away to train it again on them")
     began = meta.get("derived", {}).get("init")
