@@ -38,7 +38,8 @@ def test_a_kept_run_is_read_back_in_a_new_folder_and_not_resumed(tmp_path, capsy
     kept = tmp_path / "kept" / "runs" / name
     arrays, meta = load_checkpoint(kept / CHECKPOINT_FILE, CHECKPOINT_KIND)
     assert KEPT_KEY in meta and not any(k.startswith(("learner/", "opt")) for k in arrays)
-    assert (kept / CHECKPOINT_FILE).stat().st_size < 0.2 * (tmp_path / "a" / "runs" / name / CHECKPOINT_FILE).stat().st_size
+    full = (tmp_path / "a" / "runs" / name / CHECKPOINT_FILE).stat().st_size
+    assert (kept / CHECKPOINT_FILE).stat().st_size < 0.2 * full
     # Its evaluations and no other's (the APF's stay behind).
     policies = [json.loads(p.read_text())["spec"]["policy"] for p in (tmp_path / "kept" / "evals").glob("*.json")]
     ours = [e for e in first["plan"].evals if e.policy == f"offline:{name}"]
