@@ -119,6 +119,17 @@ def _int_list(option: str):
     return parse
 
 
+def _scenario_list(option: str):
+    """An argparse type: a comma list of scenario names, e.g. ``1,2,3,4,5`` (checked by the plan)."""
+    def parse(value: str) -> tuple[str, ...]:
+        items = tuple(v.strip() for v in value.split(",") if v.strip())
+        if not items:
+            raise argparse.ArgumentTypeError(f"{option} must be a comma list of scenarios, e.g. 1,2,3,4,5; got "
+                                             f"{value!r}")
+        return items
+    return parse
+
+
 # ------------------------------------------------------------ input checks
 def _check_out(value: str) -> Path:
     """The --out folder, not yet created: an existing folder, or a new name in an existing folder
@@ -697,7 +708,8 @@ def cmd_reproduce(args) -> int:
                         ("--dagger-steps", args.dagger_steps is not None),
                         ("--dagger-correction-weight", args.dagger_correction_weight is not None),
                         ("--dagger-label-separation", args.dagger_label_separation is not None),
-                        ("--dagger-labeller", args.dagger_labeller is not None)):
+                        ("--dagger-labeller", args.dagger_labeller is not None),
+                        ("--dagger-scenarios", args.dagger_scenarios is not None)):
         if given:
             raise UsageError(f"{flag}: an option of table2 and table3; {args.figure} has no FISHER rows")
     if args.shipped_sources:
@@ -753,7 +765,8 @@ def _stage2_options(args) -> dict:
                 dagger_correction_weight=args.dagger_correction_weight or 1.0,
                 **({} if args.dagger_label_separation is None
                    else {"dagger_label_separation_m": args.dagger_label_separation}),
-                **({} if args.dagger_labeller is None else {"dagger_labeller": args.dagger_labeller}))
+                **({} if args.dagger_labeller is None else {"dagger_labeller": args.dagger_labeller}),
+                **({} if args.dagger_scenarios is None else {"dagger_scenarios": args.dagger_scenarios}))
 
 
 def _report(args) -> int:
@@ -778,7 +791,8 @@ def _report(args) -> int:
                                       ("--dagger", args.dagger), ("--dagger-steps", args.dagger_steps),
                                       ("--dagger-correction-weight", args.dagger_correction_weight),
                                       ("--dagger-label-separation", args.dagger_label_separation),
-                                      ("--dagger-labeller", args.dagger_labeller)))
+                                      ("--dagger-labeller", args.dagger_labeller),
+                                      ("--dagger-scenarios", args.dagger_scenarios)))
              if v is not None]
     if wrong:
         raise UsageError(f"{', '.join(wrong)}: not an option of {args.figure}")
@@ -814,6 +828,7 @@ def _note_unshown_dagger(out: Path, p) -> None:
         steps += (f" --dagger-label-separation {p.label_separation_m:g}"
                   if p.label_separation_m != LABEL_SEPARATION_M else "")
         steps += f" --dagger-labeller {p.labeller}" if p.labeller != "self" else ""
+        steps += f" --dagger-scenarios {','.join(p.dagger_scenarios)}" if p.dagger_scenarios else ""
         print(f"note: {out / 'runs'} also holds DAgger iterations of these models up to K = {k}, which this table "
               f"leaves out; --dagger {k}{steps} shows them", file=sys.stderr)
 
@@ -830,7 +845,7 @@ def _reproduce_stage2(args) -> int:
         takes = "--agents, --algorithms, --bc-weight, --shipped-sources" if args.figure == "datasets" else \
             "--agents, --seeds, --algorithms, --bc-weight, --steps, --history-weight, --no-action-tokens, " \
             "--shipped-sources" + (", --safety-filter, --dagger, --dagger-steps, --dagger-correction-weight, "
-                                   "--dagger-label-separation, --dagger-labeller"
+                                   "--dagger-label-separation, --dagger-labeller, --dagger-scenarios"
                                   if args.figure in ("table2", "table3")
                                    else "")
         raise UsageError(f"{', '.join(stage1_only)}: options of fig6/fig7 only; {args.figure} takes --quick, "
@@ -1098,6 +1113,11 @@ def build_parser() -> argparse.ArgumentParser:
                         "iterations' states: self (default: the driving model's own) or apf-feedback (the APF's "
                         "field computed on each visited state: tracking labels too; not in the paper); rows "
                         "'FISHER + DAgger (K = K, ..., labelled by apf-feedback)'")
+    r.add_argument("--dagger-scenarios", type=_scenario_list("--dagger-scenarios"), metavar="LIST",
+                   help="table2, table3, with --dagger: the DAgger iterations' layouts spread over these training "
+                        "scenarios, e.g. 1,2,3,4,5 (default: scenario 4's alone; not in the paper), each episode "
+                        "conditioned on its scenario's first APF demonstration; rows 'FISHER + DAgger (K = K, ..., "
+                        "on layouts of scenarios 1+2+3+4+5)'")
     r.add_argument("--report", action="store_true",
                    help="only write NAME.csv/.md/.png from what is finished in OUT (runs, evaluations, datasets) of "
                         "an experiment folder, perhaps still being run by another process; trains nothing")

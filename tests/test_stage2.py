@@ -971,3 +971,59 @@ def test_pooled_tables_of_disjoint_seeds_equal_the_table_of_all_seeds():
     other = controller_rows([doc("APF", None, 5), learners[2]], keys)  # another expert run: refused
     with pytest.raises(ValueError, match="expert's episodes differ"):
         pool_rows([part_a, other], keys)
+
+
+def test_dagger_layouts_of_several_scenarios_get_a_file_each_conditioned_on_their_demonstration(quick_stage2,
+                                                                                               tmp_path, capsys):
+    """--dagger-scenarios: an iteration's episodes are shared out over the training scenarios' layouts, one
+    file each, its seeds cut into blocks; each episode's driver reads its scenario's first APF demonstration,
+    and the run trains on every file."""
+    from fisher.experiments.stage2 import _demo_file, dagger_identity, dagger_label
+    from fisher.learn.maigdt import demonstration_observations, load_maigdt
+    from fisher.learn.offline import resume_info
+    from fisher.learn.policy import POLICY_FILE
+    p = plan("table2", agents=[3], seeds=[0], dagger=2, dagger_steps=3000, dagger_scenarios=("5", "1", "4", "2", "3"))
+    base, k1, k2 = p.offline
+    assert p.dagger_scenarios == k2.dagger_scenarios == TRAIN_SCENARIOS and base.dagger_scenarios == ()
+    assert k1.name.endswith("_dagger1ft3000on1+2+3+4+5")
+    assert k2.dagger_datasets() == [f"dagger{j}{'ft3000' if j > 1 else ''}on1+2+3+4+5_{base.name}_s{s}.npz"
+                                    for j in (1, 2) for s in TRAIN_SCENARIOS]
+    blocks = [dagger_identity(k2, quick=False, driver_digest="0" * 64, layout=s) for s in TRAIN_SCENARIOS]
+    assert [b["scenario"] for b in blocks] == list(TRAIN_SCENARIOS)
+    assert [s for b in blocks for s in b["seeds"]] == list(range(320_000, 320_020))  # iteration 2's 20, in blocks of 4
+    assert {lab for lab in (e.label for e in p.evals) if "DAgger" in lab} == {
+        dagger_label(2, 3000, dagger_scenarios=TRAIN_SCENARIOS)}
+    assert dagger_label(2, 3000, dagger_scenarios=TRAIN_SCENARIOS).endswith("on layouts of scenarios 1+2+3+4+5)")
+    # Scenario 4's layouts alone are the default, named and filed as before.
+    assert plan("table2", agents=[3], seeds=[0], dagger=1, dagger_scenarios=["4"]).offline == \
+        plan("table2", agents=[3], seeds=[0], dagger=1).offline
+    for bad, says in ((dict(dagger=1, dagger_scenarios=("1", "6")), "distinct scenarios of"),
+                      (dict(dagger=1, dagger_scenarios=("1", "1")), "distinct scenarios of"),
+                      (dict(dagger_scenarios=("1", "4")), "give dagger >= 1")):
+        with pytest.raises(ValueError, match=says):
+            plan("table2", **bad)
+
+    out = tmp_path / "stage2"
+    shutil.copytree(quick_stage2[0], out)
+    result = run_experiment("table2", out, quick=True, progress=False, algorithms=["maigdt"], dagger=1,
+                            dagger_scenarios=("1", "4"))
+    base, k1 = result["plan"].offline
+    files = [out / "datasets" / f for f in k1.dagger_datasets()]
+    demos = {"1": demonstration_observations(load_dataset(_demo_file(out, "1", 2)).episodes[0]),
+             "4": load_maigdt(out / "runs" / base.name / POLICY_FILE)[1]}  # the run's own: what it carries
+    for f, scen in zip(files, ("1", "4")):
+        data = load_dataset(f)
+        assert data.metadata["scenario"] == scen and len(data.episodes) == 1
+        np.testing.assert_array_equal(data.episodes[0].extras["hindsight_observations"], demos[scen])
+    assert not np.array_equal(demos["1"], demos["4"])
+    assert [d["path"] for d in resume_info(out / "runs" / k1.name)["datasets"]][-2:] == [str(f) for f in files]
+    assert "layouts of scenarios 1, 4 (1, 1 in that order" in (out / "table2.md").read_text()
+    # The command line reads the same chain: its table shows the row, and without the option it is another chain.
+    row = f"| 2 | {dagger_label(1, dagger_scenarios=('1', '4'))} |"
+    (out / "table2.md").unlink()
+    assert main(["reproduce", "table2", "--quick", "--out", str(out), "--report", "--dagger", "1",
+                 "--dagger-scenarios", "4,1"]) == 0
+    assert row in (out / "table2.md").read_text()
+    assert main(["reproduce", "table2", "--quick", "--out", str(out), "--report", "--dagger", "1"]) == 0
+    assert row not in (out / "table2.md").read_text()
+    capsys.readouterr()

@@ -150,6 +150,9 @@ class OfflineSpec:
     label_separation_m: float = LABEL_SEPARATION_M
     # DAgger: whose action the filter labels with (DAGGER_LABELLERS; "self": the driving model's).
     labeller: str = "self"
+    # DAgger: the scenarios whose layouts the iterations' episodes are spread over, each conditioned on
+    # its scenario's first APF demonstration (empty: the run's own ``scenario`` alone).
+    dagger_scenarios: tuple[str, ...] = ()
 
     def __post_init__(self):
         if self.labeller not in DAGGER_LABELLERS:
@@ -157,7 +160,8 @@ class OfflineSpec:
         for name, value, default in (("dagger_steps", self.dagger_steps, 0),
                                      ("correction_weight", self.correction_weight, 1.0),
                                      ("label_separation_m", self.label_separation_m, LABEL_SEPARATION_M),
-                                     ("labeller", self.labeller, "self")):
+                                     ("labeller", self.labeller, "self"),
+                                     ("dagger_scenarios", self.dagger_scenarios, ())):
             if value != default and not self.dagger:
                 raise ValueError(f"OfflineSpec: {name} ({value}) is a setting of DAgger iterations; the run without "
                                  "DAgger (dagger 0) has none")
@@ -178,9 +182,15 @@ class OfflineSpec:
             (f"cw{self.correction_weight:g}" if self.correction_weight != 1.0 else "") + self._labels()
 
     def _labels(self) -> str:
-        """The name tag of the labels' settings (the only ones the first iteration's file depends on)."""
+        """The name tag of the labels' settings and layouts (all the first iteration's files depend on)."""
         sep = f"sep{self.label_separation_m:g}" if self.label_separation_m != LABEL_SEPARATION_M else ""
-        return sep + DAGGER_LABELLERS[self.labeller]
+        on = f"on{'+'.join(self.dagger_scenarios)}" if self.dagger_scenarios else ""
+        return sep + DAGGER_LABELLERS[self.labeller] + on
+
+    @property
+    def dagger_layouts(self) -> tuple[str, ...]:
+        """The scenarios of the DAgger iterations' layouts."""
+        return self.dagger_scenarios or (self.scenario,)
 
     @property
     def driver(self) -> "OfflineSpec":
@@ -194,15 +204,21 @@ class OfflineSpec:
 
     def _base(self) -> "OfflineSpec":
         return dataclasses.replace(self, dagger=0, dagger_steps=0, correction_weight=1.0,
-                                   label_separation_m=LABEL_SEPARATION_M, labeller="self")
+                                   label_separation_m=LABEL_SEPARATION_M, labeller="self", dagger_scenarios=())
 
     def dagger_datasets(self) -> list[str]:
         """The file names (in OUT/datasets) of the relabelled episodes this run trains on besides
-        ``data``: iteration j's (j = 1..dagger), driven by the run of iteration j - 1 (the first
-        iteration's driver, the model without DAgger, is shared by every chain; its file depends on
-        the labels' settings alone)."""
-        base = self._base().name
-        return [f"dagger{j}{self._chain() if j > 1 else self._labels()}_{base}.npz" for j in range(1, self.dagger + 1)]
+        ``data``: iteration j's (j = 1..dagger; one file per scenario of ``dagger_scenarios``, if
+        given), driven by the run of iteration j - 1 (the first iteration's driver, the model without
+        DAgger, is shared by every chain; its files depend on the labels' settings alone)."""
+        return [f for j in range(1, self.dagger + 1) for f in self.iteration_datasets(j)]
+
+    def iteration_datasets(self, j: int) -> list[str]:
+        """The file names of iteration j's relabelled episodes, in the order of ``dagger_layouts``."""
+        stem = f"dagger{j}{self._chain() if j > 1 else self._labels()}_{self._base().name}"
+        if not self.dagger_scenarios:
+            return [f"{stem}.npz"]
+        return [f"{stem}_s{s}.npz" for s in self.dagger_scenarios]
 
 
 @dataclass(frozen=True)
@@ -256,6 +272,7 @@ class Plan:
     shipped_names: tuple[str, ...] = ()
     label_separation_m: float = LABEL_SEPARATION_M  # the DAgger labels' AUV spacing (m)
     labeller: str = "self"  # whose action the DAgger labels are (DAGGER_LABELLERS)
+    dagger_scenarios: tuple[str, ...] = ()  # the DAgger layouts' scenarios (empty: scenario 4's alone)
 
     def folder_settings(self) -> dict:
         """The experiment folder's stamp (:mod:`fisher.experiments.folder`)."""
@@ -376,13 +393,15 @@ def _grid(experiment: str, quick: bool, agents, seeds):
 
 def _fisher(n: int, seed: int, quick: bool, history_weight: float = 0.0, action_tokens: bool = True,
             dagger: int = 0, dagger_steps: int = 0, correction_weight: float = 1.0,
-            label_separation_m: float = LABEL_SEPARATION_M, labeller: str = "self") -> list[OfflineSpec]:
+            label_separation_m: float = LABEL_SEPARATION_M, labeller: str = "self",
+            dagger_scenarios: tuple[str, ...] = ()) -> list[OfflineSpec]:
     """FISHER's stage 2 for tables II and III: MAIGDT on the expert datasets of scenarios 1-5, then
     each of ``dagger`` DAgger iterations' runs (the last is the one evaluated)."""
     o = OfflineSpec("maigdt", tuple(DataSpec("expert", s, n) for s in _train_scenarios(quick)), "4", n, seed,
                     history_weight, action_tokens)
     return [o] + [dataclasses.replace(o, dagger=k, dagger_steps=dagger_steps, correction_weight=correction_weight,
-                                      label_separation_m=label_separation_m, labeller=labeller)
+                                      label_separation_m=label_separation_m, labeller=labeller,
+                                      dagger_scenarios=dagger_scenarios)
                   for k in range(1, dagger + 1)]
 
 
@@ -434,6 +453,20 @@ def check_dagger_labeller(labeller, dagger: int) -> str:
     return labeller
 
 
+def check_dagger_scenarios(scenarios, dagger: int, scenario: str = "4") -> tuple[str, ...]:
+    """The DAgger layouts' scenarios as a sorted tuple (empty where they are the runs' own
+    ``scenario`` alone), or a ValueError naming the parameter and the allowed values."""
+    if isinstance(scenarios, str) or not all(isinstance(s, str) for s in scenarios) or \
+            not set(scenarios) <= set(TRAIN_SCENARIOS) or len(set(scenarios)) != len(scenarios):
+        raise ValueError(f"dagger_scenarios must be distinct scenarios of {list(TRAIN_SCENARIOS)} (stage 2's "
+                         f"training scenarios), got {scenarios!r}")
+    chosen = tuple(sorted(scenarios))
+    if chosen and not dagger:
+        raise ValueError(f"dagger_scenarios: the layouts of the DAgger iterations; give dagger >= 1 with it (got "
+                         f"{list(chosen)}, dagger 0)")
+    return () if chosen == (scenario,) else chosen
+
+
 def run_steps(o: OfflineSpec, steps: int) -> int:
     """Gradient steps of offline run ``o`` in a plan of ``steps``: a fine-tuned DAgger iteration's own."""
     return o.dagger_steps if o.dagger and o.dagger_steps else steps
@@ -479,7 +512,7 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
          algorithms=None, steps: int | None = None, history_weight: float = 0.0, action_tokens: bool = True,
          shipped_sources: bool = False, safety_filter: bool = False, dagger: int = 0, dagger_steps: int = 0,
          dagger_correction_weight: float = 1.0, dagger_label_separation_m: float = LABEL_SEPARATION_M,
-         dagger_labeller: str = "self") -> Plan:
+         dagger_labeller: str = "self", dagger_scenarios=()) -> Plan:
     """The tasks of ``experiment``; ``agents``/``seeds`` restrict its grid of N and training seeds,
     ``algorithms`` its learners (a subset of ``LEARNERS[experiment]``; the experts' rows stay);
     ``bc_weight``: the BC term of the MADAC source runs (not in the paper; 0: the paper's MADAC);
@@ -500,7 +533,9 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
     labelling filter keeps between the AUVs' look-ahead points (rows "..., labels keep D m apart");
     ``dagger_labeller`` (not in the paper; "self": the driving model's own action): whose action the filter
     labels with, "apf-feedback" for the APF's field on the visited state (rows "..., labelled by
-    apf-feedback")."""
+    apf-feedback"); ``dagger_scenarios`` (not in the paper; empty: scenario 4's layouts alone): the
+    training scenarios whose layouts the iterations' episodes are spread over, each conditioned on
+    its scenario's first APF demonstration (rows "..., on layouts of scenarios 1+2+3+4+5")."""
     if experiment not in STAGE2:
         raise ValueError(f"experiment must be one of {STAGE2}, got {experiment!r}")
     if steps is not None and (isinstance(steps, bool) or not isinstance(steps, int) or not 1 <= steps <= 10 ** 8):
@@ -528,6 +563,7 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
     cw = check_dagger_correction_weight(dagger_correction_weight, dagger)
     sep = check_dagger_label_separation(dagger_label_separation_m, dagger)
     labeller = check_dagger_labeller(dagger_labeller, dagger)
+    layouts = check_dagger_scenarios(dagger_scenarios, dagger)
     if dagger and algorithms is not None and "maigdt" not in algorithms:
         raise ValueError(f"dagger: iterations of the FISHER (maigdt) models, but algorithms {sorted(algorithms)} "
                          "trains none")
@@ -577,7 +613,7 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
                         evals += [EvalSpec(f"SAC+CTDE ({setting})", f"run:{spec.name}", "4", 2, cond, s,
                                            episodes=episodes) for cond in conditions]
             for s in (ss if "maigdt" in learners else ()):
-                runs = _fisher(n, s, quick, hw, na, dagger, dagger_steps, cw, sep, labeller)
+                runs = _fisher(n, s, quick, hw, na, dagger, dagger_steps, cw, sep, labeller, layouts)
                 offline += runs
                 for label, o in _fisher_rows(runs):
                     evals += [EvalSpec(label, f"offline:{o.name}", "4", n, cond, s, demo="4", episodes=episodes)
@@ -587,7 +623,7 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
             for g in ("G1", "G2"):
                 evals.append(EvalSpec("APF", "apf", g, n, episodes=episodes))
                 for s in ss:
-                    runs = _fisher(n, s, quick, hw, na, dagger, dagger_steps, cw, sep, labeller)
+                    runs = _fisher(n, s, quick, hw, na, dagger, dagger_steps, cw, sep, labeller, layouts)
                     offline += [o for o in runs if o not in offline]
                     evals += [EvalSpec(label, f"offline:{o.name}", g, n, seed=s, demo="choice", episodes=episodes)
                               for label, o in _fisher_rows(runs)]
@@ -600,11 +636,12 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
     sources = list({r.name: r for r in trained + sources}.values())
     return Plan(experiment, quick, tuple(sources), tuple(datasets), tuple(offline), tuple(evals), bc_weight,
                 offline_steps(quick, steps), hw, na, dagger, dagger_steps, cw, shipped_sources, shipped_names=shipped,
-                label_separation_m=sep, labeller=labeller)
+                label_separation_m=sep, labeller=labeller, dagger_scenarios=layouts)
 
 
 def dagger_label(k: int, dagger_steps: int = 0, correction_weight: float = 1.0,
-                 label_separation_m: float = LABEL_SEPARATION_M, labeller: str = "self") -> str:
+                 label_separation_m: float = LABEL_SEPARATION_M, labeller: str = "self",
+                 dagger_scenarios: tuple[str, ...] = ()) -> str:
     """The row label of FISHER's models after k DAgger iterations (each fine-tuned for ``dagger_steps``,
     the filter's corrections drawn ``correction_weight`` times as often, its labels keeping the AUVs'
     look-ahead points ``label_separation_m`` apart)."""
@@ -612,7 +649,8 @@ def dagger_label(k: int, dagger_steps: int = 0, correction_weight: float = 1.0,
     weight = f", corrections x {correction_weight:g}" if correction_weight != 1.0 else ""
     sep = f", labels keep {label_separation_m:g} m apart" if label_separation_m != LABEL_SEPARATION_M else ""
     who = f", labelled by {labeller}" if labeller != "self" else ""
-    return f"FISHER + DAgger (K = {k}{steps}{weight}{sep}{who})"
+    on = f", on layouts of scenarios {'+'.join(dagger_scenarios)}" if dagger_scenarios else ""
+    return f"FISHER + DAgger (K = {k}{steps}{weight}{sep}{who}{on})"
 
 
 def _fisher_rows(runs: list[OfflineSpec]) -> list[tuple[str, OfflineSpec]]:
@@ -621,7 +659,8 @@ def _fisher_rows(runs: list[OfflineSpec]) -> list[tuple[str, OfflineSpec]]:
     if len(runs) == 1:
         return [("FISHER", runs[0])]
     return [("FISHER", runs[0]), (dagger_label(last.dagger, last.dagger_steps, last.correction_weight,
-                                               last.label_separation_m, last.labeller), last)]
+                                               last.label_separation_m, last.labeller, last.dagger_scenarios),
+                                  last)]
 
 
 # --------------------------------------------------------------------------------------------------
@@ -660,26 +699,41 @@ def collect_one(source: str, algorithm: str, expert: str, data_doc: dict, path: 
     return path
 
 
-def dagger_identity(spec: OfflineSpec, quick: bool, driver_digest: str) -> dict:
+def layout_episodes(quick: bool, n_layouts: int) -> list[int]:
+    """Relabelled episodes per scenario of an iteration spread over ``n_layouts`` scenarios: the
+    iteration's episodes shared out evenly (the first ones take the remainder), at least one each."""
+    total = dagger_episodes(quick)
+    return [max(1, total // n_layouts + (i < total % n_layouts)) for i in range(n_layouts)]
+
+
+def dagger_identity(spec: OfflineSpec, quick: bool, driver_digest: str, layout: str | None = None) -> dict:
     """What a complete relabelled dataset of ``spec``'s newest DAgger iteration (k = spec.dagger)
-    holds (:func:`fisher.data.dataset.holds_episodes`'s arguments): the episodes of iteration k's
-    layouts, driven by the model of iteration k - 1 whose policy file has ``driver_digest``, and
-    labelled through the CBF filter with the spec's AUV spacing: the driver's own actions, or the
-    spec's labeller's."""
+    on the layouts of scenario ``layout`` (one of ``spec.dagger_layouts``; None: the first) holds
+    (:func:`fisher.data.dataset.holds_episodes`'s arguments): the episodes of iteration k's layouts,
+    driven by the model of iteration k - 1 whose policy file has ``driver_digest``, and labelled
+    through the CBF filter with the spec's AUV spacing: the driver's own actions, or the spec's
+    labeller's.  Spread over several scenarios, iteration k's seeds are cut into one block each."""
     k = spec.dagger
     if k < 1:
         raise ValueError(f"dagger_identity: {spec.name} is no DAgger iteration (dagger = {k})")
+    layouts = spec.dagger_layouts
+    layout = layouts[0] if layout is None else layout
+    if layout not in layouts:
+        raise ValueError(f"dagger_identity: layout must be one of {list(layouts)} for {spec.name}, got {layout!r}")
     driver = spec.driver.name
-    start, episodes = DAGGER_SEED + DAGGER_SEED_STRIDE * (k - 1), dagger_episodes(quick)
+    counts = layout_episodes(quick, len(layouts))
+    i = layouts.index(layout)
+    start, episodes = DAGGER_SEED + DAGGER_SEED_STRIDE * (k - 1) + sum(counts[:i]), counts[i]
     sep = f" (separation {spec.label_separation_m:g} m)" if spec.label_separation_m != LABEL_SEPARATION_M else ""
-    return dict(episodes=episodes, seeds=range(start, start + episodes), scenario=spec.scenario,
+    return dict(episodes=episodes, seeds=range(start, start + episodes), scenario=layout,
                 n_agents=spec.n_agents,
                 expert=f"maigdt:{driver}@{driver_digest[:12]} labelled by cbf{sep}:"
                        + (f"maigdt:{driver}" if spec.labeller == "self" else spec.labeller))
 
 
 def _offline_spec(doc: dict) -> OfflineSpec:
-    return OfflineSpec(**dict(doc, data=tuple(DataSpec(**d) for d in doc["data"])))
+    return OfflineSpec(**dict(doc, data=tuple(DataSpec(**d) for d in doc["data"]),
+                              dagger_scenarios=tuple(doc.get("dagger_scenarios", ()))))
 
 
 def dagger_labeller(spec: OfflineSpec, own_policy):
@@ -692,12 +746,14 @@ def dagger_labeller(spec: OfflineSpec, own_policy):
     return SafetyFilter(policy, SafetyFilterConfig(separation_m=spec.label_separation_m))
 
 
-def collect_dagger_one(spec_doc: dict, quick: bool, out: str) -> str:
-    """Record the relabelled episodes of the newest DAgger iteration k of the run ``spec_doc``
-    (``OUT/datasets/``, :meth:`OfflineSpec.dagger_datasets`; skipped when the file already holds them all).
+def collect_dagger_one(spec_doc: dict, quick: bool, out: str, layout: str | None = None) -> str:
+    """Record the relabelled episodes of the newest DAgger iteration k of the run ``spec_doc`` on the
+    layouts of scenario ``layout`` (one of its ``dagger_layouts``; None: the first) in ``OUT/datasets/``
+    (:meth:`OfflineSpec.iteration_datasets`; skipped when the file already holds them all).
 
-    The finished run of iteration k - 1 drives, conditioned on the demonstration its run
-    carries, on iteration k's randomised layouts; each visited state is labelled with the same
+    The finished run of iteration k - 1 drives on iteration k's randomised layouts, conditioned on
+    the demonstration its run carries (on the run's own scenario) or on the first APF demonstration
+    of ``layout``; each visited state is labelled with the same
     model's action through the CBF safety filter (:class:`fisher.experts.dagger.Relabelled`;
     its AUV spacing ``label_separation_m``), which differs from the applied one only where a barrier
     condition would fail, or with the spec's ``labeller``'s action through it.  The demonstration's
@@ -715,14 +771,24 @@ def collect_dagger_one(spec_doc: dict, quick: bool, out: str) -> str:
     driver = Path(out) / "runs" / spec.driver.name
     if not run_finished(driver):
         raise RuntimeError(f"DAgger iteration {spec.dagger} of {spec.name}: its driver {driver} has not finished")
-    which = dagger_identity(spec, quick, file_digest(driver / POLICY_FILE))
-    path = Path(out) / "datasets" / spec.dagger_datasets()[-1]
+    layout = spec.dagger_layouts[0] if layout is None else layout
+    which = dagger_identity(spec, quick, file_digest(driver / POLICY_FILE), layout)
+    path = Path(out) / "datasets" / spec.iteration_datasets(spec.dagger)[spec.dagger_layouts.index(layout)]
+
+    def conditioned():
+        if layout == spec.scenario:
+            return make_policy(f"maigdt:{driver}")
+        from fisher.data.dataset import load_dataset
+        from fisher.learn.maigdt import MAIGDTPolicy, load_maigdt
+        demo = load_dataset(_demo_file(Path(out), layout, spec.n_agents)).episodes[0]
+        return MAIGDTPolicy(load_maigdt(driver / POLICY_FILE)[0], demo, name=f"maigdt:{driver}")
+
     with task_lock(path):
         if holds_episodes(path, **which):
             return str(path)
         env = make_env(which["scenario"], which["n_agents"], sim="sim2", randomize=True)
-        model = make_policy(f"maigdt:{driver}")
-        labeller = dagger_labeller(spec, lambda: make_policy(f"maigdt:{driver}"))
+        model = conditioned()
+        labeller = dagger_labeller(spec, conditioned)
         policy = Relabelled(model, labeller, conditioning=model.demo)
         one_inference_thread()
         record_dataset(env, policy, which["seeds"], scenario=which["scenario"], expert=which["expert"],
@@ -927,7 +993,8 @@ def run_experiment(experiment: str, out, quick: bool = False, backend: str = "lo
                    history_weight: float = 0.0, action_tokens: bool = True, shipped_sources: bool = False,
                    safety_filter: bool = False, dagger: int = 0, dagger_steps: int = 0,
                    dagger_correction_weight: float = 1.0,
-                   dagger_label_separation_m: float = LABEL_SEPARATION_M, dagger_labeller: str = "self") -> dict:
+                   dagger_label_separation_m: float = LABEL_SEPARATION_M, dagger_labeller: str = "self",
+                   dagger_scenarios=()) -> dict:
     """Run (or continue) a stage-2 experiment in folder ``out``; writes NAME.csv, NAME.md and NAME.png.
     ``bc_weight``: the BC term of the MADAC runs that make the expert datasets (not in the paper);
     ``steps``: gradient steps of the offline runs (default 20000; quick: 40); ``history_weight``:
@@ -939,11 +1006,12 @@ def run_experiment(experiment: str, out, quick: bool = False, backend: str = "lo
     ``dagger_steps``: each iteration fine-tuned from the previous model for that many steps (0: afresh);
     ``dagger_correction_weight``: the iterations' draw weight of the filter's corrections (1: uniform);
     ``dagger_label_separation_m``: the labelling filter's AUV spacing (m);
-    ``dagger_labeller``: whose action the filter labels with ("self" or "apf-feedback").
+    ``dagger_labeller``: whose action the filter labels with ("self" or "apf-feedback");
+    ``dagger_scenarios``: the scenarios of the iterations' layouts (empty: scenario 4's).
     Returns {"offline": {run name: log rows}, "evals": {eval name: doc}, "plan": Plan}."""
     p = plan(experiment, quick, agents, seeds, bc_weight, algorithms, steps, history_weight, action_tokens,
              shipped_sources, safety_filter, dagger, dagger_steps, dagger_correction_weight,
-             dagger_label_separation_m, dagger_labeller)
+             dagger_label_separation_m, dagger_labeller, dagger_scenarios)
     check_backend(backend, workers, address)
     out = Path(out).resolve()  # the paths stored in run configs do not depend on how OUT was typed
     p = in_folder(p, out)
@@ -957,6 +1025,7 @@ def run_experiment(experiment: str, out, quick: bool = False, backend: str = "lo
     # the choice library) and the normalised reward's references.
     needed = {(s.scenario, s.n_agents) for s in p.sources if s.algorithm == "madac"}
     needed |= {(o.scenario, o.n_agents) for o in p.offline if o.algorithm == "maigdt"}
+    needed |= {(s, o.n_agents) for o in p.offline for s in o.dagger_scenarios}
     needed |= {(e.demo, e.n_agents) for e in p.evals if e.demo not in (None, "choice")}
     needed |= {(s, e.n_agents) for e in p.evals if e.demo == "choice" for s in TRAIN_SCENARIOS}
     for scen, n in tqdm(sorted(needed), desc="demonstrations", disable=not progress, leave=False):
@@ -976,7 +1045,7 @@ def run_experiment(experiment: str, out, quick: bool = False, backend: str = "lo
         for k in range(p.dagger + 1):  # the offline runs, then each DAgger iteration's data and runs
             runs = [o for o in p.offline if o.dagger == k]
             if k:
-                tasks = [(dataclasses.asdict(o), quick, str(out)) for o in runs]
+                tasks = [(dataclasses.asdict(o), quick, str(out), layout) for o in runs for layout in o.dagger_layouts]
                 _phase(collect_dagger_one, tasks, backend, workers, address, f"DAgger {k} data", progress, pool)
             offline_tasks = []
             for o in runs:
@@ -1000,7 +1069,7 @@ def run_experiment(experiment: str, out, quick: bool = False, backend: str = "lo
                           safety_filter=safety_filter, dagger=dagger, dagger_steps=dagger_steps,
                           dagger_correction_weight=dagger_correction_weight,
                           dagger_label_separation_m=dagger_label_separation_m,
-                          dagger_labeller=dagger_labeller), out)
+                          dagger_labeller=dagger_labeller, dagger_scenarios=dagger_scenarios), out)
     stage2_outputs.write(experiment, out, completed(out, full, result), quick)
     return result
 
@@ -1015,7 +1084,8 @@ def unshown_dagger(out, p: Plan) -> int:
                 if (Path(out) / "runs" / dataclasses.replace(o, dagger=k, dagger_steps=p.dagger_steps,
                                                              correction_weight=p.correction_weight,
                                                              label_separation_m=p.label_separation_m,
-                                                             labeller=p.labeller).name
+                                                             labeller=p.labeller,
+                                                             dagger_scenarios=p.dagger_scenarios).name
                     ).is_dir()), default=0)
 
 
@@ -1025,7 +1095,7 @@ def report_experiment(experiment: str, out, quick: bool = False, bc_weight: floa
                       safety_filter: bool = False, dagger: int = 0, dagger_steps: int = 0,
                       dagger_correction_weight: float = 1.0,
                       dagger_label_separation_m: float = LABEL_SEPARATION_M,
-                      dagger_labeller: str = "self") -> dict | None:
+                      dagger_labeller: str = "self", dagger_scenarios=()) -> dict | None:
     """Write NAME.csv, NAME.md and NAME.png from the tasks of ``experiment`` done in ``out`` and return
     what they show (as :func:`completed`); trains and evaluates nothing, and writes nothing (None)
     where nothing the outputs show is done yet."""
@@ -1035,7 +1105,7 @@ def report_experiment(experiment: str, out, quick: bool = False, bc_weight: floa
                           safety_filter=safety_filter, dagger=dagger, dagger_steps=dagger_steps,
                           dagger_correction_weight=dagger_correction_weight,
                           dagger_label_separation_m=dagger_label_separation_m,
-                          dagger_labeller=dagger_labeller), out)
+                          dagger_labeller=dagger_labeller, dagger_scenarios=dagger_scenarios), out)
     shown = completed(out, full, {"offline": {}, "evals": {}})
     p = shown["plan"]
     done = {"fig8": bool(p.offline), "fig9": any(e.label == "FISHER" for e in p.evals),

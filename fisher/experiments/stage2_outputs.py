@@ -298,13 +298,22 @@ def _dagger_note(p) -> str:
     """What the tables say of their "FISHER + DAgger (K = k)" rows, where they have some."""
     if not any(e.label.startswith("FISHER + DAgger") for e in p.evals):
         return ""
-    from fisher.experiments.stage2 import DAGGER_SEED, DAGGER_SEED_STRIDE, LABEL_SEPARATION_M, dagger_episodes
+    from fisher.experiments.stage2 import (DAGGER_SEED, DAGGER_SEED_STRIDE, LABEL_SEPARATION_M, dagger_episodes,
+                                           layout_episodes)
     n = dagger_episodes(p.quick)
     filtered = any(e.label.startswith("FISHER + DAgger") and e.safety_filter for e in p.evals)
+    seeds = f"seeds {DAGGER_SEED} + {DAGGER_SEED_STRIDE} (k - 1) to {DAGGER_SEED} + {DAGGER_SEED_STRIDE} (k - 1) + "
+    if p.dagger_scenarios:
+        counts = layout_episodes(p.quick, len(p.dagger_scenarios))
+        where = (f"{sum(counts)} randomised layouts of scenarios {', '.join(p.dagger_scenarios)} "
+                 f"({', '.join(map(str, counts))} in that order, {seeds}{sum(counts) - 1}; each conditioned on its "
+                 "scenario's first APF "
+                 "demonstration)")
+    else:
+        where = f"{n} randomised scenario-4 layouts ({seeds}{n - 1})"
     return (f" FISHER + DAgger (K = {p.dagger}; not in the paper): each FISHER model after {p.dagger} DAgger "
-            f"iteration{'s' if p.dagger > 1 else ''}. In iteration k the model of iteration k - 1 drives {n} "
-            f"randomised scenario-4 layouts (seeds {DAGGER_SEED} + {DAGGER_SEED_STRIDE} (k - 1) to "
-            f"{DAGGER_SEED} + {DAGGER_SEED_STRIDE} (k - 1) + {n - 1}), each visited state labelled with "
+            f"iteration{'s' if p.dagger > 1 else ''}. In iteration k the model of iteration k - 1 drives {where}, "
+            "each visited state labelled with "
             + ("the same model's action" if p.labeller == "self" else
                f"the action of {p.labeller} (the APF's field computed on that state, flown through the LQR tracker)")
             + " through the CBF filter"
