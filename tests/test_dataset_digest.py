@@ -64,6 +64,17 @@ def test_the_digest_ignores_when_and_by_which_release_a_file_was_written(recorde
     assert load_dataset(again).metadata["created_utc"] == "2031-01-01T00:00:00+00:00"
 
 
+def test_the_digest_ignores_the_controllers_name_which_may_hold_a_folder(recorded, tmp_path):
+    moved = tmp_path / "moved.npz"
+    moved.write_bytes(recorded.read_bytes())
+
+    def rename(arrays):
+        arrays["ep00000__controller"] = np.array("maigdt:/another/folder/runs/x", dtype=np.str_)
+    _rewrite(moved, rename)
+    assert str(read_npz(moved, "dataset")["ep00000__controller"]) == "maigdt:/another/folder/runs/x"
+    assert dataset_digest(moved) == dataset_digest(recorded)
+
+
 @pytest.mark.parametrize("change", ["action", "expert", "episode"])
 def test_the_digest_follows_what_the_file_holds(recorded, tmp_path, change):
     other = tmp_path / "other.npz"
@@ -85,8 +96,11 @@ def test_the_digest_follows_what_the_file_holds(recorded, tmp_path, change):
 
 def test_the_digest_refuses_a_file_that_is_no_dataset(tmp_path):
     np.savez(tmp_path / "x.npz", a=np.zeros(3))
-    with pytest.raises(ValueError, match="metadata"):
+    with pytest.raises(ValueError, match="dataset_schema_version' missing"):
         dataset_digest(tmp_path / "x.npz")
+    np.savez(tmp_path / "m.npz", dataset_schema_version=np.array(1), metadata=np.array("[1, 2]"))
+    with pytest.raises(ValueError, match="expected a JSON object"):
+        dataset_digest(tmp_path / "m.npz")
     (tmp_path / "y.npz").write_bytes(b"not a zip")
     with pytest.raises(ValueError, match="not a valid .npz"):
         dataset_digest(tmp_path / "y.npz")

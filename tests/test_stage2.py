@@ -1014,7 +1014,13 @@ def test_dagger_layouts_of_several_scenarios_get_a_file_each_conditioned_on_thei
     for f, scen in zip(files, ("1", "4")):
         data = load_dataset(f)
         assert data.metadata["scenario"] == scen and len(data.episodes) == 1
-        np.testing.assert_array_equal(data.episodes[0].extras["hindsight_observations"], demos[scen])
+        rec = data.episodes[0]
+        np.testing.assert_array_equal(rec.extras["hindsight_observations"], demos[scen])
+        # The labeller (the model itself) read the same demonstration: where the filter let its action
+        # through, the label is the applied action.
+        free = rec.extras["label_barriers"] == 0
+        assert free.mean() > 0.5
+        np.testing.assert_allclose(rec.actions[free], rec.extras["applied_action"][free], atol=1e-5)
     assert not np.array_equal(demos["1"], demos["4"])
     assert [d["path"] for d in resume_info(out / "runs" / k1.name)["datasets"]][-2:] == [str(f) for f in files]
     assert "layouts of scenarios 1, 4 (1, 1 in that order" in (out / "table2.md").read_text()

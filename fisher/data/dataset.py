@@ -212,14 +212,20 @@ def load_dataset(path) -> Dataset:
 
 # Metadata fields that say when and by which release a file was written, not what it holds.
 _STAMPS = ("created_utc", "software_version")
+# Each episode's controller name: a label that may hold where its policy was loaded from (a run
+# folder's absolute path); the metadata's ``expert`` names the source.
+_NAMES = re.compile(r"^ep\d{5}__controller$")
 
 
 def dataset_digest(path) -> str:
     """SHA-256 (hex) of what the dataset file at ``path`` holds: every array (name, dtype, shape,
-    bytes) and the metadata less its stamps (``created_utc``, ``software_version``).  The same
-    episodes recorded again, in another session, give the same digest; the file's own bytes do not,
-    since the metadata carries the recording time.  ValueError for a file that is no dataset."""
+    bytes) but the episodes' controller names, and the metadata less its stamps (``created_utc``,
+    ``software_version``).  The same episodes recorded again, in another session or another
+    experiment folder, give the same digest; the file's own bytes do not, since the metadata carries
+    the recording time.  ValueError for a file that is no dataset."""
     raw = read_npz(Path(path), "demonstration dataset")
+    if "dataset_schema_version" not in raw:
+        raise ValueError(f"{path}: key 'dataset_schema_version' missing; not a fisher dataset")
     if "metadata" not in raw or raw["metadata"].shape != () or raw["metadata"].dtype.kind != "U":
         raise ValueError(f"{path}: key 'metadata' missing or not a JSON string; not a fisher dataset")
     try:
@@ -229,10 +235,10 @@ def dataset_digest(path) -> str:
     if not isinstance(meta, dict):
         raise ValueError(f"{path}: key 'metadata': expected a JSON object, got {type(meta).__name__}")
     h = hashlib.sha256(json.dumps({k: v for k, v in meta.items() if k not in _STAMPS}, sort_keys=True).encode())
-    for key in sorted(k for k in raw if k != "metadata"):
-        a = np.ascontiguousarray(raw[key])
+    for key in sorted(k for k in raw if k != "metadata" and not _NAMES.match(k)):
+        a = raw[key]
         h.update(f"\0{key}\0{a.dtype.str}\0{a.shape}\0".encode())
-        h.update(a.tobytes())
+        h.update(np.ascontiguousarray(a).tobytes())
     return h.hexdigest()
 
 

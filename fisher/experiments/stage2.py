@@ -50,7 +50,11 @@ k >= 2 ``daggerKftS_RUN.npz``).  With ``dagger_correction_weight`` = W > 1 every
 whose label the filter changed is drawn W times as often as the others (``...cwW`` in the
 names of the runs and of the relabelled files of k >= 2).  The last iteration's models are
 evaluated as the rows "FISHER + DAgger (K = k)" (", fine-tuned S steps" with S, ", corrections
-x W" with W).
+x W" with W).  ``dagger_label_separation_m`` and ``dagger_labeller`` set the labelling filter's
+AUV spacing and whose action it filters (``sepD``, ``apffb`` in the names).  With
+``dagger_scenarios`` the iterations' episodes are spread over those training scenarios' layouts,
+one file each (``..._RUN_sS.npz``, ``on1+2+...`` in the names), each conditioned on its
+scenario's first APF demonstration.
 
 Outputs: ``OUT/NAME.csv``, ``OUT/NAME.md`` (the table, laid out like the
 paper's), ``OUT/NAME.png`` (fig8's curves; the tables' and fig9's
@@ -155,6 +159,12 @@ class OfflineSpec:
     dagger_scenarios: tuple[str, ...] = ()
 
     def __post_init__(self):
+        s = self.dagger_scenarios
+        if not (isinstance(s, tuple) and s == tuple(sorted(set(s))) and set(s) <= set(TRAIN_SCENARIOS)
+                and s != (self.scenario,)):
+            raise ValueError(f"OfflineSpec: dagger_scenarios must be a sorted tuple of distinct scenarios of "
+                             f"{list(TRAIN_SCENARIOS)}, empty for the run's own scenario alone "
+                             f"(check_dagger_scenarios gives it), got {s!r}")
         if self.labeller not in DAGGER_LABELLERS:
             raise ValueError(f"OfflineSpec: labeller must be one of {list(DAGGER_LABELLERS)}, got {self.labeller!r}")
         for name, value, default in (("dagger_steps", self.dagger_steps, 0),
@@ -182,7 +192,8 @@ class OfflineSpec:
             (f"cw{self.correction_weight:g}" if self.correction_weight != 1.0 else "") + self._labels()
 
     def _labels(self) -> str:
-        """The name tag of the labels' settings and layouts (all the first iteration's files depend on)."""
+        """The name tag of the labels' settings and layouts: the only settings the first iteration's
+        files depend on."""
         sep = f"sep{self.label_separation_m:g}" if self.label_separation_m != LABEL_SEPARATION_M else ""
         on = f"on{'+'.join(self.dagger_scenarios)}" if self.dagger_scenarios else ""
         return sep + DAGGER_LABELLERS[self.labeller] + on
@@ -453,18 +464,20 @@ def check_dagger_labeller(labeller, dagger: int) -> str:
     return labeller
 
 
-def check_dagger_scenarios(scenarios, dagger: int, scenario: str = "4") -> tuple[str, ...]:
+def check_dagger_scenarios(scenarios, dagger: int, quick: bool = False, scenario: str = "4") -> tuple[str, ...]:
     """The DAgger layouts' scenarios as a sorted tuple (empty where they are the runs' own
     ``scenario`` alone), or a ValueError naming the parameter and the allowed values."""
-    if isinstance(scenarios, str) or not all(isinstance(s, str) for s in scenarios) or \
-            not set(scenarios) <= set(TRAIN_SCENARIOS) or len(set(scenarios)) != len(scenarios):
-        raise ValueError(f"dagger_scenarios must be distinct scenarios of {list(TRAIN_SCENARIOS)} (stage 2's "
-                         f"training scenarios), got {scenarios!r}")
-    chosen = tuple(sorted(scenarios))
+    allowed = _train_scenarios(quick)
+    items = tuple(scenarios) if isinstance(scenarios, (list, tuple)) else None
+    if items is None or not all(isinstance(s, str) for s in items) or not set(items) <= set(allowed) or \
+            len(set(items)) != len(items):
+        raise ValueError(f"dagger_scenarios must be distinct scenarios of {list(allowed)} (stage 2's training "
+                         f"scenarios{' in the quick profile' if quick else ''}), got {scenarios!r}")
+    chosen = () if tuple(sorted(items)) == (scenario,) else tuple(sorted(items))
     if chosen and not dagger:
         raise ValueError(f"dagger_scenarios: the layouts of the DAgger iterations; give dagger >= 1 with it (got "
                          f"{list(chosen)}, dagger 0)")
-    return () if chosen == (scenario,) else chosen
+    return chosen
 
 
 def run_steps(o: OfflineSpec, steps: int) -> int:
@@ -563,7 +576,7 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
     cw = check_dagger_correction_weight(dagger_correction_weight, dagger)
     sep = check_dagger_label_separation(dagger_label_separation_m, dagger)
     labeller = check_dagger_labeller(dagger_labeller, dagger)
-    layouts = check_dagger_scenarios(dagger_scenarios, dagger)
+    layouts = check_dagger_scenarios(dagger_scenarios, dagger, quick)
     if dagger and algorithms is not None and "maigdt" not in algorithms:
         raise ValueError(f"dagger: iterations of the FISHER (maigdt) models, but algorithms {sorted(algorithms)} "
                          "trains none")
@@ -644,7 +657,8 @@ def dagger_label(k: int, dagger_steps: int = 0, correction_weight: float = 1.0,
                  dagger_scenarios: tuple[str, ...] = ()) -> str:
     """The row label of FISHER's models after k DAgger iterations (each fine-tuned for ``dagger_steps``,
     the filter's corrections drawn ``correction_weight`` times as often, its labels keeping the AUVs'
-    look-ahead points ``label_separation_m`` apart)."""
+    look-ahead points ``label_separation_m`` apart, labelled by ``labeller``, on the layouts of
+    ``dagger_scenarios``)."""
     steps = f", fine-tuned {dagger_steps} steps" if dagger_steps else ""
     weight = f", corrections x {correction_weight:g}" if correction_weight != 1.0 else ""
     sep = f", labels keep {label_separation_m:g} m apart" if label_separation_m != LABEL_SEPARATION_M else ""
@@ -701,7 +715,8 @@ def collect_one(source: str, algorithm: str, expert: str, data_doc: dict, path: 
 
 def layout_episodes(quick: bool, n_layouts: int) -> list[int]:
     """Relabelled episodes per scenario of an iteration spread over ``n_layouts`` scenarios: the
-    iteration's episodes shared out evenly (the first ones take the remainder), at least one each."""
+    iteration's episodes shared out evenly (the first ones take the remainder), and at least one each
+    (so the quick profile's single episode becomes one per scenario)."""
     total = dagger_episodes(quick)
     return [max(1, total // n_layouts + (i < total % n_layouts)) for i in range(n_layouts)]
 
