@@ -50,6 +50,9 @@ def test_kept_runs_are_read_back_in_a_new_folder_and_not_resumed(tmp_path, capsy
     ours = [e for e in first["plan"].evals if e.policy.removeprefix("offline:") in names]
     assert len(policies) == len(ours) > 0 and set(policies) == {f"offline:{n}" for n in names}
     assert len(list((tmp_path / "kept" / "evals").glob("*_first.npz"))) == len(ours)
+    tool.main(["keep", "--without-evaluations", str(tmp_path / "a"), str(tmp_path / "bare"), *names])
+    assert sorted(p.name for p in (tmp_path / "bare" / "runs").iterdir()) == sorted(names)
+    assert not (tmp_path / "bare" / "evals").exists()
 
     tool.restore(tmp_path / "kept", tmp_path / "b")
     stamps = {p: p.stat().st_mtime_ns for p in [*(tmp_path / "b" / "runs").rglob("*"),

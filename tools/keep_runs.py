@@ -1,6 +1,7 @@
 """Keep finished offline runs of an experiment folder in a small copy, and put them back.
 
     python tools/keep_runs.py keep OUT DEST NAME...   # OUT/runs/NAME -> DEST/runs/NAME (+ its evaluations)
+    python tools/keep_runs.py keep --without-evaluations OUT DEST NAME...
     python tools/keep_runs.py restore DEST OUT        # DEST/runs/* -> OUT/runs/*, DEST/evals/* -> OUT/evals/*
 
 An experiment folder (runs/, datasets/, evals/) is not committed: its datasets are ~100 MB, and a
@@ -11,7 +12,8 @@ those: config.json, log.csv, curve.png, policy.safetensors and a checkpoint with
 optimiser arrays, marked ``kept`` (fisher.learn.offline.KEPT_KEY), which the offline loop reads back
 as finished but refuses to resume or extend.  Each run's evaluations (OUT/evals/*.json whose policy
 is that run, with its first episode's record) go along; they carry the policy file's digest, so
-they stay valid.
+they stay valid.  An evaluation's first-episode record is 0.7-1.4 MB at N = 4, against a few
+minutes to evaluate again: ``--without-evaluations`` keeps the runs alone.
 
 The datasets are recorded again by ``fisher reproduce`` in the restored folder: a run checks them
 by the content digest its checkpoint keeps (fisher.data.dataset.dataset_digest), so the same
@@ -55,7 +57,7 @@ def _datasets(run: Path, stored: list[dict]) -> list[dict]:
     return out
 
 
-def keep(out: Path, dest: Path, names: list[str]) -> None:
+def keep(out: Path, dest: Path, names: list[str], evaluations: bool = True) -> None:
     plans = []
     for name in names:  # every run checked before anything is written
         run = out / "runs" / name
@@ -74,8 +76,9 @@ def keep(out: Path, dest: Path, names: list[str]) -> None:
         meta[KEPT_KEY] = "learner and optimiser arrays dropped by tools/keep_runs.py"
         save_checkpoint(kept / CHECKPOINT_FILE, small, meta)  # last: a folder without it is no kept run
         evals = [p for p in (out / "evals").glob("*.json")
-                 if json.loads(p.read_text())["spec"]["policy"] == f"offline:{name}"]
-        (dest / "evals").mkdir(parents=True, exist_ok=True)
+                 if evaluations and json.loads(p.read_text())["spec"]["policy"] == f"offline:{name}"]
+        if evals:
+            (dest / "evals").mkdir(parents=True, exist_ok=True)
         for p in evals:  # the metrics and the first episode's record (the trajectory figures)
             for f in (p, p.with_name(f"{p.stem}_first.npz")):
                 if f.is_file():
@@ -119,7 +122,9 @@ def restore(dest: Path, out: Path) -> None:
 
 
 def main(argv: list[str]) -> None:
-    if len(argv) >= 4 and argv[0] == "keep":
+    if len(argv) >= 5 and argv[:2] == ["keep", "--without-evaluations"]:
+        keep(Path(argv[2]), Path(argv[3]), argv[4:], evaluations=False)
+    elif len(argv) >= 4 and argv[0] == "keep":
         keep(Path(argv[1]), Path(argv[2]), argv[3:])
     elif len(argv) == 3 and argv[0] == "restore":
         restore(Path(argv[1]), Path(argv[2]))
