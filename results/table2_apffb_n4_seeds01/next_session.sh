@@ -1,9 +1,9 @@
 #!/bin/bash
 # Next session: put the kept N = 4 runs (seeds 0 and 1: the 20,000-step models and their first
-# apf-feedback DAgger iteration, trained 2026-12-25) back into runs/table2s, then
+# and second apf-feedback DAgger iterations, trained 2026-12-25) back into runs/table2s, then
 # (1) Table II's apf-feedback DAgger chain on to K = 3 and (2) the chain with its layouts spread over
 # scenarios 1-5 (a new chain from the same models), evaluated in Table III, and Table III of chain (1).
-# The datasets and the first iteration's episodes are recorded again (about 10 min in all); the kept
+# The datasets and the first two iterations' episodes are recorded again (about 15 min in all); the kept
 # runs are read back by their datasets' content digests, not trained again.
 set -e
 cd /work/main
