@@ -1,7 +1,7 @@
 #!/bin/bash
-# Next session: put the kept N = 4 runs (seeds 0 and 1: the 20,000-step models and their first
-# and second apf-feedback DAgger iterations, trained 2026-12-25) back into runs/table2s, then
-# (1) Table II's apf-feedback DAgger chain on to K = 3 and (2) the chain with its layouts spread over
+# Next session: put the kept N = 4 runs (seeds 0 and 1: the 20,000-step models and their first,
+# second and third apf-feedback DAgger iterations, trained 2026-12-25) back into runs/table2s, then
+# (1) Table II at K = 3 (evaluations only) and (2) the chain with its layouts spread over
 # scenarios 1-5 (a new chain from the same models), evaluated in Table III, and Table III of chain (1).
 # The datasets and the first two iterations' episodes are recorded again (about 15 min in all); the kept
 # runs are read back by their datasets' content digests, not trained again.
