@@ -3,7 +3,7 @@
 # second and third apf-feedback DAgger iterations, trained 2026-12-25) back into runs/table2s, then
 # (1) Table II at K = 3 (evaluations only) and (2) the chain with its layouts spread over
 # scenarios 1-5 (a new chain from the same models), evaluated in Table III, and Table III of chain (1).
-# The datasets and the first two iterations' episodes are recorded again (about 15 min in all); the kept
+# The datasets and the three iterations' episodes are recorded again (about 12 min in all); the kept
 # runs are read back by their datasets' content digests, not trained again.
 set -e
 cd /work/main
