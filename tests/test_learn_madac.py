@@ -1,4 +1,6 @@
 """MADAC end to end on quick settings: it imitates a synthetic expert, resumes exactly, refuses bad input."""
+import json
+
 import numpy as np
 import pytest
 import torch
@@ -15,6 +17,7 @@ from fisher.learn.policy import load_policy
 from fisher.learn.sac import SACConfig
 from fisher.learn.train import TrainConfig, train
 from fisher.policies import make_policy
+from fisher.sim.record import read_npz
 from resume_check import assert_same_arrays, comparable, interrupted_then_resumed
 
 REFERENCE = NormalisedReward(random=-3000.0, expert=-50.0)
@@ -100,6 +103,42 @@ def test_resume_equals_uninterrupted(constant_demos, tmp_path, monkeypatch, cent
     b, _ = load_checkpoint(tmp_path / "cut" / "policy.safetensors", "policy")
     assert meta["algorithm"] == ("madac" if centralised else "maidac")
     assert_same_arrays(a, b)
+
+
+def _written_again(src, dest, change):
+    """``src``'s arrays with ``change(arrays)`` applied, written to ``dest`` (as a later recording would)."""
+    arrays = read_npz(src, "dataset")
+    change(arrays)
+    np.savez_compressed(dest, **arrays)
+    return dest
+
+
+def _restamped(arrays):
+    meta = json.loads(str(arrays["metadata"]))
+    arrays["metadata"] = np.array(json.dumps(dict(meta, created_utc="2031-01-01T00:00:00+00:00")), dtype=np.str_)
+
+
+def test_resume_takes_the_demonstrations_recorded_again_and_refuses_other_ones(constant_demos, tmp_path, monkeypatch):
+    # A new checkout records the demonstrations again: the same episodes, another time stamp.
+    again = _written_again(constant_demos, tmp_path / "again.npz", _restamped)
+    assert again.read_bytes() != constant_demos.read_bytes()
+    other = _written_again(constant_demos, tmp_path / "other.npz",
+                           lambda a: a.__setitem__("ep00000__actions", a["ep00000__actions"] + 0.1))
+    learner, cfg = _quick(hidden=16, batch=32)
+    run = tmp_path / "cut"
+
+    def resume_with_other_then_again():
+        with pytest.raises(ValueError, match="not the demonstrations this run was trained on"):
+            train(None, None, other, run, resume=True, progress=False)
+        return train(None, None, again, run, resume=True, progress=False)
+
+    rows = interrupted_then_resumed(
+        monkeypatch, train_module,
+        lambda: train(learner, cfg, constant_demos, run, reference=REFERENCE, progress=False),
+        resume_with_other_then_again, at_cut=lambda: _stopped_part_way(run, cfg.episodes))
+    assert rows[-1]["episode"] == cfg.episodes
+    _, meta = load_checkpoint(run / "checkpoint.safetensors", "training")
+    assert meta["demos"]["path"] == str(again.resolve())
 
 
 def test_a_run_folder_is_not_overwritten_and_demos_must_match(constant_demos, tmp_path):

@@ -54,7 +54,7 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from fisher.data.dataset import Dataset, check_fits, check_held_out, dataset_digest, load_dataset
+from fisher.data.dataset import Dataset, check_fits, check_held_out, load_dataset
 from fisher.learn.checkpoint import (load_checkpoint, load_module, load_optimizer, module_arrays, optimizer_arrays,
                                      rng_state, save_checkpoint, set_rng_state)
 from fisher.learn.cql import CQLConfig, CQLLearner
@@ -63,8 +63,8 @@ from fisher.learn.evaluate import NormalisedReward, batch_returns
 from fisher.learn.maigdt import MAIGDTLearner, MAIGDTOfflineConfig
 from fisher.learn.names import OFFLINE
 from fisher.learn.policy import POLICY_FILE
-from fisher.learn.runfiles import (check_same_config, clear_unstarted_run, config_differences, file_digest,
-                                   from_dict, plot_curve, write_json, write_log)
+from fisher.learn.runfiles import (check_same_config, clear_unstarted_run, config_differences, dataset_entry,
+                                   file_digest, from_dict, plot_curve, same_dataset, write_json, write_log)
 from fisher.sim.config import config_with_overrides
 from fisher.sim.scenarios import get_scenario
 
@@ -436,21 +436,6 @@ def train_offline_to_end(learner_cfg, cfg: OfflineConfig, dataset_paths, out, re
 
 def _finished(meta: dict) -> bool:
     return meta["counters"]["steps"] >= meta["config"]["offline"]["steps"]
-
-
-def dataset_entry(path) -> dict:
-    """What a run's checkpoint keeps of one of its datasets: where it was, the file's SHA-256 and
-    the digest of what it holds (:func:`fisher.data.dataset.dataset_digest`)."""
-    return {"path": str(Path(path).resolve()), "sha256": file_digest(path), "content_sha256": dataset_digest(path)}
-
-
-def same_dataset(path, stored: dict) -> bool:
-    """True if the file at ``path`` holds the dataset of the checkpoint's entry ``stored``: the same
-    file, or the same episodes and metadata recorded again (runs stored before the content digest
-    existed compare files only)."""
-    if file_digest(path) == stored["sha256"]:
-        return True
-    return "content_sha256" in stored and dataset_digest(path) == stored["content_sha256"]
 
 
 def run_finished(out) -> bool:

@@ -1,6 +1,6 @@
 """What every training run folder holds, shared by the online (:mod:`fisher.learn.train`) and the
-offline (:mod:`fisher.learn.offline`) loops: ``log.csv``, ``curve.png``, content digests of the
-data files a run reads, and configs back from their JSON form.
+offline (:mod:`fisher.learn.offline`) loops: ``log.csv``, ``curve.png``, file and content digests
+of the data files a run reads, and configs back from their JSON form.
 
 Every file is written atomically (temporary name, then rename), so an interrupted run never
 leaves a half-written log or figure.
@@ -15,6 +15,7 @@ import json
 import typing
 from pathlib import Path
 
+from fisher.data.dataset import dataset_digest
 from fisher.sim.batch import MAX_SEED
 from fisher.sim.record import atomic_write
 
@@ -119,6 +120,22 @@ def plot_curve(rows: list[dict], path: Path, title: str, x: str = "episode",
 def file_digest(path: Path) -> str:
     """SHA-256 of a file's bytes (hex): a resumed run checks its data is the data it began with."""
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def dataset_entry(path) -> dict:
+    """What a run's checkpoint keeps of one of its data files (an offline dataset or a MADAC run's
+    demonstrations): where it was, the file's SHA-256 and the digest of what it holds
+    (:func:`fisher.data.dataset.dataset_digest`)."""
+    return {"path": str(Path(path).resolve()), "sha256": file_digest(path), "content_sha256": dataset_digest(path)}
+
+
+def same_dataset(path, stored: dict) -> bool:
+    """True if the file at ``path`` holds the dataset of the checkpoint's entry ``stored``: the same
+    file, or the same episodes and metadata recorded again (runs stored before the content digest
+    existed compare files only)."""
+    if file_digest(path) == stored["sha256"]:
+        return True
+    return "content_sha256" in stored and dataset_digest(path) == stored["content_sha256"]
 
 
 def from_dict(cls, doc: dict):

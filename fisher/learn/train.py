@@ -49,7 +49,8 @@ from fisher.learn.names import ALGORITHMS
 from fisher.learn.ppo import PPOConfig
 from fisher.learn.policy import POLICY_FILE, save_policy
 from fisher.learn.runfiles import (check_run_seed, check_same_config, clear_unstarted_run, config_differences,
-                                   file_digest, from_dict, plot_curve, training_env_seed, write_json, write_log)
+                                   dataset_entry, from_dict, plot_curve, same_dataset, training_env_seed, write_json,
+                                   write_log)
 from fisher.learn.sac import SACConfig
 from fisher.learn.sac_ctde import SACCTDE, SACCTDEConfig
 from fisher.sim.batch import BatchEnv
@@ -380,8 +381,8 @@ def train(learner_cfg: LearnerConfig | None, cfg: TrainConfig | None, demos_path
     SAC+CTDE); ``reference`` (needed for a new run) the random and expert
     returns of the normalised reward.  A resumed run reads its configuration,
     reference and the path of its demonstrations from the checkpoint
-    (``demos_path`` None, or the same file moved: its content is checked
-    against the checkpoint's digest).
+    (``demos_path`` None, or the same file moved or the same episodes recorded
+    again: its content is checked against the checkpoint's digests).
     """
     out = Path(out)
     if resume:
@@ -390,7 +391,7 @@ def train(learner_cfg: LearnerConfig | None, cfg: TrainConfig | None, demos_path
         demos = None
         if meta["demos"] is not None:
             demos_path = Path(demos_path if demos_path is not None else meta["demos"]["path"])
-            if file_digest(demos_path) != meta["demos"]["sha256"]:
+            if not same_dataset(demos_path, meta["demos"]):
                 raise ValueError(f"{demos_path}: not the demonstrations this run was trained on (content differs)")
             demos = load_dataset(demos_path)
         torch.set_num_threads(cfg.torch_threads)
@@ -420,7 +421,7 @@ def train(learner_cfg: LearnerConfig | None, cfg: TrainConfig | None, demos_path
         write_json(config_to_json(learner_cfg, cfg), out / "config.json")
     if demos is not None:
         demos_path = Path(demos_path)
-        run.demos = {"path": str(demos_path.resolve()), "sha256": file_digest(demos_path)}
+        run.demos = dataset_entry(demos_path)
     bar = tqdm(total=cfg.episodes, initial=min(run.episodes, cfg.episodes), disable=not progress,
                desc=f"{run.algorithm} N={cfg.n_agents} seed {cfg.seed}", unit="episode")
     next_eval = (run.episodes // cfg.eval_every + 1) * cfg.eval_every
