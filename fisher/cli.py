@@ -33,7 +33,7 @@ from fisher.learn.names import ALGORITHMS as TRAIN_ALGORITHMS
 from fisher.learn.names import CRITICS
 from fisher.learn.names import OFFLINE as OFFLINE_ALGORITHMS
 from fisher.experiments.names import EXPERIMENTS as REPRODUCIBLE
-from fisher.experiments.names import DAGGER_EPISODES, DAGGER_EPISODES_QUICK, MAX_DAGGER, STAGE2
+from fisher.experiments.names import DAGGER_EPISODES, DAGGER_EPISODES_QUICK, DAGGER_LABELLERS, MAX_DAGGER, STAGE2
 from fisher.learn.runfiles import MAX_RUN_SEED
 from fisher.sim.batch import MAX_SEED
 from fisher.sim.names import REWARD_SETTINGS, SIMS
@@ -805,7 +805,7 @@ def _report(args) -> int:
     except ValueError as e:
         raise UsageError(f"{e}") from None
     if stage2:
-        done = report_experiment(args.figure, out, args.quick, args.bc_weight, args.steps,
+        done = report_experiment(args.figure, out, args.quick, bc_weight=args.bc_weight, steps=args.steps,
                                  **_stage2_options(args)) is not None
     else:
         done = bool(report(args.figure, out, args.quick, args.episodes, args.bc_steps, args.bc_weight))
@@ -821,16 +821,10 @@ def _report(args) -> int:
 
 
 def _note_unshown_dagger(out: Path, p) -> None:
-    from fisher.experiments.stage2 import LABEL_SEPARATION_M, unshown_dagger
+    from fisher.experiments.stage2 import unshown_dagger
     if k := unshown_dagger(out, p):
-        steps = f" --dagger-steps {p.dagger_steps}" if p.dagger_steps else ""
-        steps += f" --dagger-correction-weight {p.correction_weight:g}" if p.correction_weight != 1.0 else ""
-        steps += (f" --dagger-label-separation {p.label_separation_m:g}"
-                  if p.label_separation_m != LABEL_SEPARATION_M else "")
-        steps += f" --dagger-labeller {p.labeller}" if p.labeller != "self" else ""
-        steps += f" --dagger-scenarios {','.join(p.dagger_scenarios)}" if p.dagger_scenarios else ""
         print(f"note: {out / 'runs'} also holds DAgger iterations of these models up to K = {k}, which this table "
-              f"leaves out; --dagger {k}{steps} shows them", file=sys.stderr)
+              f"leaves out; --dagger {k}{p.chain.flags()} shows them", file=sys.stderr)
 
 
 def _reproduce_stage2(args) -> int:
@@ -864,9 +858,9 @@ def _reproduce_stage2(args) -> int:
           + (f" ({args.workers} workers)" if args.backend == "local" else "")
           + f"; under {out} (an interrupted experiment continues where it stopped)")
     _make_out(out)
-    run_experiment(args.figure, out, args.quick, args.backend, args.workers, args.address, args.agents, args.seeds,
-                   progress=not args.quiet, bc_weight=args.bc_weight, algorithms=args.algorithms, steps=args.steps,
-                   **_stage2_options(args))
+    run_experiment(args.figure, out, args.quick, args.backend, args.workers, args.address, progress=not args.quiet,
+                   agents=args.agents, seeds=args.seeds, bc_weight=args.bc_weight, algorithms=args.algorithms,
+                   steps=args.steps, **_stage2_options(args))
     print((out / f"{args.figure}.md").read_text())
     print(f"wrote {out / (args.figure + '.csv')}, {out / (args.figure + '.md')}, {out / (args.figure + '.png')}")
     _note_unshown_dagger(out, p)
@@ -1108,7 +1102,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="table2, table3, with --dagger: the CBF filter that labels the DAgger iterations' states "
                         "keeps the AUVs' look-ahead points D m apart (default 3, the filter's; not in the paper; "
                         "the MPC expert keeps 8.5 m); rows 'FISHER + DAgger (K = K, ..., labels keep D m apart)'")
-    r.add_argument("--dagger-labeller", choices=("self", "apf-feedback"), default=None,
+    r.add_argument("--dagger-labeller", choices=tuple(DAGGER_LABELLERS), default=None,
                    help="table2, table3, with --dagger: whose action, through the CBF filter, labels the DAgger "
                         "iterations' states: self (default: the driving model's own) or apf-feedback (the APF's "
                         "field computed on each visited state: tracking labels too; not in the paper); rows "

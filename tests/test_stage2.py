@@ -10,6 +10,7 @@ import pytest
 
 from fisher.cli import main
 from fisher.data.dataset import load_dataset
+from fisher.experiments.dagger_chain import DaggerChain
 from fisher.experiments.stage2 import TRAIN_SCENARIOS, plan, run_experiment, winding_rad
 from fisher.learn.demo_choice import UNMATCHED_COST_M, chart_distance, choose_demonstration, obstacle_chart
 
@@ -605,7 +606,7 @@ def test_the_safety_filter_option_is_refused_where_there_is_no_fisher_row_to_fil
 
 def test_dagger_iterations_chain_each_model_to_the_last_and_are_refused_elsewhere(capsys, tmp_path):
     from fisher.experiments.stage2 import (DAGGER_SEED, DAGGER_SEED_STRIDE, DATASET_SEED, EVAL_SEED, MAX_DAGGER,
-                                           dagger_episodes, dagger_identity, dagger_label, dataset_episodes)
+                                           dagger_episodes, dagger_identity, dataset_episodes)
     t2, t2d = plan("table2", agents=[2], seeds=[1]), plan("table2", agents=[2], seeds=[1], dagger=2)
     assert {e.name for e in t2.evals} < {e.name for e in t2d.evals} and t2.offline[0] == t2d.offline[0]
     runs = [o for o in t2d.offline if o.algorithm == "maigdt"]
@@ -624,12 +625,12 @@ def test_dagger_iterations_chain_each_model_to_the_last_and_are_refused_elsewher
     for quick in (False, True):
         assert DATASET_SEED + dataset_episodes(quick) <= DAGGER_SEED and dagger_episodes(quick) <= DAGGER_SEED_STRIDE
         assert DAGGER_SEED + DAGGER_SEED_STRIDE * (MAX_DAGGER - 1) + dagger_episodes(quick) <= EVAL_SEED
-    dagger_rows = [e for e in t2d.evals if e.label == dagger_label(2) == "FISHER + DAgger (K = 2)"]
+    dagger_rows = [e for e in t2d.evals if e.label == DaggerChain().row_label(2) == "FISHER + DAgger (K = 2)"]
     assert {e.policy for e in dagger_rows} == {f"offline:{runs[2].name}"}  # only the last iteration is a row
     assert {e.condition for e in dagger_rows} == {"nominal", "ekf", "current-2x"}
     t3d = plan("table3", agents=[2], seeds=[1], dagger=2)
     assert {o.name for o in t3d.offline} == {o.name for o in runs}  # table3 evaluates table2's models
-    assert {(e.scenario, e.demo) for e in t3d.evals if e.label == dagger_label(2)} == {("G1", "choice"),
+    assert {(e.scenario, e.demo) for e in t3d.evals if e.label == DaggerChain().row_label(2)} == {("G1", "choice"),
                                                                                        ("G2", "choice")}
     for kwargs, says in ((dict(experiment="fig8", dagger=1), "dagger: an option of table2 and table3"),
                          (dict(experiment="table2", dagger=6), r"dagger must be an integer in \[0, 5\]"),
@@ -649,11 +650,11 @@ def test_dagger_iterations_chain_each_model_to_the_last_and_are_refused_elsewher
 def test_fine_tuned_dagger_iterations_chain_apart_from_the_fresh_ones(capsys, tmp_path):
     """--dagger-steps: each iteration starts from the previous iteration's model; the chain shares
     only the model without DAgger and its first relabelled file with the chain trained afresh."""
-    from fisher.experiments.stage2 import dagger_identity, dagger_label, init_file, run_steps
+    from fisher.experiments.stage2 import dagger_identity, init_file, run_steps
     fresh = [o for o in plan("table2", agents=[2], seeds=[1], dagger=2).offline if o.algorithm == "maigdt"]
     p = plan("table2", agents=[2], seeds=[1], dagger=2, dagger_steps=3000)
     tuned = [o for o in p.offline if o.algorithm == "maigdt"]
-    assert tuned[0] == fresh[0] and tuned[0].dagger_steps == 0
+    assert tuned[0] == fresh[0] and tuned[0].chain.steps == 0
     assert [o.name for o in tuned[1:]] == [fresh[k].name.replace(f"_dagger{k}", f"_dagger{k}ft3000") for k in (1, 2)]
     assert tuned[1].driver == tuned[0] and tuned[2].driver == tuned[1]
     assert tuned[2].dagger_datasets() == [fresh[2].dagger_datasets()[0], f"dagger2ft3000_{fresh[0].name}.npz"]
@@ -662,8 +663,9 @@ def test_fine_tuned_dagger_iterations_chain_apart_from_the_fresh_ones(capsys, tm
     assert init_file(tuned[0], tmp_path) is None and init_file(fresh[1], tmp_path) is None
     assert init_file(tuned[2], tmp_path) == tmp_path / "runs" / tuned[1].name / "policy.safetensors"
     rows = {e.label for e in p.evals}
-    assert dagger_label(2, 3000) == "FISHER + DAgger (K = 2, fine-tuned 3000 steps)" and dagger_label(2, 3000) in rows
-    assert dagger_label(2) not in rows
+    label = DaggerChain(3000).row_label(2)
+    assert label == "FISHER + DAgger (K = 2, fine-tuned 3000 steps)" and label in rows
+    assert DaggerChain().row_label(2) not in rows
     for kwargs, says in ((dict(dagger_steps=100), "give dagger >= 1 with it"),
                          (dict(dagger=1, dagger_steps=-1), r"dagger_steps must be an integer in \[0, 1e8\]"),
                          (dict(dagger=1, dagger_steps=2.5), "dagger_steps must be an integer")):
@@ -678,21 +680,21 @@ def test_fine_tuned_dagger_iterations_chain_apart_from_the_fresh_ones(capsys, tm
 def test_correction_weighted_dagger_iterations_chain_apart_and_reach_the_sampler(capsys, tmp_path):
     """--dagger-correction-weight W: its own chain of runs and relabelled files (sharing the model
     without DAgger and the first relabelled file), the weight in every iteration's learner config."""
-    from fisher.experiments.stage2 import _offline_configs, dagger_label
+    from fisher.experiments.stage2 import _offline_configs
     tuned = [o for o in plan("table2", agents=[2], seeds=[1], dagger=2, dagger_steps=3000).offline
              if o.algorithm == "maigdt"]
     p = plan("table2", agents=[2], seeds=[1], dagger=2, dagger_steps=3000, dagger_correction_weight=5)
     weighted = [o for o in p.offline if o.algorithm == "maigdt"]
-    assert weighted[0] == tuned[0] and weighted[0].correction_weight == 1.0
+    assert weighted[0] == tuned[0] and weighted[0].chain.correction_weight == 1.0
     assert [o.name for o in weighted[1:]] == [tuned[k].name + "cw5" for k in (1, 2)]
     assert weighted[1].driver == tuned[0] and weighted[2].driver == weighted[1]
     assert weighted[2].dagger_datasets() == [tuned[2].dagger_datasets()[0], f"dagger2ft3000cw5_{tuned[0].name}.npz"]
     assert [_offline_configs(o, False, None)[0].correction_weight for o in weighted] == [1.0, 5.0, 5.0]
-    label = dagger_label(2, 3000, 5.0)
+    label = DaggerChain(3000, 5.0).row_label(2)
     assert label == "FISHER + DAgger (K = 2, fine-tuned 3000 steps, corrections x 5)"
     assert label in {e.label for e in p.evals}
     with pytest.raises(ValueError, match="correction_weight"):
-        dataclasses.replace(tuned[0], correction_weight=5.0)  # no DAgger, no corrections
+        dataclasses.replace(tuned[0], chain=DaggerChain(correction_weight=5.0))  # no DAgger, no corrections
     for kwargs, says in ((dict(dagger_correction_weight=5), "give dagger >= 1 with it"),
                          (dict(dagger=1, dagger_correction_weight=0.5),
                           r"dagger_correction_weight must be a number in \[1, 1000\)")):
@@ -709,13 +711,13 @@ def test_correction_weighted_dagger_iterations_chain_apart_and_reach_the_sampler
 def test_dagger_label_spacing_chains_apart_from_its_first_file_and_reaches_the_labeller(capsys, tmp_path):
     """--dagger-label-separation D: the labelling filter keeps the AUVs D m apart, so every iteration's
     file (the first one too) and run is its own; the model without DAgger is shared."""
-    from fisher.experiments.stage2 import dagger_identity, dagger_label, dagger_labeller
+    from fisher.experiments.stage2 import dagger_identity, dagger_labeller
     from fisher.experts.pursuit import PursuitPolicy
     tuned = [o for o in plan("table2", agents=[2], seeds=[1], dagger=2, dagger_steps=3000).offline
              if o.algorithm == "maigdt"]
     p = plan("table2", agents=[2], seeds=[1], dagger=2, dagger_steps=3000, dagger_label_separation_m=8)
     spaced = [o for o in p.offline if o.algorithm == "maigdt"]
-    assert spaced[0] == tuned[0] and spaced[0].label_separation_m == 3.0
+    assert spaced[0] == tuned[0] and spaced[0].chain.label_separation_m == 3.0
     assert [o.name for o in spaced[1:]] == [tuned[k].name + "sep8" for k in (1, 2)]
     assert spaced[1].driver == tuned[0] and spaced[2].driver == spaced[1]
     assert spaced[2].dagger_datasets() == [f"dagger1sep8_{tuned[0].name}.npz", f"dagger2ft3000sep8_{tuned[0].name}.npz"]
@@ -724,11 +726,11 @@ def test_dagger_label_spacing_chains_apart_from_its_first_file_and_reaches_the_l
     ids = [dagger_identity(o, quick=False, driver_digest="0" * 64)["expert"] for o in (tuned[1], spaced[1])]
     assert ids[0].endswith(f"labelled by cbf:maigdt:{tuned[0].name}")
     assert ids[1].endswith(f"labelled by cbf (separation 8 m):maigdt:{tuned[0].name}")
-    label = dagger_label(2, 3000, 1.0, 8.0)
+    label = DaggerChain(3000, 1.0, 8.0).row_label(2)
     assert label == "FISHER + DAgger (K = 2, fine-tuned 3000 steps, labels keep 8 m apart)"
     assert label in {e.label for e in p.evals}
     with pytest.raises(ValueError, match="label_separation_m"):
-        dataclasses.replace(tuned[0], label_separation_m=8.0)  # no DAgger, no labels
+        dataclasses.replace(tuned[0], chain=DaggerChain(label_separation_m=8.0))  # no DAgger, no labels
     for kwargs, says in ((dict(dagger_label_separation_m=8), "give dagger >= 1 with it"),
                          (dict(dagger=1, dagger_label_separation_m=0.5),
                           r"dagger_label_separation_m must be a number of metres in \[1, 30\)")):
@@ -748,14 +750,14 @@ def test_dagger_label_spacing_chains_apart_from_its_first_file_and_reaches_the_l
 def test_dagger_apf_labeller_chains_apart_and_labels_with_the_apf_on_the_state(capsys, tmp_path):
     """--dagger-labeller apf-feedback: the APF's field on the visited state labels, through the filter, so its
     files and runs are their own from the first iteration on, and the files say so."""
-    from fisher.experiments.stage2 import dagger_identity, dagger_label, dagger_labeller
+    from fisher.experiments.stage2 import dagger_identity, dagger_labeller
     from fisher.experts.apf_feedback import APFFeedbackPolicy
     from fisher.experts.pursuit import PursuitPolicy
     own = [o for o in plan("table3", agents=[3], seeds=[0], dagger=2, dagger_steps=3000).offline]
     p = plan("table3", agents=[3], seeds=[0], dagger=2, dagger_steps=3000, dagger_labeller="apf-feedback",
              dagger_label_separation_m=8)
     apf = list(p.offline)
-    assert apf[0] == own[0] and p.labeller == "apf-feedback"
+    assert apf[0] == own[0] and p.chain.labeller == "apf-feedback"
     assert [o.name for o in apf[1:]] == [own[k].name + "sep8apffb" for k in (1, 2)]
     assert apf[2].dagger_datasets() == [f"dagger1sep8apffb_{own[0].name}.npz",
                                         f"dagger2ft3000sep8apffb_{own[0].name}.npz"]
@@ -764,14 +766,14 @@ def test_dagger_apf_labeller_chains_apart_and_labels_with_the_apf_on_the_state(c
     assert isinstance(dagger_labeller(own[1], PursuitPolicy).policy, PursuitPolicy)  # "self": the given model
     ident = dagger_identity(apf[1], quick=False, driver_digest="0" * 64)["expert"]
     assert ident.endswith("labelled by cbf (separation 8 m):apf-feedback") and own[0].name in ident
-    label = dagger_label(2, 3000, 1.0, 8.0, "apf-feedback")
+    label = DaggerChain(3000, 1.0, 8.0, "apf-feedback").row_label(2)
     assert label == "FISHER + DAgger (K = 2, fine-tuned 3000 steps, labels keep 8 m apart, labelled by apf-feedback)"
     assert label in {e.label for e in p.evals}
     from fisher.experiments.stage2_outputs import _dagger_note
     assert "labelled with the action of apf-feedback" in _dagger_note(p)
     assert "the same model's action" in _dagger_note(plan("table3", agents=[3], seeds=[0], dagger=1))
     with pytest.raises(ValueError, match="labeller"):
-        dataclasses.replace(own[0], labeller="apf-feedback")  # no DAgger, no labels
+        dataclasses.replace(own[0], chain=DaggerChain(labeller="apf-feedback"))  # no DAgger, no labels
     for kwargs, says in ((dict(dagger_labeller="apf-feedback"), "give dagger >= 1 with it"),
                          (dict(dagger=1, dagger_labeller="apf"),
                           r"dagger_labeller must be one of \['self', 'apf-feedback'\]")):
@@ -793,7 +795,7 @@ def test_dagger_iterations_relabel_each_models_episodes_and_train_on_them(quick_
     import shutil
 
     import fisher.experts.safety
-    from fisher.experiments.stage2 import dagger_identity, dagger_label
+    from fisher.experiments.stage2 import dagger_identity
     from fisher.learn.maigdt import load_maigdt_policy
     from fisher.learn.offline import resume_info
     from fisher.learn.policy import POLICY_FILE
@@ -851,8 +853,8 @@ def test_dagger_iterations_relabel_each_models_episodes_and_train_on_them(quick_
     t2 = _read(out / "table2.csv")
     labelled = {(r["condition"], r["label"]) for r in t2}
     assert {(c, lab) for c in ("nominal", "ekf", "current-2x")
-            for lab in (dagger_label(2), f"{dagger_label(2)} + CBF filter")} <= labelled
-    assert not any(lab == dagger_label(1) for _, lab in labelled)  # only the last iteration is a row
+            for lab in (DaggerChain().row_label(2), f"{DaggerChain().row_label(2)} + CBF filter")} <= labelled
+    assert not any(lab == DaggerChain().row_label(1) for _, lab in labelled)  # only the last iteration is a row
     assert "FISHER + DAgger (K = 2; not in the paper)" in (out / "table2.md").read_text()
     stamps = {p: p.stat().st_mtime_ns for p in [*files, *(out / "runs" / runs[2].name).iterdir()]}
     run_experiment("table2", out, quick=True, progress=False, algorithms=["maigdt"], safety_filter=True, dagger=2)
@@ -876,7 +878,6 @@ def test_dagger_iterations_relabel_each_models_episodes_and_train_on_them(quick_
 def test_fine_tuned_dagger_iterations_start_from_their_drivers(quick_stage2, tmp_path):
     import shutil
 
-    from fisher.experiments.stage2 import dagger_label
     from fisher.learn.offline import resume_info
     from fisher.learn.policy import POLICY_FILE
     from fisher.learn.runfiles import file_digest
@@ -885,7 +886,7 @@ def test_fine_tuned_dagger_iterations_start_from_their_drivers(quick_stage2, tmp
     result = run_experiment("table2", out, quick=True, progress=False, algorithms=["maigdt"], dagger=2,
                             dagger_steps=10)
     runs = list(result["plan"].offline)
-    assert [o.dagger_steps for o in runs] == [0, 10, 10]
+    assert [o.chain.steps for o in runs] == [0, 10, 10]
     for k in (1, 2):  # each iteration began at its driver's policy file and took its own budget
         meta = resume_info(out / "runs" / runs[k].name)
         assert meta["derived"]["init"]["sha256"] == file_digest(out / "runs" / runs[k - 1].name / POLICY_FILE)
@@ -893,7 +894,7 @@ def test_fine_tuned_dagger_iterations_start_from_their_drivers(quick_stage2, tmp
         assert len(meta["datasets"]) == len(runs[k].data) + k
     assert [f.name for f in sorted((out / "datasets").glob("dagger*"))] == runs[2].dagger_datasets()
     t2 = _read(out / "table2.csv")
-    assert {r["label"] for r in t2 if "DAgger" in r["label"]} == {dagger_label(2, 10)}
+    assert {r["label"] for r in t2 if "DAgger" in r["label"]} == {DaggerChain(10).row_label(2)}
     assert "fine-tuned for 10 gradient steps" in (out / "table2.md").read_text()
     stamps = {p: p.stat().st_mtime_ns for p in (out / "runs" / runs[2].name).iterdir()}
     run_experiment("table2", out, quick=True, progress=False, algorithms=["maigdt"], dagger=2, dagger_steps=10)
@@ -904,7 +905,7 @@ def test_fine_tuned_dagger_iterations_start_from_their_drivers(quick_stage2, tmp
     full = in_folder(plan("table2", quick=True, dagger=2, dagger_steps=10), out.resolve())
     shown = completed(out.resolve(), full, {"offline": {}, "evals": {}})
     assert {o.name for o in runs} <= set(shown["offline"])
-    assert any(e.label == dagger_label(2, 10) for e in shown["plan"].evals)
+    assert any(e.label == DaggerChain(10).row_label(2) for e in shown["plan"].evals)
     assert unshown_dagger(out, plan("table2", quick=True, dagger=1, dagger_steps=10)) == 2
     assert unshown_dagger(out, plan("table2", quick=True, dagger=1)) == 0  # no fresh chain here
 
@@ -978,13 +979,13 @@ def test_dagger_layouts_of_several_scenarios_get_a_file_each_conditioned_on_thei
     """--dagger-scenarios: an iteration's episodes are shared out over the training scenarios' layouts, one
     file each, its seeds cut into blocks; each episode's driver reads its scenario's first APF demonstration,
     and the run trains on every file."""
-    from fisher.experiments.stage2 import _demo_file, dagger_identity, dagger_label
+    from fisher.experiments.stage2 import _demo_file, dagger_identity
     from fisher.learn.maigdt import demonstration_observations, load_maigdt
     from fisher.learn.offline import resume_info
     from fisher.learn.policy import POLICY_FILE
     p = plan("table2", agents=[3], seeds=[0], dagger=2, dagger_steps=3000, dagger_scenarios=("5", "1", "4", "2", "3"))
     base, k1, k2 = p.offline
-    assert p.dagger_scenarios == k2.dagger_scenarios == TRAIN_SCENARIOS and base.dagger_scenarios == ()
+    assert p.chain.scenarios == k2.chain.scenarios == TRAIN_SCENARIOS and base.chain.scenarios == ()
     assert k1.name.endswith("_dagger1ft3000on1+2+3+4+5")
     assert k2.dagger_datasets() == [f"dagger{j}{'ft3000' if j > 1 else ''}on1+2+3+4+5_{base.name}_s{s}.npz"
                                     for j in (1, 2) for s in TRAIN_SCENARIOS]
@@ -992,8 +993,8 @@ def test_dagger_layouts_of_several_scenarios_get_a_file_each_conditioned_on_thei
     assert [b["scenario"] for b in blocks] == list(TRAIN_SCENARIOS)
     assert [s for b in blocks for s in b["seeds"]] == list(range(320_000, 320_020))  # iteration 2's 20, in blocks of 4
     assert {lab for lab in (e.label for e in p.evals) if "DAgger" in lab} == {
-        dagger_label(2, 3000, dagger_scenarios=TRAIN_SCENARIOS)}
-    assert dagger_label(2, 3000, dagger_scenarios=TRAIN_SCENARIOS).endswith("on layouts of scenarios 1+2+3+4+5)")
+        DaggerChain(3000, scenarios=TRAIN_SCENARIOS).row_label(2)}
+    assert DaggerChain(3000, scenarios=TRAIN_SCENARIOS).row_label(2).endswith("on layouts of scenarios 1+2+3+4+5)")
     # Scenario 4's layouts alone are the default, named and filed as before.
     assert plan("table2", agents=[3], seeds=[0], dagger=1, dagger_scenarios=["4"]).offline == \
         plan("table2", agents=[3], seeds=[0], dagger=1).offline
@@ -1025,7 +1026,7 @@ def test_dagger_layouts_of_several_scenarios_get_a_file_each_conditioned_on_thei
     assert [d["path"] for d in resume_info(out / "runs" / k1.name)["datasets"]][-2:] == [str(f) for f in files]
     assert "layouts of scenarios 1, 4 (1, 1 in that order" in (out / "table2.md").read_text()
     # The command line reads the same chain: its table shows the row, and without the option it is another chain.
-    row = f"| 2 | {dagger_label(1, dagger_scenarios=('1', '4'))} |"
+    row = f"| 2 | {DaggerChain(scenarios=('1', '4')).row_label(1)} |"
     (out / "table2.md").unlink()
     assert main(["reproduce", "table2", "--quick", "--out", str(out), "--report", "--dagger", "1",
                  "--dagger-scenarios", "4,1"]) == 0

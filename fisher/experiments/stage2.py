@@ -74,13 +74,14 @@ from tqdm.auto import tqdm
 
 from fisher.experiments.backends import check_backend, map_runs, worker_pool
 from fisher.experiments.folder import stamp_folder
-from fisher.experiments.names import DAGGER_EPISODES, DAGGER_EPISODES_QUICK, MAX_DAGGER, STAGE2
+from fisher.experiments.dagger_chain import LABEL_SEPARATION_M, DaggerChain
+from fisher.experiments.names import (DAGGER_EPISODES, DAGGER_EPISODES_QUICK, MAX_DAGGER, QUICK_TRAIN_SCENARIOS, STAGE2,
+                                      TRAIN_SCENARIOS)
 from fisher.experiments.reproduce import (RunSpec, _demos, _reference, check_bc_weight, folder_settings, full_demos,
                                           run_one)
 from fisher.experts.safety import SafetyFilterConfig
 
 DATASET_SOURCES = {"expert": "madac", "sub-optimal": "sac-ctde"}
-TRAIN_SCENARIOS = ("1", "2", "3", "4", "5")  # stage 2's data (SPEC: scenarios 1-5)
 # The learners of each experiment's rows (``--algorithms`` picks a subset; FISHER's stage 2 is maigdt).
 LEARNERS = {"fig8": ("maigdt", "cql"), "fig9": ("maigdt",), "table2": ("sac-ctde", "maigdt"), "table3": ("maigdt",),
             "datasets": tuple(DATASET_SOURCES.values())}  # datasets: the source algorithms of its kinds
@@ -91,11 +92,6 @@ DATASET_SEED, EVAL_SEED = 300_000, 400_000
 # DAgger's layouts: iteration k records seeds DAGGER_SEED + DAGGER_SEED_STRIDE (k - 1) on, apart from the
 # datasets' and the evaluations' seeds for up to MAX_DAGGER iterations.
 DAGGER_SEED, DAGGER_SEED_STRIDE = 310_000, 10_000
-LABEL_SEPARATION_M = SafetyFilterConfig.separation_m  # the DAgger labels' AUV spacing unless set (m)
-# Whose action, through the CBF filter, labels a DAgger iteration's states (not in the paper), and the
-# tag its runs and files are named with: the driving model's own, or the APF's field computed on the
-# visited state (fisher.experts.apf_feedback: tracking labels as well as safety ones).
-DAGGER_LABELLERS = {"self": "", "apf-feedback": "apffb"}
 OFFLINE_STEPS = 20_000  # gradient steps of an offline run (the paper gives none; --steps changes it)
 SAC_SETTINGS = ("cooperative", "mixed", "split")
 
@@ -143,38 +139,15 @@ class OfflineSpec:
     history_weight: float = 0.0  # maigdt: MAIGDTConfig.history_weight (not in the paper)
     action_tokens: bool = True  # maigdt: MAIGDTConfig.action_tokens (False: not in the paper)
     dagger: int = 0  # maigdt: the DAgger iterations behind this run (not in the paper; 0: none)
-    # DAgger (dagger >= 1): 0 trains each iteration's model afresh for the plan's steps; S > 0 starts
-    # it from the previous iteration's model and fine-tunes it for S gradient steps.
-    dagger_steps: int = 0
-    # DAgger: the windows whose label the filter changed are drawn this many times as often as the
-    # others (MAIGDTOfflineConfig.correction_weight; 1: uniform).
-    correction_weight: float = 1.0
-    # DAgger: the distance (m) the labelling CBF filter keeps between the AUVs' look-ahead points
-    # (SafetyFilterConfig.separation_m; the filter's default, 3 m, unless set).
-    label_separation_m: float = LABEL_SEPARATION_M
-    # DAgger: whose action the filter labels with (DAGGER_LABELLERS; "self": the driving model's).
-    labeller: str = "self"
-    # DAgger: the scenarios whose layouts the iterations' episodes are spread over, each conditioned on
-    # its scenario's first APF demonstration (empty: the run's own ``scenario`` alone).
-    dagger_scenarios: tuple[str, ...] = ()
+    chain: DaggerChain = DaggerChain()  # the settings its iterations share (dagger >= 1)
 
     def __post_init__(self):
-        s = self.dagger_scenarios
-        if not (isinstance(s, tuple) and s == tuple(sorted(set(s))) and set(s) <= set(TRAIN_SCENARIOS)
-                and s != (self.scenario,)):
-            raise ValueError(f"OfflineSpec: dagger_scenarios must be a sorted tuple of distinct scenarios of "
-                             f"{list(TRAIN_SCENARIOS)}, empty for the run's own scenario alone "
-                             f"(check_dagger_scenarios gives it), got {s!r}")
-        if self.labeller not in DAGGER_LABELLERS:
-            raise ValueError(f"OfflineSpec: labeller must be one of {list(DAGGER_LABELLERS)}, got {self.labeller!r}")
-        for name, value, default in (("dagger_steps", self.dagger_steps, 0),
-                                     ("correction_weight", self.correction_weight, 1.0),
-                                     ("label_separation_m", self.label_separation_m, LABEL_SEPARATION_M),
-                                     ("labeller", self.labeller, "self"),
-                                     ("dagger_scenarios", self.dagger_scenarios, ())):
-            if value != default and not self.dagger:
-                raise ValueError(f"OfflineSpec: {name} ({value}) is a setting of DAgger iterations; the run without "
-                                 "DAgger (dagger 0) has none")
+        if self.chain.scenarios == (self.scenario,):
+            raise ValueError(f"OfflineSpec: chain.scenarios {self.chain.scenarios} are the run's own scenario "
+                             "alone: give () (DaggerChain.from_options does)")
+        if self.chain != DaggerChain() and not self.dagger:
+            raise ValueError(f"OfflineSpec: {self.chain} holds settings of DAgger iterations; the run without "
+                             "DAgger (dagger 0) has none")
 
     @property
     def name(self) -> str:
@@ -182,26 +155,14 @@ class OfflineSpec:
         scen = "+".join(d.scenario for d in self.data if d.kind == kinds[0])
         hw = f"_hw{self.history_weight:g}" if self.history_weight else ""
         na = "" if self.action_tokens else "_noact"
-        dg = f"_dagger{self.dagger}{self._chain()}" if self.dagger else ""
+        dg = f"_dagger{self.dagger}{self.chain.tag()}" if self.dagger else ""
         return (f"{self.algorithm}_{'+'.join(kinds)}_s{scen}_on{self.scenario}_n{self.n_agents}_seed{self.seed}"
                 f"{hw}{na}{dg}")
-
-    def _chain(self) -> str:
-        """The name tag of the iterations' settings: fine-tuning steps, correction weight and labels."""
-        return (f"ft{self.dagger_steps}" if self.dagger_steps else "") + \
-            (f"cw{self.correction_weight:g}" if self.correction_weight != 1.0 else "") + self._labels()
-
-    def _labels(self) -> str:
-        """The name tag of the labels' settings and layouts: the only settings the first iteration's
-        files depend on."""
-        sep = f"sep{self.label_separation_m:g}" if self.label_separation_m != LABEL_SEPARATION_M else ""
-        on = f"on{'+'.join(self.dagger_scenarios)}" if self.dagger_scenarios else ""
-        return sep + DAGGER_LABELLERS[self.labeller] + on
 
     @property
     def dagger_layouts(self) -> tuple[str, ...]:
         """The scenarios of the DAgger iterations' layouts."""
-        return self.dagger_scenarios or (self.scenario,)
+        return self.chain.layouts(self.scenario)
 
     @property
     def driver(self) -> "OfflineSpec":
@@ -214,22 +175,21 @@ class OfflineSpec:
         return dataclasses.replace(self, dagger=self.dagger - 1)
 
     def _base(self) -> "OfflineSpec":
-        return dataclasses.replace(self, dagger=0, dagger_steps=0, correction_weight=1.0,
-                                   label_separation_m=LABEL_SEPARATION_M, labeller="self", dagger_scenarios=())
+        return dataclasses.replace(self, dagger=0, chain=DaggerChain())
 
     def dagger_datasets(self) -> list[str]:
         """The file names (in OUT/datasets) of the relabelled episodes this run trains on besides
-        ``data``: iteration j's (j = 1..dagger; one file per scenario of ``dagger_scenarios``, if
+        ``data``: iteration j's (j = 1..dagger; one file per scenario of ``chain.scenarios``, if
         given), driven by the run of iteration j - 1 (the first iteration's driver, the model without
         DAgger, is shared by every chain; its files depend on the labels' settings alone)."""
         return [f for j in range(1, self.dagger + 1) for f in self.iteration_datasets(j)]
 
     def iteration_datasets(self, j: int) -> list[str]:
         """The file names of iteration j's relabelled episodes, in the order of ``dagger_layouts``."""
-        stem = f"dagger{j}{self._chain() if j > 1 else self._labels()}_{self._base().name}"
-        if not self.dagger_scenarios:
+        stem = f"dagger{j}{self.chain.tag() if j > 1 else self.chain.labels_tag()}_{self._base().name}"
+        if not self.chain.scenarios:
             return [f"{stem}.npz"]
-        return [f"{stem}_s{s}.npz" for s in self.dagger_scenarios]
+        return [f"{stem}_s{s}.npz" for s in self.chain.scenarios]
 
 
 @dataclass(frozen=True)
@@ -272,8 +232,7 @@ class Plan:
     history_weight: float = 0.0
     action_tokens: bool = True  # MAIGDT's, named like history_weight
     dagger: int = 0  # DAgger iterations of the FISHER models (table2, table3), named like history_weight
-    dagger_steps: int = 0  # each DAgger iteration fine-tuned for this many steps (0: trained afresh)
-    correction_weight: float = 1.0  # the DAgger runs' draw weight of the filter's corrections (1: uniform)
+    chain: DaggerChain = DaggerChain()  # the settings those iterations share
     # The datasets' sources from the shipped policies where (algorithm, scenario, N) ships one (not trained)...
     shipped_sources: bool = False
     # ... except these datasets (names), whose source run the folder already holds (:func:`in_folder`).
@@ -281,9 +240,6 @@ class Plan:
     # The datasets (names) whose source shipped when the plan was made: a file shipped while the
     # experiment runs does not change the source of a dataset whose run it planned.
     shipped_names: tuple[str, ...] = ()
-    label_separation_m: float = LABEL_SEPARATION_M  # the DAgger labels' AUV spacing (m)
-    labeller: str = "self"  # whose action the DAgger labels are (DAGGER_LABELLERS)
-    dagger_scenarios: tuple[str, ...] = ()  # the DAgger layouts' scenarios (empty: scenario 4's alone)
 
     def folder_settings(self) -> dict:
         """The experiment folder's stamp (:mod:`fisher.experiments.folder`)."""
@@ -403,91 +359,22 @@ def _grid(experiment: str, quick: bool, agents, seeds):
 
 
 def _fisher(n: int, seed: int, quick: bool, history_weight: float = 0.0, action_tokens: bool = True,
-            dagger: int = 0, dagger_steps: int = 0, correction_weight: float = 1.0,
-            label_separation_m: float = LABEL_SEPARATION_M, labeller: str = "self",
-            dagger_scenarios: tuple[str, ...] = ()) -> list[OfflineSpec]:
+            dagger: int = 0, chain: DaggerChain = DaggerChain()) -> list[OfflineSpec]:
     """FISHER's stage 2 for tables II and III: MAIGDT on the expert datasets of scenarios 1-5, then
-    each of ``dagger`` DAgger iterations' runs (the last is the one evaluated)."""
+    each of ``dagger`` DAgger iterations' runs of ``chain`` (the last is the one evaluated)."""
     o = OfflineSpec("maigdt", tuple(DataSpec("expert", s, n) for s in _train_scenarios(quick)), "4", n, seed,
                     history_weight, action_tokens)
-    return [o] + [dataclasses.replace(o, dagger=k, dagger_steps=dagger_steps, correction_weight=correction_weight,
-                                      label_separation_m=label_separation_m, labeller=labeller,
-                                      dagger_scenarios=dagger_scenarios)
-                  for k in range(1, dagger + 1)]
-
-
-def check_dagger_steps(dagger_steps, dagger: int) -> int:
-    """The DAgger fine-tuning steps as an int (0: none), or a ValueError naming the parameter and its range."""
-    if isinstance(dagger_steps, bool) or not isinstance(dagger_steps, int) or not 0 <= dagger_steps <= 10 ** 8:
-        raise ValueError(f"dagger_steps must be an integer in [0, 1e8] (0: each iteration trained afresh), got "
-                         f"{dagger_steps!r}")
-    if dagger_steps and not dagger:
-        raise ValueError(f"dagger_steps: fine-tunes each DAgger iteration; give dagger >= 1 with it (got "
-                         f"dagger_steps {dagger_steps}, dagger 0)")
-    return dagger_steps
-
-
-def check_dagger_correction_weight(weight, dagger: int) -> float:
-    """The DAgger runs' correction weight as a float (1: uniform), or a ValueError naming the parameter
-    and its range."""
-    from fisher.learn.buffers import check_correction_weight
-    try:
-        weight = check_correction_weight(weight)
-    except ValueError as e:
-        raise ValueError(f"dagger_{e}") from None
-    if weight != 1.0 and not dagger:
-        raise ValueError(f"dagger_correction_weight: weights the DAgger iterations' corrections; give dagger >= 1 "
-                         f"with it (got {weight:g}, dagger 0)")
-    return weight
-
-
-def check_dagger_label_separation(separation_m, dagger: int) -> float:
-    """The DAgger labels' AUV spacing (m) as a float, or a ValueError naming the parameter and its range."""
-    if isinstance(separation_m, bool) or not isinstance(separation_m, (int, float)) or \
-            not np.isfinite(separation_m) or not 1.0 <= separation_m < 30.0:
-        raise ValueError(f"dagger_label_separation_m must be a number of metres in [1, 30) (default "
-                         f"{LABEL_SEPARATION_M:g}: the CBF filter's), got {separation_m!r}")
-    if separation_m != LABEL_SEPARATION_M and not dagger:
-        raise ValueError(f"dagger_label_separation_m: the spacing of the DAgger iterations' labels; give dagger >= 1 "
-                         f"with it (got {separation_m:g}, dagger 0)")
-    return float(separation_m)
-
-
-def check_dagger_labeller(labeller, dagger: int) -> str:
-    """The DAgger labeller's name (DAGGER_LABELLERS), or a ValueError naming the parameter and its values."""
-    if not isinstance(labeller, str) or labeller not in DAGGER_LABELLERS:
-        raise ValueError(f"dagger_labeller must be one of {list(DAGGER_LABELLERS)} (default 'self': the driving "
-                         f"model's own action through the CBF filter), got {labeller!r}")
-    if labeller != "self" and not dagger:
-        raise ValueError(f"dagger_labeller: labels the DAgger iterations' states; give dagger >= 1 with it (got "
-                         f"{labeller!r}, dagger 0)")
-    return labeller
-
-
-def check_dagger_scenarios(scenarios, dagger: int, quick: bool = False, scenario: str = "4") -> tuple[str, ...]:
-    """The DAgger layouts' scenarios as a sorted tuple (empty where they are the runs' own
-    ``scenario`` alone), or a ValueError naming the parameter and the allowed values."""
-    allowed = _train_scenarios(quick)
-    items = tuple(scenarios) if isinstance(scenarios, (list, tuple)) else None
-    if items is None or not all(isinstance(s, str) for s in items) or not set(items) <= set(allowed) or \
-            len(set(items)) != len(items):
-        raise ValueError(f"dagger_scenarios must be distinct scenarios of {list(allowed)} (stage 2's training "
-                         f"scenarios{' in the quick profile' if quick else ''}), got {scenarios!r}")
-    chosen = () if tuple(sorted(items)) == (scenario,) else tuple(sorted(items))
-    if chosen and not dagger:
-        raise ValueError(f"dagger_scenarios: the layouts of the DAgger iterations; give dagger >= 1 with it (got "
-                         f"{list(chosen)}, dagger 0)")
-    return chosen
+    return [o] + [dataclasses.replace(o, dagger=k, chain=chain) for k in range(1, dagger + 1)]
 
 
 def run_steps(o: OfflineSpec, steps: int) -> int:
     """Gradient steps of offline run ``o`` in a plan of ``steps``: a fine-tuned DAgger iteration's own."""
-    return o.dagger_steps if o.dagger and o.dagger_steps else steps
+    return o.chain.steps if o.dagger and o.chain.steps else steps
 
 
 def init_file(o: OfflineSpec, out: Path) -> Path | None:
     """The policy file offline run ``o`` starts from (a fine-tuned DAgger iteration's driver), or None."""
-    if not (o.dagger and o.dagger_steps):
+    if not (o.dagger and o.chain.steps):
         return None
     from fisher.learn.policy import POLICY_FILE
     return Path(out) / "runs" / o.driver.name / POLICY_FILE
@@ -518,7 +405,7 @@ def check_history_weight(history_weight) -> float:
 
 def _train_scenarios(quick: bool) -> tuple[str, ...]:
     """The scenarios of stage 2's data (quick: two of them)."""
-    return ("1", "4") if quick else TRAIN_SCENARIOS
+    return QUICK_TRAIN_SCENARIOS if quick else TRAIN_SCENARIOS
 
 
 def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weight: float = 0.0,
@@ -572,11 +459,8 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
         raise ValueError(f"safety_filter must be True or False (True: table2 and table3 only, whose scenarios have "
                          f"obstacles and danger time), got {safety_filter!r} for {experiment}")
     dagger = check_dagger(dagger, experiment)
-    dagger_steps = check_dagger_steps(dagger_steps, dagger)
-    cw = check_dagger_correction_weight(dagger_correction_weight, dagger)
-    sep = check_dagger_label_separation(dagger_label_separation_m, dagger)
-    labeller = check_dagger_labeller(dagger_labeller, dagger)
-    layouts = check_dagger_scenarios(dagger_scenarios, dagger, quick)
+    chain = DaggerChain.from_options(dagger, quick, dagger_steps, dagger_correction_weight, dagger_label_separation_m,
+                                     dagger_labeller, dagger_scenarios)
     if dagger and algorithms is not None and "maigdt" not in algorithms:
         raise ValueError(f"dagger: iterations of the FISHER (maigdt) models, but algorithms {sorted(algorithms)} "
                          "trains none")
@@ -626,7 +510,7 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
                         evals += [EvalSpec(f"SAC+CTDE ({setting})", f"run:{spec.name}", "4", 2, cond, s,
                                            episodes=episodes) for cond in conditions]
             for s in (ss if "maigdt" in learners else ()):
-                runs = _fisher(n, s, quick, hw, na, dagger, dagger_steps, cw, sep, labeller, layouts)
+                runs = _fisher(n, s, quick, hw, na, dagger, chain)
                 offline += runs
                 for label, o in _fisher_rows(runs):
                     evals += [EvalSpec(label, f"offline:{o.name}", "4", n, cond, s, demo="4", episodes=episodes)
@@ -636,7 +520,7 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
             for g in ("G1", "G2"):
                 evals.append(EvalSpec("APF", "apf", g, n, episodes=episodes))
                 for s in ss:
-                    runs = _fisher(n, s, quick, hw, na, dagger, dagger_steps, cw, sep, labeller, layouts)
+                    runs = _fisher(n, s, quick, hw, na, dagger, chain)
                     offline += [o for o in runs if o not in offline]
                     evals += [EvalSpec(label, f"offline:{o.name}", g, n, seed=s, demo="choice", episodes=episodes)
                               for label, o in _fisher_rows(runs)]
@@ -648,23 +532,7 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
     trained = [_source(d, quick, bc_weight) for d in datasets if d.name not in shipped]
     sources = list({r.name: r for r in trained + sources}.values())
     return Plan(experiment, quick, tuple(sources), tuple(datasets), tuple(offline), tuple(evals), bc_weight,
-                offline_steps(quick, steps), hw, na, dagger, dagger_steps, cw, shipped_sources, shipped_names=shipped,
-                label_separation_m=sep, labeller=labeller, dagger_scenarios=layouts)
-
-
-def dagger_label(k: int, dagger_steps: int = 0, correction_weight: float = 1.0,
-                 label_separation_m: float = LABEL_SEPARATION_M, labeller: str = "self",
-                 dagger_scenarios: tuple[str, ...] = ()) -> str:
-    """The row label of FISHER's models after k DAgger iterations (each fine-tuned for ``dagger_steps``,
-    the filter's corrections drawn ``correction_weight`` times as often, its labels keeping the AUVs'
-    look-ahead points ``label_separation_m`` apart, labelled by ``labeller``, on the layouts of
-    ``dagger_scenarios``)."""
-    steps = f", fine-tuned {dagger_steps} steps" if dagger_steps else ""
-    weight = f", corrections x {correction_weight:g}" if correction_weight != 1.0 else ""
-    sep = f", labels keep {label_separation_m:g} m apart" if label_separation_m != LABEL_SEPARATION_M else ""
-    who = f", labelled by {labeller}" if labeller != "self" else ""
-    on = f", on layouts of scenarios {'+'.join(dagger_scenarios)}" if dagger_scenarios else ""
-    return f"FISHER + DAgger (K = {k}{steps}{weight}{sep}{who}{on})"
+                offline_steps(quick, steps), hw, na, dagger, chain, shipped_sources, shipped_names=shipped)
 
 
 def _fisher_rows(runs: list[OfflineSpec]) -> list[tuple[str, OfflineSpec]]:
@@ -672,9 +540,7 @@ def _fisher_rows(runs: list[OfflineSpec]) -> list[tuple[str, OfflineSpec]]:
     last = runs[-1]
     if len(runs) == 1:
         return [("FISHER", runs[0])]
-    return [("FISHER", runs[0]), (dagger_label(last.dagger, last.dagger_steps, last.correction_weight,
-                                               last.label_separation_m, last.labeller, last.dagger_scenarios),
-                                  last)]
+    return [("FISHER", runs[0]), (last.chain.row_label(last.dagger), last)]
 
 
 # --------------------------------------------------------------------------------------------------
@@ -739,26 +605,30 @@ def dagger_identity(spec: OfflineSpec, quick: bool, driver_digest: str, layout: 
     counts = layout_episodes(quick, len(layouts))
     i = layouts.index(layout)
     start, episodes = DAGGER_SEED + DAGGER_SEED_STRIDE * (k - 1) + sum(counts[:i]), counts[i]
-    sep = f" (separation {spec.label_separation_m:g} m)" if spec.label_separation_m != LABEL_SEPARATION_M else ""
+    c = spec.chain
+    sep = f" (separation {c.label_separation_m:g} m)" if c.label_separation_m != LABEL_SEPARATION_M else ""
     return dict(episodes=episodes, seeds=range(start, start + episodes), scenario=layout,
                 n_agents=spec.n_agents,
                 expert=f"maigdt:{driver}@{driver_digest[:12]} labelled by cbf{sep}:"
-                       + (f"maigdt:{driver}" if spec.labeller == "self" else spec.labeller))
+                       + (f"maigdt:{driver}" if c.labeller == "self" else c.labeller))
 
 
 def _offline_spec(doc: dict) -> OfflineSpec:
+    """An OfflineSpec back from its ``dataclasses.asdict`` form (a task's argument)."""
+    chain = doc["chain"]
     return OfflineSpec(**dict(doc, data=tuple(DataSpec(**d) for d in doc["data"]),
-                              dagger_scenarios=tuple(doc.get("dagger_scenarios", ()))))
+                              chain=DaggerChain(**dict(chain, scenarios=tuple(chain["scenarios"])))))
 
 
 def dagger_labeller(spec: OfflineSpec, own_policy):
-    """The labeller of ``spec``'s DAgger episodes through the CBF filter, whose AUV spacing is the spec's
-    ``label_separation_m``: for labeller "self" the policy ``own_policy()`` returns (a copy of the
-    driving model; called only then), else the spec's labeller."""
+    """The labeller of ``spec``'s DAgger episodes through the CBF filter, whose AUV spacing is the
+    chain's ``label_separation_m``: for labeller "self" the policy ``own_policy()`` returns (a copy of
+    the driving model; called only then), else the chain's labeller."""
     from fisher.experts.safety import SafetyFilter
     from fisher.policies import make_policy
-    policy = own_policy() if spec.labeller == "self" else make_policy(spec.labeller, "sim2")
-    return SafetyFilter(policy, SafetyFilterConfig(separation_m=spec.label_separation_m))
+    c = spec.chain
+    policy = own_policy() if c.labeller == "self" else make_policy(c.labeller, "sim2")
+    return SafetyFilter(policy, SafetyFilterConfig(separation_m=c.label_separation_m))
 
 
 def collect_dagger_one(spec_doc: dict, quick: bool, out: str, layout: str | None = None) -> str:
@@ -770,7 +640,7 @@ def collect_dagger_one(spec_doc: dict, quick: bool, out: str, layout: str | None
     the demonstration its run carries (on the run's own scenario) or on the first APF demonstration
     of ``layout``; each visited state is labelled with the same
     model's action through the CBF safety filter (:class:`fisher.experts.dagger.Relabelled`;
-    its AUV spacing ``label_separation_m``), which differs from the applied one only where a barrier
+    its AUV spacing the chain's ``label_separation_m``), which differs from the applied one only where a barrier
     condition would fail, or with the spec's ``labeller``'s action through it.  The demonstration's
     states go with every episode, so that training reads z from what the driver read.  RuntimeError if
     the driving run has not finished."""
@@ -821,7 +691,7 @@ def _offline_configs(spec: OfflineSpec, quick: bool, demo_path: str | None, step
         model = MAIGDTConfig(**(dict(embed=32, layers=1, context=8) if quick else {}),
                              history_weight=spec.history_weight, action_tokens=spec.action_tokens)
         learner = MAIGDTOfflineConfig(model=model, demo=demo_path, init=init_path,
-                                      correction_weight=spec.correction_weight)
+                                      correction_weight=spec.chain.correction_weight)
     elif spec.algorithm == "cql":
         learner = CQLConfig(sac=SACConfig(hidden=16, batch_size=32)) if quick else CQLConfig()
     else:
@@ -1003,30 +873,13 @@ def _phase(fn, tasks, backend, workers, address, desc, progress, pool):
 
 
 def run_experiment(experiment: str, out, quick: bool = False, backend: str = "local", workers: int = 1,
-                   address: str | None = None, agents=None, seeds=None, progress: bool = True,
-                   bc_weight: float = 0.0, algorithms=None, steps: int | None = None,
-                   history_weight: float = 0.0, action_tokens: bool = True, shipped_sources: bool = False,
-                   safety_filter: bool = False, dagger: int = 0, dagger_steps: int = 0,
-                   dagger_correction_weight: float = 1.0,
-                   dagger_label_separation_m: float = LABEL_SEPARATION_M, dagger_labeller: str = "self",
-                   dagger_scenarios=()) -> dict:
+                   address: str | None = None, progress: bool = True, **options) -> dict:
     """Run (or continue) a stage-2 experiment in folder ``out``; writes NAME.csv, NAME.md and NAME.png.
-    ``bc_weight``: the BC term of the MADAC runs that make the expert datasets (not in the paper);
-    ``steps``: gradient steps of the offline runs (default 20000; quick: 40); ``history_weight``:
-    MAIGDT's history term (not in the paper; its runs are named for it and share the folder);
-    ``action_tokens`` False: MAIGDT without past actions (not in the paper; named and shared alike);
-    ``shipped_sources``: the datasets from the shipped source policies where they exist;
-    ``safety_filter``: FISHER's evaluations also through the CBF safety filter (table2, table3);
-    ``dagger``: DAgger iterations of each FISHER model (table2, table3; rows "FISHER + DAgger (K = dagger)");
-    ``dagger_steps``: each iteration fine-tuned from the previous model for that many steps (0: afresh);
-    ``dagger_correction_weight``: the iterations' draw weight of the filter's corrections (1: uniform);
-    ``dagger_label_separation_m``: the labelling filter's AUV spacing (m);
-    ``dagger_labeller``: whose action the filter labels with ("self" or "apf-feedback");
-    ``dagger_scenarios``: the scenarios of the iterations' layouts (empty: scenario 4's).
+    ``options``: :func:`plan`'s (``agents``, ``seeds``, ``algorithms``: the part of the grid to run;
+    the budgets, MAIGDT's added terms, the data's sources, the safety filter and the DAgger chain).
+    The outputs show every task of the whole grid done in ``out``.
     Returns {"offline": {run name: log rows}, "evals": {eval name: doc}, "plan": Plan}."""
-    p = plan(experiment, quick, agents, seeds, bc_weight, algorithms, steps, history_weight, action_tokens,
-             shipped_sources, safety_filter, dagger, dagger_steps, dagger_correction_weight,
-             dagger_label_separation_m, dagger_labeller, dagger_scenarios)
+    p = plan(experiment, quick, **options)
     check_backend(backend, workers, address)
     out = Path(out).resolve()  # the paths stored in run configs do not depend on how OUT was typed
     p = in_folder(p, out)
@@ -1040,7 +893,7 @@ def run_experiment(experiment: str, out, quick: bool = False, backend: str = "lo
     # the choice library) and the normalised reward's references.
     needed = {(s.scenario, s.n_agents) for s in p.sources if s.algorithm == "madac"}
     needed |= {(o.scenario, o.n_agents) for o in p.offline if o.algorithm == "maigdt"}
-    needed |= {(s, o.n_agents) for o in p.offline for s in o.dagger_scenarios}
+    needed |= {(s, o.n_agents) for o in p.offline for s in o.chain.scenarios}
     needed |= {(e.demo, e.n_agents) for e in p.evals if e.demo not in (None, "choice")}
     needed |= {(s, e.n_agents) for e in p.evals if e.demo == "choice" for s in TRAIN_SCENARIOS}
     for scen, n in tqdm(sorted(needed), desc="demonstrations", disable=not progress, leave=False):
@@ -1079,48 +932,29 @@ def run_experiment(experiment: str, out, quick: bool = False, backend: str = "lo
     result = {"plan": p, "offline": logs,
               "evals": {e.name: doc for e, doc in zip(p.evals, docs)}}
     from fisher.experiments import stage2_outputs
-    full = in_folder(plan(experiment, quick, bc_weight=bc_weight, steps=steps, history_weight=history_weight,
-                          action_tokens=action_tokens, shipped_sources=shipped_sources,
-                          safety_filter=safety_filter, dagger=dagger, dagger_steps=dagger_steps,
-                          dagger_correction_weight=dagger_correction_weight,
-                          dagger_label_separation_m=dagger_label_separation_m,
-                          dagger_labeller=dagger_labeller, dagger_scenarios=dagger_scenarios), out)
+    full = in_folder(plan(experiment, quick, **_whole_grid(options)), out)
     stage2_outputs.write(experiment, out, completed(out, full, result), quick)
     return result
 
 
 def unshown_dagger(out, p: Plan) -> int:
     """The most DAgger iterations beyond ``p.dagger`` of which OUT/runs holds a run of one of the
-    plan's FISHER models, in the plan's chain (fresh, or fine-tuned for ``p.dagger_steps``, with the
-    plan's correction weight and labels; 0: none):
-    rows a table of this plan leaves out."""
+    plan's FISHER models in the plan's chain (0: none): rows a table of this plan leaves out."""
     bases = [o for o in p.offline if o.algorithm == "maigdt" and o.dagger == 0]
     return max((k for o in bases for k in range(p.dagger + 1, MAX_DAGGER + 1)
-                if (Path(out) / "runs" / dataclasses.replace(o, dagger=k, dagger_steps=p.dagger_steps,
-                                                             correction_weight=p.correction_weight,
-                                                             label_separation_m=p.label_separation_m,
-                                                             labeller=p.labeller,
-                                                             dagger_scenarios=p.dagger_scenarios).name
-                    ).is_dir()), default=0)
+                if (Path(out) / "runs" / dataclasses.replace(o, dagger=k, chain=p.chain).name).is_dir()),
+               default=0)
 
 
-def report_experiment(experiment: str, out, quick: bool = False, bc_weight: float = 0.0,
-                      steps: int | None = None, history_weight: float = 0.0,
-                      action_tokens: bool = True, shipped_sources: bool = False,
-                      safety_filter: bool = False, dagger: int = 0, dagger_steps: int = 0,
-                      dagger_correction_weight: float = 1.0,
-                      dagger_label_separation_m: float = LABEL_SEPARATION_M,
-                      dagger_labeller: str = "self", dagger_scenarios=()) -> dict | None:
+def report_experiment(experiment: str, out, quick: bool = False, **options) -> dict | None:
     """Write NAME.csv, NAME.md and NAME.png from the tasks of ``experiment`` done in ``out`` and return
     what they show (as :func:`completed`); trains and evaluates nothing, and writes nothing (None)
-    where nothing the outputs show is done yet."""
+    where nothing the outputs show is done yet.  ``options``: :func:`plan`'s but the grid's parts
+    (``agents``, ``seeds``, ``algorithms``): the outputs are the whole grid's."""
     out = Path(out).resolve()
-    full = in_folder(plan(experiment, quick, bc_weight=bc_weight, steps=steps, history_weight=history_weight,
-                          action_tokens=action_tokens, shipped_sources=shipped_sources,
-                          safety_filter=safety_filter, dagger=dagger, dagger_steps=dagger_steps,
-                          dagger_correction_weight=dagger_correction_weight,
-                          dagger_label_separation_m=dagger_label_separation_m,
-                          dagger_labeller=dagger_labeller, dagger_scenarios=dagger_scenarios), out)
+    if grid := [k for k in ("agents", "seeds", "algorithms") if k in options]:
+        raise ValueError(f"{', '.join(grid)}: report_experiment writes the outputs of the whole grid")
+    full = in_folder(plan(experiment, quick, **options), out)
     shown = completed(out, full, {"offline": {}, "evals": {}})
     p = shown["plan"]
     done = {"fig8": bool(p.offline), "fig9": any(e.label == "FISHER" for e in p.evals),
@@ -1131,6 +965,11 @@ def report_experiment(experiment: str, out, quick: bool = False, bc_weight: floa
     from fisher.experiments import stage2_outputs
     stage2_outputs.write(experiment, out, shown, quick)
     return shown
+
+
+def _whole_grid(options: dict) -> dict:
+    """:func:`plan`'s options less the choice of a part of the grid."""
+    return {k: v for k, v in options.items() if k not in ("agents", "seeds", "algorithms")}
 
 
 def completed(out: Path, full: Plan, result: dict) -> dict:

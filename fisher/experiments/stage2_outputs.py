@@ -300,12 +300,13 @@ def _dagger_note(p) -> str:
         return ""
     from fisher.experiments.stage2 import (DAGGER_SEED, DAGGER_SEED_STRIDE, LABEL_SEPARATION_M, dagger_episodes,
                                            layout_episodes)
+    c = p.chain
     n = dagger_episodes(p.quick)
     filtered = any(e.label.startswith("FISHER + DAgger") and e.safety_filter for e in p.evals)
     seeds = f"seeds {DAGGER_SEED} + {DAGGER_SEED_STRIDE} (k - 1) to {DAGGER_SEED} + {DAGGER_SEED_STRIDE} (k - 1) + "
-    if p.dagger_scenarios:
-        counts = layout_episodes(p.quick, len(p.dagger_scenarios))
-        where = (f"{sum(counts)} randomised layouts of scenarios {', '.join(p.dagger_scenarios)} "
+    if c.scenarios:
+        counts = layout_episodes(p.quick, len(c.scenarios))
+        where = (f"{sum(counts)} randomised layouts of scenarios {', '.join(c.scenarios)} "
                  f"({', '.join(map(str, counts))} in that order, {seeds}{sum(counts) - 1}; each conditioned on its "
                  "scenario's first APF "
                  "demonstration)")
@@ -314,18 +315,18 @@ def _dagger_note(p) -> str:
     return (f" FISHER + DAgger (K = {p.dagger}; not in the paper): each FISHER model after {p.dagger} DAgger "
             f"iteration{'s' if p.dagger > 1 else ''}. In iteration k the model of iteration k - 1 drives {where}, "
             "each visited state labelled with "
-            + ("the same model's action" if p.labeller == "self" else
-               f"the action of {p.labeller} (the APF's field computed on that state, flown through the LQR tracker)")
+            + ("the same model's action" if c.labeller == "self" else
+               f"the action of {c.labeller} (the APF's field computed on that state, flown through the LQR tracker)")
             + " through the CBF filter"
-            + (f" (keeping the AUVs' look-ahead points {p.label_separation_m:g} m apart, not the filter's "
-               f"{LABEL_SEPARATION_M:g} m)" if p.label_separation_m != LABEL_SEPARATION_M else "")
+            + (f" (keeping the AUVs' look-ahead points {c.label_separation_m:g} m apart, not the filter's "
+               f"{LABEL_SEPARATION_M:g} m)" if c.label_separation_m != LABEL_SEPARATION_M else "")
             + ", and "
-            + (f"that model is fine-tuned for {p.dagger_steps} gradient steps (a fresh optimiser)" if p.dagger_steps
+            + (f"that model is fine-tuned for {c.steps} gradient steps (a fresh optimiser)" if c.steps
                else "MAIGDT is trained afresh")
             + ", with the same settings, on the expert datasets and all the relabelled episodes so far (their z from "
             "the demonstration the driver read"
-            + (f"; a window whose label the filter changed is drawn {p.correction_weight:g} times as often as any "
-               "other" if p.correction_weight != 1.0 else "")
+            + (f"; a window whose label the filter changed is drawn {c.correction_weight:g} times as often as any "
+               "other" if c.correction_weight != 1.0 else "")
             + "). The filter labels only while collecting: the FISHER + DAgger rows "
             "run the model alone"
             + (", the FISHER + DAgger + CBF filter rows through the filter." if filtered else "."))

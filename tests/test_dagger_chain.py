@@ -1,0 +1,44 @@
+"""DaggerChain: one chain's settings, its name tags, row label and command-line flags agree."""
+import pytest
+
+from fisher.cli import build_parser, _stage2_options
+from fisher.experiments.dagger_chain import LABEL_SEPARATION_M, DaggerChain
+from fisher.experiments.stage2 import plan
+
+CHAINS = [DaggerChain(), DaggerChain(steps=3000), DaggerChain(3000, 5.0), DaggerChain(label_separation_m=8.0),
+          DaggerChain(3000, labeller="apf-feedback"),
+          DaggerChain(3000, 2.5, 8.0, "apf-feedback", ("1", "2", "3", "4", "5")),
+          DaggerChain(scenarios=("1", "4"))]
+
+
+@pytest.mark.parametrize("chain", CHAINS, ids=lambda c: c.tag() or "default")
+def test_the_command_line_flags_of_a_chain_give_that_chain_back(chain):
+    args = build_parser().parse_args(["reproduce", "table2", "--out", "x", "--dagger", "2"] + chain.flags().split())
+    assert plan("table2", agents=[2], seeds=[0], **_stage2_options(args)).chain == chain
+
+
+def test_tags_and_labels_tell_the_chains_apart():
+    assert len({c.tag() for c in CHAINS}) == len(CHAINS) == len({c.row_label(2) for c in CHAINS})
+    assert DaggerChain().tag() == "" and DaggerChain().row_label(3) == "FISHER + DAgger (K = 3)"
+    # The first iteration's files depend on the labels alone: chains that differ only in training share them.
+    assert DaggerChain(3000, 5.0, labeller="apf-feedback").labels_tag() == DaggerChain(labeller="apf-feedback").tag()
+    assert DaggerChain(label_separation_m=LABEL_SEPARATION_M) == DaggerChain()
+
+
+def test_settings_are_checked_and_need_iterations():
+    assert DaggerChain.from_options(1, scenarios=["4"]) == DaggerChain()  # the runs' own scenario is the default
+    assert DaggerChain.from_options(1, scenarios=["5", "1"]).scenarios == ("1", "5")
+    for kwargs, says in ((dict(steps=-1), r"dagger_steps must be an integer in \[0, 1e8\]"),
+                         (dict(correction_weight=0.5), r"dagger_correction_weight must be a number in \[1, 1000\)"),
+                         (dict(label_separation_m=float("nan")), "dagger_label_separation_m must be a number"),
+                         (dict(labeller="mpc"), "dagger_labeller must be one of"),
+                         (dict(scenarios=["1", "G1"]), "dagger_scenarios must be distinct scenarios")):
+        with pytest.raises(ValueError, match=says):
+            DaggerChain.from_options(1, **kwargs)
+    with pytest.raises(ValueError, match=r"dagger_scenarios must be distinct scenarios of \['1', '4'\]"):
+        DaggerChain.from_options(1, quick=True, scenarios=["2"])
+    with pytest.raises(ValueError, match="dagger_labeller: a setting of the DAgger iterations; give dagger >= 1"):
+        DaggerChain.from_options(0, labeller="apf-feedback")
+    for bad in (dict(scenarios=("4", "1")), dict(scenarios=["1"]), dict(labeller="apf")):
+        with pytest.raises(ValueError, match="DaggerChain"):
+            DaggerChain(**bad)
