@@ -22,7 +22,9 @@ def test_tags_and_labels_tell_the_chains_apart():
     assert DaggerChain().tag() == "" and DaggerChain().row_label(3) == "FISHER + DAgger (K = 3)"
     # The first iteration's files depend on the labels alone: chains that differ only in training share them.
     assert DaggerChain(3000, 5.0, labeller="apf-feedback").labels_tag() == DaggerChain(labeller="apf-feedback").tag()
-    assert DaggerChain(label_separation_m=LABEL_SEPARATION_M) == DaggerChain()
+    # The filter's own spacing given as an int is the default chain, named as one.
+    assert DaggerChain(label_separation_m=int(LABEL_SEPARATION_M)).tag() == ""
+    assert DaggerChain(3000, 5.0).settings() == {"steps": 3000, "correction_weight": 5.0}
 
 
 def test_settings_are_checked_and_need_iterations():

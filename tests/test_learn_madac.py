@@ -128,6 +128,8 @@ def test_resume_takes_the_demonstrations_recorded_again_and_refuses_other_ones(c
     run = tmp_path / "cut"
 
     def resume_with_other_then_again():
+        with pytest.raises(ValueError, match="are not there; if they moved, give their new place"):
+            train(None, None, tmp_path / "moved.npz", run, resume=True, progress=False)
         with pytest.raises(ValueError, match="not the demonstrations this run was trained on"):
             train(None, None, other, run, resume=True, progress=False)
         return train(None, None, again, run, resume=True, progress=False)

@@ -693,7 +693,7 @@ def test_correction_weighted_dagger_iterations_chain_apart_and_reach_the_sampler
     label = DaggerChain(3000, 5.0).row_label(2)
     assert label == "FISHER + DAgger (K = 2, fine-tuned 3000 steps, corrections x 5)"
     assert label in {e.label for e in p.evals}
-    with pytest.raises(ValueError, match="correction_weight"):
+    with pytest.raises(ValueError, match=r"chain \{'correction_weight': 5\.0\} holds settings of DAgger"):
         dataclasses.replace(tuned[0], chain=DaggerChain(correction_weight=5.0))  # no DAgger, no corrections
     for kwargs, says in ((dict(dagger_correction_weight=5), "give dagger >= 1 with it"),
                          (dict(dagger=1, dagger_correction_weight=0.5),
@@ -729,7 +729,7 @@ def test_dagger_label_spacing_chains_apart_from_its_first_file_and_reaches_the_l
     label = DaggerChain(3000, 1.0, 8.0).row_label(2)
     assert label == "FISHER + DAgger (K = 2, fine-tuned 3000 steps, labels keep 8 m apart)"
     assert label in {e.label for e in p.evals}
-    with pytest.raises(ValueError, match="label_separation_m"):
+    with pytest.raises(ValueError, match=r"chain \{'label_separation_m': 8\.0\} holds settings of DAgger"):
         dataclasses.replace(tuned[0], chain=DaggerChain(label_separation_m=8.0))  # no DAgger, no labels
     for kwargs, says in ((dict(dagger_label_separation_m=8), "give dagger >= 1 with it"),
                          (dict(dagger=1, dagger_label_separation_m=0.5),
@@ -772,7 +772,7 @@ def test_dagger_apf_labeller_chains_apart_and_labels_with_the_apf_on_the_state(c
     from fisher.experiments.stage2_outputs import _dagger_note
     assert "labelled with the action of apf-feedback" in _dagger_note(p)
     assert "the same model's action" in _dagger_note(plan("table3", agents=[3], seeds=[0], dagger=1))
-    with pytest.raises(ValueError, match="labeller"):
+    with pytest.raises(ValueError, match=r"chain \{'labeller': 'apf-feedback'\} holds settings of DAgger"):
         dataclasses.replace(own[0], chain=DaggerChain(labeller="apf-feedback"))  # no DAgger, no labels
     for kwargs, says in ((dict(dagger_labeller="apf-feedback"), "give dagger >= 1 with it"),
                          (dict(dagger=1, dagger_labeller="apf"),

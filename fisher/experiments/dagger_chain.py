@@ -5,11 +5,12 @@ labelled through the CBF safety filter, and a model is trained on the data so fa
 (:mod:`fisher.experiments.stage2`).  :class:`DaggerChain` holds what every iteration of one chain
 shares: how each model is trained (afresh, or fine-tuned), how its windows are drawn, and how the
 states are labelled and on which layouts.  The iteration count k stays apart, since the runs of one
-chain differ in it alone.  The runs' and files' name tags, the tables' row labels and the command
-line's flags are all read from here.
+chain differ in it alone.  The runs' and files' name tags, the tables' row labels and the flags that
+give a chain back are made here.
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -43,6 +44,11 @@ class DaggerChain:
                              f"{list(TRAIN_SCENARIOS)} (empty: the run's own), got {s!r}")
         if self.labeller not in DAGGER_LABELLERS:
             raise ValueError(f"DaggerChain: labeller must be one of {list(DAGGER_LABELLERS)}, got {self.labeller!r}")
+
+    def settings(self) -> dict:
+        """The settings that differ from the default chain's, by field name."""
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
+                if getattr(self, f.name) != getattr(DaggerChain, f.name)}
 
     @classmethod
     def from_options(cls, dagger: int, quick: bool = False, steps=0, correction_weight=1.0,

@@ -145,8 +145,8 @@ class OfflineSpec:
         if self.chain.scenarios == (self.scenario,):
             raise ValueError(f"OfflineSpec: chain.scenarios {self.chain.scenarios} are the run's own scenario "
                              "alone: give () (DaggerChain.from_options does)")
-        if self.chain != DaggerChain() and not self.dagger:
-            raise ValueError(f"OfflineSpec: {self.chain} holds settings of DAgger iterations; the run without "
+        if (given := self.chain.settings()) and not self.dagger:
+            raise ValueError(f"OfflineSpec: chain {given} holds settings of DAgger iterations; the run without "
                              "DAgger (dagger 0) has none")
 
     @property
@@ -641,7 +641,7 @@ def collect_dagger_one(spec_doc: dict, quick: bool, out: str, layout: str | None
     of ``layout``; each visited state is labelled with the same
     model's action through the CBF safety filter (:class:`fisher.experts.dagger.Relabelled`;
     its AUV spacing the chain's ``label_separation_m``), which differs from the applied one only where a barrier
-    condition would fail, or with the spec's ``labeller``'s action through it.  The demonstration's
+    condition would fail, or with the chain's ``labeller``'s action through it.  The demonstration's
     states go with every episode, so that training reads z from what the driver read.  RuntimeError if
     the driving run has not finished."""
     from fisher.data.dataset import holds_episodes, record_dataset
@@ -873,7 +873,7 @@ def _phase(fn, tasks, backend, workers, address, desc, progress, pool):
 
 
 def run_experiment(experiment: str, out, quick: bool = False, backend: str = "local", workers: int = 1,
-                   address: str | None = None, progress: bool = True, **options) -> dict:
+                   address: str | None = None, *, progress: bool = True, **options) -> dict:
     """Run (or continue) a stage-2 experiment in folder ``out``; writes NAME.csv, NAME.md and NAME.png.
     ``options``: :func:`plan`'s (``agents``, ``seeds``, ``algorithms``: the part of the grid to run;
     the budgets, MAIGDT's added terms, the data's sources, the safety filter and the DAgger chain).

@@ -391,6 +391,9 @@ def train(learner_cfg: LearnerConfig | None, cfg: TrainConfig | None, demos_path
         demos = None
         if meta["demos"] is not None:
             demos_path = Path(demos_path if demos_path is not None else meta["demos"]["path"])
+            if not demos_path.is_file():
+                raise ValueError(f"demonstrations {str(demos_path)!r} of the run in {str(out)!r} are not there; if "
+                                 "they moved, give their new place (fisher train ALGO --resume RUN --demos FILE)")
             if not same_dataset(demos_path, meta["demos"]):
                 raise ValueError(f"{demos_path}: not the demonstrations this run was trained on (content differs)")
             demos = load_dataset(demos_path)
