@@ -180,6 +180,9 @@ def test_quick_tables_have_every_row_and_condition(quick_stage2):
     assert all(c.split("/")[0] in TRAIN_SCENARIOS for c in chosen.values())  # only scenarios 1-5
     for g in ("G1", "G2"):  # through the filter, the same choice of demonstration
         assert chosen[(g, "FISHER + CBF filter")] == chosen[(g, "FISHER")]
+        # ... listed once for the cell in the table's note
+        lines = [ln for ln in (out / "table3.md").read_text().splitlines() if ln.startswith(f"- {g}, N = 2")]
+        assert lines == [f"- {g}, N = 2: {chosen[(g, 'FISHER')]}"]
     for name in ("table2", "table3", "fig8", "fig9"):
         assert (out / f"{name}.png").stat().st_size > 10_000
 

@@ -376,8 +376,7 @@ def _table3(out: Path, result: dict, quick: bool) -> None:
     write_csv([dict(r, experiment="table3") for r in rows], out / "table3.csv")
     text = metrics_markdown(sorted(rows, key=lambda r: (r["scenario"], r["n_agents"])), ("scenario", "n_agents",
                                                                                          "label"))
-    used = "\n".join(f"- {r['scenario']}, N = {r['n_agents']}: {r['demonstrations']}" for r in rows
-                     if r["demonstrations"])
+    used = "\n".join(_chosen_lines(rows))
     _write_text(out / "table3.md", f"# Table III: generalisation to G1 and G2{_note(quick, p)}\n\n{text}\n\n"
                 "FISHER conditioned per episode on the APF demonstration of scenarios 1-5 whose obstacle chart is "
                 "nearest (fisher.learn.demo_choice); chosen demonstrations (scenario/seed x episodes):\n\n"
@@ -388,6 +387,22 @@ def _table3(out: Path, result: dict, quick: bool) -> None:
             es = [e for e in p.evals if (e.scenario, e.n_agents) == (g, n) and e.seed in (None, 0)]
             panels.append((f"{g}, N = {n}", [_first_record(out, e.name) for e in es], [e.label for e in es]))
     _trajectory_figure(panels, out / "table3.png", f"table3: first evaluation episode (layouts vary){_note(quick, p)}")
+
+
+def _chosen_lines(rows: list[dict]) -> list[str]:
+    """The demonstrations chosen in each (map, N) cell, once per cell where its FISHER rows chose alike
+    (the choice reads the layout, not the model: rows over the same seeds agree), else per row."""
+    cells: dict[tuple, dict[str, list[str]]] = {}
+    for r in rows:
+        if r["demonstrations"]:
+            cells.setdefault((r["scenario"], r["n_agents"]), {}).setdefault(r["demonstrations"], []).append(r["label"])
+    lines = []
+    for (g, n), by in sorted(cells.items()):
+        if len(by) == 1:
+            lines.append(f"- {g}, N = {n}: {next(iter(by))}")
+        else:
+            lines += [f"- {g}, N = {n} ({'; '.join(labels)}): {d}" for d, labels in by.items()]
+    return lines
 
 
 def _final(value: float) -> str:
