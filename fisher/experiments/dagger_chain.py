@@ -60,15 +60,10 @@ class DaggerChain:
         chain = cls(_check_steps(steps), _check_correction_weight(correction_weight),
                     _check_separation(label_separation_m), _check_labeller(labeller),
                     _check_scenarios(scenarios, quick, scenario))
-        if not dagger:
-            for option, value, default in (("dagger_steps", chain.steps, 0),
-                                           ("dagger_correction_weight", chain.correction_weight, 1.0),
-                                           ("dagger_label_separation_m", chain.label_separation_m, LABEL_SEPARATION_M),
-                                           ("dagger_labeller", chain.labeller, "self"),
-                                           ("dagger_scenarios", list(chain.scenarios), [])):
-                if value != default:
-                    raise ValueError(f"{option}: a setting of the DAgger iterations; give dagger >= 1 with it "
-                                     f"(got {value!r}, dagger 0)")
+        if not dagger and (given := chain.settings()):
+            field, value = next(iter(given.items()))  # the options are the fields' names, prefixed dagger_
+            raise ValueError(f"dagger_{field}: a setting of the DAgger iterations; give dagger >= 1 with it "
+                             f"(got {value!r}, dagger 0)")
         return chain
 
     def layouts(self, scenario: str) -> tuple[str, ...]:
