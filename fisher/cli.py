@@ -704,14 +704,8 @@ def cmd_reproduce(args) -> int:
         if given:
             raise UsageError(f"{flag}: MAIGDT's, an option of fig8, fig9, table2 and table3; {args.figure} "
                              "trains no MAIGDT")
-    for flag, given in (("--safety-filter", args.safety_filter), ("--dagger", args.dagger is not None),
-                        ("--dagger-steps", args.dagger_steps is not None),
-                        ("--dagger-correction-weight", args.dagger_correction_weight is not None),
-                        ("--dagger-label-separation", args.dagger_label_separation is not None),
-                        ("--dagger-labeller", args.dagger_labeller is not None),
-                        ("--dagger-scenarios", args.dagger_scenarios is not None)):
-        if given:
-            raise UsageError(f"{flag}: an option of table2 and table3; {args.figure} has no FISHER rows")
+    if given := (["--safety-filter"] if args.safety_filter else []) + list(_dagger_given(args)):
+        raise UsageError(f"{given[0]}: an option of table2 and table3; {args.figure} has no FISHER rows")
     if args.shipped_sources:
         raise UsageError(f"--shipped-sources: an option of the stage-2 experiments (fig8, fig9, table2, table3, "
                          f"datasets); {args.figure} makes no datasets")
@@ -758,15 +752,26 @@ def _maigdt_options(args) -> dict:
     return {"history_weight": args.history_weight or 0.0, "action_tokens": not args.no_action_tokens}
 
 
+# table2's and table3's DAgger flags: (flag, argparse destination, plan's keyword); unset flags are left
+# to plan's defaults (DaggerChain's).
+_DAGGER_OPTIONS = (("--dagger", "dagger", "dagger"), ("--dagger-steps", "dagger_steps", "dagger_steps"),
+                   ("--dagger-correction-weight", "dagger_correction_weight", "dagger_correction_weight"),
+                   ("--dagger-label-separation", "dagger_label_separation", "dagger_label_separation_m"),
+                   ("--dagger-labeller", "dagger_labeller", "dagger_labeller"),
+                   ("--dagger-scenarios", "dagger_scenarios", "dagger_scenarios"))
+_DAGGER_FLAGS = ", ".join(flag for flag, _, _ in _DAGGER_OPTIONS)
+
+
+def _dagger_given(args) -> dict:
+    """The DAgger flags given on the command line: {flag: value}."""
+    return {flag: getattr(args, dest) for flag, dest, _ in _DAGGER_OPTIONS if getattr(args, dest) is not None}
+
+
 def _stage2_options(args) -> dict:
     """The stage-2 experiments' options beyond the budgets, as keyword arguments."""
+    dagger = {keyword: getattr(args, dest) for _, dest, keyword in _DAGGER_OPTIONS if getattr(args, dest) is not None}
     return dict(_maigdt_options(args), shipped_sources=args.shipped_sources, safety_filter=args.safety_filter,
-                dagger=args.dagger or 0, dagger_steps=args.dagger_steps or 0,
-                dagger_correction_weight=args.dagger_correction_weight or 1.0,
-                **({} if args.dagger_label_separation is None
-                   else {"dagger_label_separation_m": args.dagger_label_separation}),
-                **({} if args.dagger_labeller is None else {"dagger_labeller": args.dagger_labeller}),
-                **({} if args.dagger_scenarios is None else {"dagger_scenarios": args.dagger_scenarios}))
+                **dagger)
 
 
 def _report(args) -> int:
@@ -788,11 +793,7 @@ def _report(args) -> int:
                                       ("--no-action-tokens", args.no_action_tokens or None),
                                       ("--shipped-sources", args.shipped_sources or None),
                                       ("--safety-filter", args.safety_filter or None),
-                                      ("--dagger", args.dagger), ("--dagger-steps", args.dagger_steps),
-                                      ("--dagger-correction-weight", args.dagger_correction_weight),
-                                      ("--dagger-label-separation", args.dagger_label_separation),
-                                      ("--dagger-labeller", args.dagger_labeller),
-                                      ("--dagger-scenarios", args.dagger_scenarios)))
+                                      *_dagger_given(args).items()))
              if v is not None]
     if wrong:
         raise UsageError(f"{', '.join(wrong)}: not an option of {args.figure}")
@@ -838,9 +839,7 @@ def _reproduce_stage2(args) -> int:
     if stage1_only:
         takes = "--agents, --algorithms, --bc-weight, --shipped-sources" if args.figure == "datasets" else \
             "--agents, --seeds, --algorithms, --bc-weight, --steps, --history-weight, --no-action-tokens, " \
-            "--shipped-sources" + (", --safety-filter, --dagger, --dagger-steps, --dagger-correction-weight, "
-                                   "--dagger-label-separation, --dagger-labeller, --dagger-scenarios"
-                                  if args.figure in ("table2", "table3")
+            "--shipped-sources" + (f", --safety-filter, {_DAGGER_FLAGS}" if args.figure in ("table2", "table3")
                                    else "")
         raise UsageError(f"{', '.join(stage1_only)}: options of fig6/fig7 only; {args.figure} takes --quick, "
                          f"{takes}, --backend, --workers, --address")

@@ -1,4 +1,6 @@
 """DaggerChain: one chain's settings, its name tags, row label and command-line flags agree."""
+import shutil
+
 import pytest
 
 from fisher.cli import build_parser, _stage2_options
@@ -44,3 +46,28 @@ def test_settings_are_checked_and_need_iterations():
     for bad in (dict(scenarios=("4", "1")), dict(scenarios=["1"]), dict(labeller="apf")):
         with pytest.raises(ValueError, match="DaggerChain"):
             DaggerChain(**bad)
+
+
+def test_every_dagger_flag_is_named_where_it_is_refused(tmp_path, capsys):
+    """Each --dagger* option of the parser is refused by the experiments without FISHER rows, by
+    --report of a stage-1 figure, and listed among table2's options when a stage-1 option is given."""
+    from fisher.cli import main
+    parser_flags = sorted(o for a in build_parser()._subparsers._group_actions[0].choices["reproduce"]._actions
+                          for o in a.option_strings if o.startswith("--dagger"))
+    assert len(parser_flags) == 6
+    values = {"--dagger": "1", "--dagger-steps": "10", "--dagger-correction-weight": "2",
+              "--dagger-label-separation": "8", "--dagger-labeller": "apf-feedback", "--dagger-scenarios": "1,4"}
+    for flag in parser_flags:
+        out = tmp_path / "f"
+        assert main(["reproduce", "fig6", "--quick", "--out", str(out), flag, values[flag]]) == 2
+        assert f"{flag}: an option of table2 and table3" in capsys.readouterr().err and not out.exists()
+        out.mkdir()
+        (out / "experiment.json").write_text("{}")  # an experiment folder's stamp, so --report reads on
+        assert main(["reproduce", "fig6", "--out", str(out), "--report", flag, values[flag]]) == 2
+        assert f"{flag}: not an option of fig6" in capsys.readouterr().err
+        shutil.rmtree(out)
+    assert main(["reproduce", "table2", "--out", str(tmp_path / "t"), "--episodes", "5"]) == 2
+    takes = capsys.readouterr().err
+    assert all(flag in takes for flag in parser_flags)
+    assert main(["reproduce", "fig8", "--out", str(tmp_path / "t"), "--episodes", "5"]) == 2
+    assert "--dagger" not in capsys.readouterr().err
