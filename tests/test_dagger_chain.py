@@ -71,3 +71,11 @@ def test_every_dagger_flag_is_named_where_it_is_refused(tmp_path, capsys):
     assert all(flag in takes for flag in parser_flags)
     assert main(["reproduce", "fig8", "--out", str(tmp_path / "t"), "--episodes", "5"]) == 2
     assert "--dagger" not in capsys.readouterr().err
+
+
+def test_the_labels_source_names_driver_spacing_and_labeller():
+    """The relabelled datasets on disk are found again by this string: it must not drift."""
+    digest = "0123456789abcdef" * 4
+    assert DaggerChain().labels_source("run", digest) == "maigdt:run@0123456789ab labelled by cbf:maigdt:run"
+    assert DaggerChain(3000, 5.0, 8.0, "apf-feedback").labels_source("run", digest) == \
+        "maigdt:run@0123456789ab labelled by cbf (separation 8 m):apf-feedback"

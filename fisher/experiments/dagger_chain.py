@@ -82,6 +82,13 @@ class DaggerChain:
         on = f"on{'+'.join(self.scenarios)}" if self.scenarios else ""
         return sep + DAGGER_LABELLERS[self.labeller] + on
 
+    def labels_source(self, driver: str, driver_digest: str) -> str:
+        """The ``expert`` a relabelled dataset records: the driving run ``driver`` (its policy file's
+        SHA-256 ``driver_digest``), the labelling filter's spacing where not its own, and the labeller."""
+        sep = f" (separation {self.label_separation_m:g} m)" if self.label_separation_m != LABEL_SEPARATION_M else ""
+        labeller = f"maigdt:{driver}" if self.labeller == "self" else self.labeller
+        return f"maigdt:{driver}@{driver_digest[:12]} labelled by cbf{sep}:{labeller}"
+
     def row_label(self, k: int) -> str:
         """The tables' row label of FISHER's models after k iterations of this chain."""
         parts = [f"K = {k}"]

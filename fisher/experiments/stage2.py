@@ -605,12 +605,8 @@ def dagger_identity(spec: OfflineSpec, quick: bool, driver_digest: str, layout: 
     counts = layout_episodes(quick, len(layouts))
     i = layouts.index(layout)
     start, episodes = DAGGER_SEED + DAGGER_SEED_STRIDE * (k - 1) + sum(counts[:i]), counts[i]
-    c = spec.chain
-    sep = f" (separation {c.label_separation_m:g} m)" if c.label_separation_m != LABEL_SEPARATION_M else ""
     return dict(episodes=episodes, seeds=range(start, start + episodes), scenario=layout,
-                n_agents=spec.n_agents,
-                expert=f"maigdt:{driver}@{driver_digest[:12]} labelled by cbf{sep}:"
-                       + (f"maigdt:{driver}" if c.labeller == "self" else c.labeller))
+                n_agents=spec.n_agents, expert=spec.chain.labels_source(driver, driver_digest))
 
 
 def _offline_spec(doc: dict) -> OfflineSpec:
