@@ -1055,13 +1055,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help="only these algorithms of the grid, e.g. maidac,gail-ppo")
     r.add_argument("--seeds", type=_int_list("--seeds"),
                    help="only these training seeds of the grid, e.g. 0,1 (not datasets: its source runs are seed 0)")
-    r.add_argument("--episodes", type=_int_in("--episodes", 1, 100001), help="training episodes per run "
+    r.add_argument("--episodes", type=_int_in("--episodes", 1, 100001), help="fig6, fig7: training episodes per run "
                                                                               "(default: 120; quick: 2)")
     r.add_argument("--steps", type=_int_in("--steps", 1, 10 ** 8),
                    help="stage 2: gradient steps of every offline run (default: 20000; quick: 40; datasets "
                         "trains none and only takes the folder's value)")
     r.add_argument("--bc-steps", type=_int_in("--bc-steps", 0, 10 ** 7), default=0,
-                   help="behaviour-cloning warm start for madac/maidac (not in the paper; default 0)")
+                   help="fig6, fig7: behaviour-cloning warm start for madac/maidac (not in the paper; default 0)")
     r.add_argument("--bc-weight", type=_float_in("--bc-weight", 0.0, 1e6), default=0.0,
                    help="the BC term in madac/maidac's actor loss (fisher train --bc-weight; stage 2: the MADAC runs "
                         "that make the expert datasets; not in the paper; default 0)")

@@ -9,7 +9,8 @@ from fisher.experiments.stage2 import plan
 
 CHAINS = [DaggerChain(), DaggerChain(steps=3000), DaggerChain(3000, 5.0), DaggerChain(label_separation_m=8.0),
           DaggerChain(3000, labeller="apf-feedback"),
-          DaggerChain(3000, 2.5, 8.0, "apf-feedback", ("1", "2", "3", "4", "5")),
+          DaggerChain(3000, 1.0, 8.0, "apf-feedback", ("1", "2", "3", "4", "5")),
+          DaggerChain(3000, 2.5, 8.0, scenarios=("1", "2", "3", "4", "5")),
           DaggerChain(scenarios=("1", "4"))]
 
 
@@ -23,7 +24,7 @@ def test_tags_and_labels_tell_the_chains_apart():
     assert len({c.tag() for c in CHAINS}) == len(CHAINS) == len({c.row_label(2) for c in CHAINS})
     assert DaggerChain().tag() == "" and DaggerChain().row_label(3) == "FISHER + DAgger (K = 3)"
     # The first iteration's files depend on the labels alone: chains that differ only in training share them.
-    assert DaggerChain(3000, 5.0, labeller="apf-feedback").labels_tag() == DaggerChain(labeller="apf-feedback").tag()
+    assert DaggerChain(3000, 5.0, 8.0).labels_tag() == DaggerChain(label_separation_m=8.0).tag()
     # The filter's own spacing given as an int is the default chain, named as one.
     assert DaggerChain(label_separation_m=int(LABEL_SEPARATION_M)).tag() == ""
     assert DaggerChain(3000, 5.0).settings() == {"steps": 3000, "correction_weight": 5.0}
@@ -36,7 +37,9 @@ def test_settings_are_checked_and_need_iterations():
                          (dict(correction_weight=0.5), r"dagger_correction_weight must be a number in \[1, 1000\)"),
                          (dict(label_separation_m=float("nan")), "dagger_label_separation_m must be a number"),
                          (dict(labeller="mpc"), "dagger_labeller must be one of"),
-                         (dict(scenarios=["1", "G1"]), "dagger_scenarios must be distinct scenarios")):
+                         (dict(scenarios=["1", "G1"]), "dagger_scenarios must be distinct scenarios"),
+                         (dict(correction_weight=2.0, labeller="apf-feedback"),
+                          "dagger_correction_weight: only with the labeller 'self'")):
         with pytest.raises(ValueError, match=says):
             DaggerChain.from_options(1, **kwargs)
     with pytest.raises(ValueError, match=r"dagger_scenarios must be distinct scenarios of \['1', '4'\]"):
@@ -77,5 +80,5 @@ def test_the_labels_source_names_driver_spacing_and_labeller():
     """The relabelled datasets on disk are found again by this string: it must not drift."""
     digest = "0123456789abcdef" * 4
     assert DaggerChain().labels_source("run", digest) == "maigdt:run@0123456789ab labelled by cbf:maigdt:run"
-    assert DaggerChain(3000, 5.0, 8.0, "apf-feedback").labels_source("run", digest) == \
+    assert DaggerChain(3000, 1.0, 8.0, "apf-feedback").labels_source("run", digest) == \
         "maigdt:run@0123456789ab labelled by cbf (separation 8 m):apf-feedback"

@@ -44,6 +44,13 @@ class DaggerChain:
                              f"{list(TRAIN_SCENARIOS)} (empty: the run's own), got {s!r}")
         if self.labeller not in DAGGER_LABELLERS:
             raise ValueError(f"DaggerChain: labeller must be one of {list(DAGGER_LABELLERS)}, got {self.labeller!r}")
+        # A correction is a window whose label differs from the applied action: the filter's change to
+        # the driver's own action.  Another labeller's action differs from the applied one almost
+        # everywhere, so the weight would fall on nearly every DAgger window.
+        if self.correction_weight != 1.0 and self.labeller != "self":
+            raise ValueError(f"dagger_correction_weight: only with the labeller 'self' (a correction is the CBF "
+                             f"filter's change to the driver's own action; labeller {self.labeller!r} labels with "
+                             f"another action almost everywhere), got {self.correction_weight:g}")
 
     def settings(self) -> dict:
         """The settings that differ from the default chain's, by field name."""

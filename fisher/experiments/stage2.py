@@ -3,7 +3,7 @@
 - fig8: MAIGDT vs CQL in scenario 1 for N = 2, 3, 4, each trained on the
   "expert" (MADAC) and on the "sub-optimal" (SAC+CTDE) dataset of scenario 1;
   normalised-reward curves against gradient steps, mean +- std over 3 seeds.
-- fig9: one MAIGDT per N (2, 4) trained on the expert datasets of ``2-cw``
+- fig9: one MAIGDT per N (2, 4) and training seed, trained on the expert datasets of ``2-cw``
   and ``2-ccw``, evaluated on each task conditioned on that task's
   demonstration; E(min-distance) against the demonstration's and the side of
   the obstacle the team goes round.

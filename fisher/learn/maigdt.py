@@ -429,11 +429,11 @@ def conditioning_demonstration(datasets, scenario: str, demo=None, demo_name: st
     """The demonstration (T+1, N, D) that conditions MAIGDT at evaluation, and where it came from.
 
     SPEC.md: a demonstration of the evaluated scenario by the sim2sim expert, never a trajectory
-    of the evaluated episode.  ``demo`` (a Dataset, e.g. of ``fisher demos``): its first episode,
-    if its scenario is ``scenario`` and its N and D are the training data's; else the first
-    episode of the first of ``datasets`` whose scenario is ``scenario``.  ValueError if neither
-    exists.  Returns (observations, source) with source a JSON dict (file or dataset index,
-    scenario, expert, seed, steps)."""
+    of the evaluated episode.  ``demo`` given (a Dataset, e.g. of ``fisher demos``): its first
+    episode, and a ValueError unless its scenario is ``scenario`` and its N and D are the training
+    data's.  No ``demo``: the first episode of the first of ``datasets`` whose scenario is
+    ``scenario``, and a ValueError if there is none.  Returns (observations, source) with source a
+    JSON dict (file or dataset index, scenario, expert, seed, steps)."""
     from fisher.data.dataset import check_fits
     if demo is not None:
         what = f"--demo {demo_name}" if demo_name else "demonstration"
