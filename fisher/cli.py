@@ -822,7 +822,12 @@ def _report(args) -> int:
 
 
 def _note_unshown_dagger(out: Path, p) -> None:
-    from fisher.experiments.stage2 import unshown_dagger
+    """Notes on stderr of the runs in OUT that the table just written leaves out."""
+    from fisher.experiments.stage2 import unmatched_runs, unshown_dagger
+    if other := unmatched_runs(out, p):
+        print(f"note: {out / 'runs'} holds {len(other)} offline run(s) (e.g. {other[0]}) and none "
+              f"of this table's: give the options they were made with (--history-weight, --no-action-tokens, "
+              f"--dagger...) to show them", file=sys.stderr)
     if k := unshown_dagger(out, p):
         print(f"note: {out / 'runs'} also holds DAgger iterations of these models up to K = {k}, which this table "
               f"leaves out; --dagger {k}{p.chain.flags()} shows them", file=sys.stderr)

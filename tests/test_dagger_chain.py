@@ -82,3 +82,4 @@ def test_the_labels_source_names_driver_spacing_and_labeller():
     assert DaggerChain().labels_source("run", digest) == "maigdt:run@0123456789ab labelled by cbf:maigdt:run"
     assert DaggerChain(3000, 1.0, 8.0, "apf-feedback").labels_source("run", digest) == \
         "maigdt:run@0123456789ab labelled by cbf (separation 8 m):apf-feedback"
+

@@ -1037,3 +1037,18 @@ def test_dagger_layouts_of_several_scenarios_get_a_file_each_conditioned_on_thei
     assert main(["reproduce", "table2", "--quick", "--out", str(out), "--report", "--dagger", "1"]) == 0
     assert row not in (out / "table2.md").read_text()
     capsys.readouterr()
+
+
+def test_a_folder_whose_runs_the_options_do_not_name_is_pointed_out(tmp_path):
+    """--report without the options the runs were made with would show the experts alone: the
+    folder's runs of the plan's learners are listed then, and only then."""
+    from fisher.experiments.stage2 import unmatched_runs
+    p = plan("table2", quick=True)
+    other = plan("table2", quick=True, history_weight=1.0, action_tokens=False)
+    assert unmatched_runs(tmp_path, p) == []  # no runs folder
+    (tmp_path / "runs" / other.offline[0].name).mkdir(parents=True)
+    (tmp_path / "runs" / "sac-ctde_whatever").mkdir()
+    assert unmatched_runs(tmp_path, p) == [other.offline[0].name]
+    assert unmatched_runs(tmp_path, other) == []
+    (tmp_path / "runs" / p.offline[0].name).mkdir()
+    assert unmatched_runs(tmp_path, p) == []  # the plan's own runs are there: a table shows them

@@ -942,6 +942,17 @@ def unshown_dagger(out, p: Plan) -> int:
                default=0)
 
 
+def unmatched_runs(out, p: Plan) -> list[str]:
+    """The offline runs in OUT/runs of the plan's learners when the folder holds none of the plan's
+    own (else empty): a table of this plan would show none of them, as when the options the runs
+    were made with (MAIGDT's, DAgger's: not stamped on the folder) were not given again."""
+    runs = Path(out) / "runs"
+    if not p.offline or any((runs / o.name).is_dir() for o in p.offline) or not runs.is_dir():
+        return []
+    prefixes = tuple(sorted({f"{o.algorithm}_" for o in p.offline}))
+    return sorted(d.name for d in runs.iterdir() if d.is_dir() and d.name.startswith(prefixes))
+
+
 def report_experiment(experiment: str, out, quick: bool = False, **options) -> dict | None:
     """Write NAME.csv, NAME.md and NAME.png from the tasks of ``experiment`` done in ``out`` and return
     what they show (as :func:`completed`); trains and evaluates nothing, and writes nothing (None)
