@@ -758,7 +758,8 @@ _DAGGER_OPTIONS = (("--dagger", "dagger", "dagger"), ("--dagger-steps", "dagger_
                    ("--dagger-correction-weight", "dagger_correction_weight", "dagger_correction_weight"),
                    ("--dagger-label-separation", "dagger_label_separation", "dagger_label_separation_m"),
                    ("--dagger-labeller", "dagger_labeller", "dagger_labeller"),
-                   ("--dagger-scenarios", "dagger_scenarios", "dagger_scenarios"))
+                   ("--dagger-scenarios", "dagger_scenarios", "dagger_scenarios"),
+                   ("--dagger-demos", "dagger_demos", "dagger_demos"))
 _DAGGER_FLAGS = ", ".join(flag for flag, _, _ in _DAGGER_OPTIONS)
 
 
@@ -1116,6 +1117,12 @@ def build_parser() -> argparse.ArgumentParser:
                         "scenarios, e.g. 1,2,3,4,5 (default: scenario 4's alone; not in the paper), each episode "
                         "conditioned on its scenario's first APF demonstration; rows 'FISHER + DAgger (K = K, ..., "
                         "on layouts of scenarios 1+2+3+4+5)'")
+    r.add_argument("--dagger-demos", type=_scenario_list("--dagger-demos"), metavar="LIST",
+                   help="table2, table3, with --dagger: the DAgger iterations' driving model reads the first APF "
+                        "demonstration of these training scenarios, e.g. 1,2,3,5, each layout's episodes shared out "
+                        "over them (default: the demonstration of the layout's own scenario; not in the paper): "
+                        "Table III's models read demonstrations of other maps; rows 'FISHER + DAgger (K = K, ..., "
+                        "reading demonstrations of scenarios 1+2+3+5)'")
     r.add_argument("--report", action="store_true",
                    help="only write NAME.csv/.md/.png from what is finished in OUT (runs, evaluations, datasets) of "
                         "an experiment folder, perhaps still being run by another process; trains nothing")

@@ -11,7 +11,8 @@ CHAINS = [DaggerChain(), DaggerChain(steps=3000), DaggerChain(3000, 5.0), Dagger
           DaggerChain(3000, labeller="apf-feedback"),
           DaggerChain(3000, 1.0, 8.0, "apf-feedback", ("1", "2", "3", "4", "5")),
           DaggerChain(3000, 2.5, 8.0, scenarios=("1", "2", "3", "4", "5")),
-          DaggerChain(scenarios=("1", "4"))]
+          DaggerChain(scenarios=("1", "4")), DaggerChain(3000, labeller="apf-feedback", demos=("1", "2", "3", "5")),
+          DaggerChain(scenarios=("1", "4"), demos=("4",))]
 
 
 @pytest.mark.parametrize("chain", CHAINS, ids=lambda c: c.tag() or "default")
@@ -38,6 +39,7 @@ def test_settings_are_checked_and_need_iterations():
                          (dict(label_separation_m=float("nan")), "dagger_label_separation_m must be a number"),
                          (dict(labeller="mpc"), "dagger_labeller must be one of"),
                          (dict(scenarios=["1", "G1"]), "dagger_scenarios must be distinct scenarios"),
+                         (dict(demos=["1", "1"]), "dagger_demos must be distinct scenarios"),
                          (dict(correction_weight=2.0, labeller="apf-feedback"),
                           "dagger_correction_weight: only with the labeller 'self'")):
         with pytest.raises(ValueError, match=says):
@@ -57,9 +59,10 @@ def test_every_dagger_flag_is_named_where_it_is_refused(tmp_path, capsys):
     from fisher.cli import main
     parser_flags = sorted(o for a in build_parser()._subparsers._group_actions[0].choices["reproduce"]._actions
                           for o in a.option_strings if o.startswith("--dagger"))
-    assert len(parser_flags) == 6
+    assert len(parser_flags) == 7
     values = {"--dagger": "1", "--dagger-steps": "10", "--dagger-correction-weight": "2",
-              "--dagger-label-separation": "8", "--dagger-labeller": "apf-feedback", "--dagger-scenarios": "1,4"}
+              "--dagger-label-separation": "8", "--dagger-labeller": "apf-feedback", "--dagger-scenarios": "1,4",
+              "--dagger-demos": "1"}
     for flag in parser_flags:
         out = tmp_path / "f"
         assert main(["reproduce", "fig6", "--quick", "--out", str(out), flag, values[flag]]) == 2
@@ -83,3 +86,26 @@ def test_the_labels_source_names_driver_spacing_and_labeller():
     assert DaggerChain(3000, 1.0, 8.0, "apf-feedback").labels_source("run", digest) == \
         "maigdt:run@0123456789ab labelled by cbf (separation 8 m):apf-feedback"
 
+
+
+def test_demonstrations_of_other_maps_get_a_file_each_and_name_their_scenario():
+    """--dagger-demos: each layout's episodes shared out over the demonstrations, one file and one
+    block of seeds each, the demonstration's scenario in the file's name and its recorded source."""
+    from fisher.experiments.stage2 import dagger_identity
+    p = plan("table2", agents=[4], seeds=[0], dagger=2, dagger_steps=3000, dagger_labeller="apf-feedback",
+             dagger_demos=("5", "1", "2", "3"))
+    base, k1, k2 = p.offline
+    assert k2.chain.demos == ("1", "2", "3", "5") and k1.name.endswith("_dagger1ft3000apffbdm1+2+3+5")
+    assert k2.dagger_units == (("4", "1"), ("4", "2"), ("4", "3"), ("4", "5"))
+    assert k2.iteration_datasets(1) == [f"dagger1apffbdm1+2+3+5_{base.name}_d{d}.npz" for d in "1235"]
+    blocks = [dagger_identity(k2, False, "0" * 64, "4", d) for d in "1235"]
+    assert [s for b in blocks for s in b["seeds"]] == list(range(320_000, 320_020))  # blocks of 5
+    assert {b["scenario"] for b in blocks} == {"4"}
+    assert [b["expert"] for b in blocks] == [f"maigdt:{k1.name}@000000000000 reading scenario {d}'s APF "
+                                             "demonstration labelled by cbf:apf-feedback" for d in "1235"]
+    assert dagger_identity(k2, False, "0" * 64) == blocks[0]  # None: the first unit
+    with pytest.raises(ValueError, match="must be one of"):
+        dagger_identity(k2, False, "0" * 64, "4", "4")
+    # With layouts of several scenarios: every (layout, demonstration) pair, layouts first.
+    both = plan("table2", agents=[4], seeds=[0], dagger=1, dagger_scenarios=("1", "4"), dagger_demos=("2",))
+    assert both.offline[1].iteration_datasets(1) == [f"dagger1on1+4dm2_{base.name}_s{s}_d2.npz" for s in "14"]

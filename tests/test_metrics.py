@@ -4,6 +4,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import textwrap
 
 import numpy as np
 import pytest
@@ -241,3 +242,16 @@ def test_a_legend_below_sits_under_the_axes_and_a_bad_placement_is_refused():
     assert box.y1 < ax.get_window_extent().y0  # wholly under the panel: it covers no path or obstacle
     with pytest.raises(ValueError, match="legend must be 'inside' or 'below'"):
         plot_trajectories(rec, legend="outside")
+
+
+def test_several_records_name_each_record_and_each_auv_once_and_long_labels_stay_in_the_panel():
+    rec = obstacle_record()
+    long = "FISHER + DAgger (K = 3, fine-tuned 3000 steps, labelled by apf-feedback, on layouts of scenarios 1+2+3)"
+    ax = plot_trajectories([rec, rec], labels=["APF", long], legend="below")
+    texts = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert texts[:5] == ["target", "APF", textwrap.fill(long, 44), "AUV1", "AUV2"]
+    fig = ax.figure
+    fig.canvas.draw()
+    box = ax.get_legend().get_window_extent(fig.canvas.get_renderer())
+    panel = ax.get_window_extent()
+    assert panel.x0 - 1 <= box.x0 and box.x1 <= panel.x1 + 1  # wrapped, one column: no wider than the panel

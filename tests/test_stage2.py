@@ -1039,6 +1039,31 @@ def test_dagger_layouts_of_several_scenarios_get_a_file_each_conditioned_on_thei
     capsys.readouterr()
 
 
+def test_dagger_drivers_read_the_demonstrations_of_other_scenarios_on_the_layouts(quick_stage2, tmp_path):
+    """--dagger-demos: on scenario 4's layouts the driver reads another scenario's first APF
+    demonstration (as Table III's models do on maps they were not shown); the file records it and
+    the labeller, the model itself, read it too."""
+    from fisher.experiments.stage2 import _demo_file
+    from fisher.learn.maigdt import demonstration_observations
+    out = tmp_path / "stage2"
+    shutil.copytree(quick_stage2[0], out)
+    result = run_experiment("table2", out, quick=True, progress=False, algorithms=["maigdt"], dagger=1,
+                            dagger_demos=("1",))
+    base, k1 = result["plan"].offline
+    (f,) = [out / "datasets" / name for name in k1.dagger_datasets()]
+    assert f.name.endswith("_d1.npz")
+    data = load_dataset(f)
+    assert data.metadata["scenario"] == "4" and "reading scenario 1's APF demonstration" in data.metadata["expert"]
+    rec = data.episodes[0]
+    np.testing.assert_array_equal(rec.extras["hindsight_observations"],
+                                  demonstration_observations(load_dataset(_demo_file(out, "1", 2)).episodes[0]))
+    free = rec.extras["label_barriers"] == 0
+    assert free.mean() > 0.5
+    np.testing.assert_allclose(rec.actions[free], rec.extras["applied_action"][free], atol=1e-5)
+    md = (out / "table2.md").read_text()
+    assert DaggerChain(demos=("1",)).row_label(1) in md and "reading the first APF demonstration of scenario 1" in md
+
+
 def test_a_folder_whose_runs_the_options_do_not_name_is_pointed_out(tmp_path):
     """--report without the options the runs were made with would show the experts alone: the
     folder's runs of the plan's learners are listed then, and only then."""

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import itertools
 import os
+import textwrap
 from pathlib import Path
 from typing import Sequence
 
@@ -25,6 +26,7 @@ from fisher.table1 import LAMBDA0_PER_AGENT as LAMBDA_0_PER_AUV
 from fisher.sim.render import AVOIDANCE_RING_M, COLOURS, LINESTYLES, TARGET_COLOUR, draw_obstacles, new_figure
 
 FIGURE_FORMATS = ("png", "pdf", "svg")
+LEGEND_WRAP_CHARS = 44  # a legend line below a 5-inch panel, in small type
 
 
 def check_figure_path(path: str | os.PathLike) -> Path:
@@ -57,7 +59,7 @@ def plot_trajectories(records_or_record: EpisodeRecord | Sequence[EpisodeRecord]
 
     One record: one colour per AUV (green, blue, then a cycle).  Several
     records (e.g. controllers on one scenario): one colour per record, AUV i
-    as line style i, ``labels`` naming the records (default: their
+    as line style i (the legend names each once), ``labels`` naming the records (default: their
     ``controller``).  The target path (pink) is drawn once, from the longest
     record; obstacles of all records once each, as grey discs with the dashed
     avoidance ring r + 7.5 m.  Circles mark starts.  ``legend``: "inside"
@@ -90,29 +92,41 @@ def plot_trajectories(records_or_record: EpisodeRecord | Sequence[EpisodeRecord]
 
     single = len(records) == 1
     colours = itertools.cycle(COLOURS)
+    keys = []  # several records: one legend entry per record (its colour) and one per AUV (its line style)
     for rec, label in zip(records, labels):
         rec_colour = next(colours)
+        keys.append(Line2D([], [], color=rec_colour, linewidth=1.4, label=label))
         for i in range(rec.n_agents):
             if single:
                 colour, style, name = COLOURS[i % len(COLOURS)], "-", f"AUV{i + 1}"
             else:
-                colour, style, name = rec_colour, LINESTYLES[i % len(LINESTYLES)], f"{label}: AUV{i + 1}"
+                colour, style, name = rec_colour, LINESTYLES[i % len(LINESTYLES)], "_nolegend_"
             xy = rec.auv_state[:, i, :2]
             ax.plot(xy[:, 0], xy[:, 1], color=colour, linestyle=style, linewidth=1.4, label=name, zorder=2)
             ax.plot(*xy[0], marker="o", markersize=5, color=colour, zorder=4)
+    if not single:
+        keys += [Line2D([], [], color="0.3", linestyle=LINESTYLES[i % len(LINESTYLES)], linewidth=1.4,
+                        label=f"AUV{i + 1}") for i in range(max(r.n_agents for r in records))]
 
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x /m")
     ax.set_ylabel("y /m")
     ax.grid(True, linestyle=":", linewidth=0.6)
     handles, _ = ax.get_legend_handles_labels()
+    handles += [] if single else keys
     if len(all_obstacles):
         # The obstacle patches carry no label (render frames share them): name them in the legend here.
         handles += [Patch(facecolor="0.6", edgecolor="0.35", label="obstacle"),
                     Line2D([], [], color="0.35", linestyle="--", linewidth=0.9,
                            label=f"avoidance ring (+{AVOIDANCE_RING_M:g} m)")]
     if legend == "below":
-        ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2, fontsize="small")
+        # Long row labels (a DAgger chain's settings) would widen the legend past the panel's width:
+        # wrapped, in one column.
+        wide = max(len(h.get_label()) for h in handles) > LEGEND_WRAP_CHARS // 2
+        for h in handles:
+            h.set_label(textwrap.fill(h.get_label(), LEGEND_WRAP_CHARS))
+        ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=1 if wide else 2,
+                  fontsize="small")
     else:
         ax.legend(handles=handles, loc="best", fontsize="small")
     if path is not None:

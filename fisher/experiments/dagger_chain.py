@@ -3,10 +3,10 @@
 In iteration k a FISHER model of iteration k - 1 drives randomised layouts, every visited state is
 labelled through the CBF safety filter, and a model is trained on the data so far
 (:mod:`fisher.experiments.stage2`).  :class:`DaggerChain` holds what every iteration of one chain
-shares: how each model is trained (afresh, or fine-tuned), how its windows are drawn, and how the
-states are labelled and on which layouts.  The iteration count k stays apart, since the runs of one
-chain differ in it alone.  The runs' and files' name tags, the tables' row labels and the flags that
-give a chain back are made here.
+shares: how each model is trained (afresh, or fine-tuned), how its windows are drawn, how the
+states are labelled, on which layouts, and which demonstrations condition the driving model there.
+The iteration count k stays apart, since the runs of one chain differ in it alone.  The runs' and
+files' name tags, the tables' row labels and the flags that give a chain back are made here.
 """
 from __future__ import annotations
 
@@ -36,12 +36,17 @@ class DaggerChain:
     # The training scenarios whose layouts each iteration's episodes are spread over, each conditioned on
     # its scenario's first APF demonstration (sorted; empty: the run's own scenario alone).
     scenarios: tuple[str, ...] = ()
+    # The training scenarios whose first APF demonstration conditions the driving model, each layout's
+    # episodes shared out over them (sorted; empty: on the run's own scenario the demonstration its run
+    # carries, on another the first APF demonstration of that scenario).  A demonstration of another
+    # map than the episode's is what Table III's models read.
+    demos: tuple[str, ...] = ()
 
     def __post_init__(self):
-        s = self.scenarios
-        if not (isinstance(s, tuple) and s == tuple(sorted(set(s))) and set(s) <= set(TRAIN_SCENARIOS)):
-            raise ValueError(f"DaggerChain: scenarios must be a sorted tuple of distinct scenarios of "
-                             f"{list(TRAIN_SCENARIOS)} (empty: the run's own), got {s!r}")
+        for field, s in (("scenarios", self.scenarios), ("demos", self.demos)):
+            if not (isinstance(s, tuple) and s == tuple(sorted(set(s))) and set(s) <= set(TRAIN_SCENARIOS)):
+                raise ValueError(f"DaggerChain: {field} must be a sorted tuple of distinct scenarios of "
+                                 f"{list(TRAIN_SCENARIOS)} (empty: the run's own), got {s!r}")
         if self.labeller not in DAGGER_LABELLERS:
             raise ValueError(f"DaggerChain: labeller must be one of {list(DAGGER_LABELLERS)}, got {self.labeller!r}")
         # A correction is a window whose label differs from the applied action: the filter's change to
@@ -59,14 +64,14 @@ class DaggerChain:
 
     @classmethod
     def from_options(cls, dagger: int, quick: bool = False, steps=0, correction_weight=1.0,
-                     label_separation_m=LABEL_SEPARATION_M, labeller="self", scenarios=(),
+                     label_separation_m=LABEL_SEPARATION_M, labeller="self", scenarios=(), demos=(),
                      scenario: str = "4") -> "DaggerChain":
         """The chain of :func:`fisher.experiments.stage2.plan`'s ``dagger_*`` options, or a ValueError
         naming the option and its allowed values; every setting but the default needs ``dagger`` >= 1
         iterations.  ``scenarios`` equal to the runs' own ``scenario`` alone is the default (empty)."""
         chain = cls(_check_steps(steps), _check_correction_weight(correction_weight),
                     _check_separation(label_separation_m), _check_labeller(labeller),
-                    _check_scenarios(scenarios, quick, scenario))
+                    _check_scenarios(scenarios, quick, scenario), _check_demos(demos, quick))
         if not dagger and (given := chain.settings()):
             field, value = next(iter(given.items()))  # the options are the fields' names, prefixed dagger_
             raise ValueError(f"dagger_{field}: a setting of the DAgger iterations; give dagger >= 1 with it "
@@ -76,6 +81,11 @@ class DaggerChain:
     def layouts(self, scenario: str) -> tuple[str, ...]:
         """The scenarios of the iterations' layouts for runs on ``scenario``."""
         return self.scenarios or (scenario,)
+
+    def units(self, scenario: str) -> tuple[tuple[str, str | None], ...]:
+        """An iteration's files for runs on ``scenario``, as (layouts' scenario, demonstration's
+        scenario or None for the default conditioning), in the order their seeds are handed out."""
+        return tuple((layout, demo) for layout in self.layouts(scenario) for demo in (self.demos or (None,)))
 
     def tag(self) -> str:
         """The run names' tag of the chain: fine-tuning steps, correction weight, then :meth:`labels_tag`."""
@@ -87,14 +97,17 @@ class DaggerChain:
         (its driver is the model without DAgger, shared by every chain)."""
         sep = f"sep{self.label_separation_m:g}" if self.label_separation_m != LABEL_SEPARATION_M else ""
         on = f"on{'+'.join(self.scenarios)}" if self.scenarios else ""
-        return sep + DAGGER_LABELLERS[self.labeller] + on
+        dm = f"dm{'+'.join(self.demos)}" if self.demos else ""
+        return sep + DAGGER_LABELLERS[self.labeller] + on + dm
 
-    def labels_source(self, driver: str, driver_digest: str) -> str:
+    def labels_source(self, driver: str, driver_digest: str, demo: str | None = None) -> str:
         """The ``expert`` a relabelled dataset records: the driving run ``driver`` (its policy file's
-        SHA-256 ``driver_digest``), the labelling filter's spacing where not its own, and the labeller."""
+        SHA-256 ``driver_digest``), the demonstration's scenario where :attr:`demos` chose it, the
+        labelling filter's spacing where not its own, and the labeller."""
         sep = f" (separation {self.label_separation_m:g} m)" if self.label_separation_m != LABEL_SEPARATION_M else ""
         labeller = f"maigdt:{driver}" if self.labeller == "self" else self.labeller
-        return f"maigdt:{driver}@{driver_digest[:12]} labelled by cbf{sep}:{labeller}"
+        read = f" reading scenario {demo}'s APF demonstration" if demo is not None else ""
+        return f"maigdt:{driver}@{driver_digest[:12]}{read} labelled by cbf{sep}:{labeller}"
 
     def row_label(self, k: int) -> str:
         """The tables' row label of FISHER's models after k iterations of this chain."""
@@ -105,6 +118,7 @@ class DaggerChain:
             if self.label_separation_m != LABEL_SEPARATION_M else []
         parts += [f"labelled by {self.labeller}"] if self.labeller != "self" else []
         parts += [f"on layouts of scenarios {'+'.join(self.scenarios)}"] if self.scenarios else []
+        parts += [f"reading demonstrations of scenarios {'+'.join(self.demos)}"] if self.demos else []
         return f"FISHER + DAgger ({', '.join(parts)})"
 
     def flags(self) -> str:
@@ -115,7 +129,8 @@ class DaggerChain:
                         f" --dagger-label-separation {self.label_separation_m:g}"
                         if self.label_separation_m != LABEL_SEPARATION_M else "",
                         f" --dagger-labeller {self.labeller}" if self.labeller != "self" else "",
-                        f" --dagger-scenarios {','.join(self.scenarios)}" if self.scenarios else ""))
+                        f" --dagger-scenarios {','.join(self.scenarios)}" if self.scenarios else "",
+                        f" --dagger-demos {','.join(self.demos)}" if self.demos else ""))
 
 
 def _check_steps(steps) -> int:
@@ -156,3 +171,14 @@ def _check_scenarios(scenarios, quick: bool, scenario: str) -> tuple[str, ...]:
         raise ValueError(f"dagger_scenarios must be distinct scenarios of {list(allowed)} (stage 2's training "
                          f"scenarios{' in the quick profile' if quick else ''}), got {scenarios!r}")
     return () if tuple(sorted(items)) == (scenario,) else tuple(sorted(items))
+
+
+def _check_demos(demos, quick: bool) -> tuple[str, ...]:
+    allowed = QUICK_TRAIN_SCENARIOS if quick else TRAIN_SCENARIOS
+    items = tuple(demos) if isinstance(demos, (list, tuple)) else None
+    if items is None or not all(isinstance(s, str) for s in items) or not set(items) <= set(allowed) or \
+            len(set(items)) != len(items):
+        raise ValueError(f"dagger_demos must be distinct scenarios of {list(allowed)} (whose first APF "
+                         f"demonstrations condition the DAgger episodes{'; quick profile' if quick else ''}), got "
+                         f"{demos!r}")
+    return tuple(sorted(items))

@@ -165,6 +165,12 @@ class OfflineSpec:
         return self.chain.layouts(self.scenario)
 
     @property
+    def dagger_units(self) -> tuple[tuple[str, str | None], ...]:
+        """Each iteration's files as (layouts' scenario, demonstration's scenario or None):
+        :meth:`DaggerChain.units`."""
+        return self.chain.units(self.scenario)
+
+    @property
     def driver(self) -> "OfflineSpec":
         """The run of the previous DAgger iteration (its model drove this iteration's episodes)."""
         if self.dagger < 1:
@@ -185,11 +191,12 @@ class OfflineSpec:
         return [f for j in range(1, self.dagger + 1) for f in self.iteration_datasets(j)]
 
     def iteration_datasets(self, j: int) -> list[str]:
-        """The file names of iteration j's relabelled episodes, in the order of ``dagger_layouts``."""
+        """The file names of iteration j's relabelled episodes, in the order of ``dagger_units``."""
         stem = f"dagger{j}{self.chain.tag() if j > 1 else self.chain.labels_tag()}_{self._base().name}"
-        if not self.chain.scenarios:
+        if not self.chain.scenarios and not self.chain.demos:
             return [f"{stem}.npz"]
-        return [f"{stem}_s{s}.npz" for s in self.chain.scenarios]
+        return [stem + (f"_s{layout}" if self.chain.scenarios else "") + (f"_d{demo}" if demo else "") + ".npz"
+                for layout, demo in self.dagger_units]
 
 
 @dataclass(frozen=True)
@@ -412,7 +419,7 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
          algorithms=None, steps: int | None = None, history_weight: float = 0.0, action_tokens: bool = True,
          shipped_sources: bool = False, safety_filter: bool = False, dagger: int = 0, dagger_steps: int = 0,
          dagger_correction_weight: float = 1.0, dagger_label_separation_m: float = LABEL_SEPARATION_M,
-         dagger_labeller: str = "self", dagger_scenarios=()) -> Plan:
+         dagger_labeller: str = "self", dagger_scenarios=(), dagger_demos=()) -> Plan:
     """The tasks of ``experiment``; ``agents``/``seeds`` restrict its grid of N and training seeds,
     ``algorithms`` its learners (a subset of ``LEARNERS[experiment]``; the experts' rows stay);
     ``bc_weight``: the BC term of the MADAC source runs (not in the paper; 0: the paper's MADAC);
@@ -435,7 +442,10 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
     labels with, "apf-feedback" for the APF's field on the visited state (rows "..., labelled by
     apf-feedback"); ``dagger_scenarios`` (not in the paper; empty: scenario 4's layouts alone): the
     training scenarios whose layouts the iterations' episodes are spread over, each conditioned on
-    its scenario's first APF demonstration (rows "..., on layouts of scenarios 1+2+3+4+5")."""
+    its scenario's first APF demonstration (rows "..., on layouts of scenarios 1+2+3+4+5");
+    ``dagger_demos`` (not in the paper; empty: each layout's own): the training scenarios whose first APF
+    demonstration conditions the driving model, each layout's episodes shared out over them (rows "...,
+    reading demonstrations of scenarios 1+2+3+5")."""
     if experiment not in STAGE2:
         raise ValueError(f"experiment must be one of {STAGE2}, got {experiment!r}")
     if steps is not None and (isinstance(steps, bool) or not isinstance(steps, int) or not 1 <= steps <= 10 ** 8):
@@ -460,7 +470,7 @@ def plan(experiment: str, quick: bool = False, agents=None, seeds=None, bc_weigh
                          f"obstacles and danger time), got {safety_filter!r} for {experiment}")
     dagger = check_dagger(dagger, experiment)
     chain = DaggerChain.from_options(dagger, quick, dagger_steps, dagger_correction_weight, dagger_label_separation_m,
-                                     dagger_labeller, dagger_scenarios)
+                                     dagger_labeller, dagger_scenarios, dagger_demos)
     if dagger and algorithms is not None and "maigdt" not in algorithms:
         raise ValueError(f"dagger: iterations of the FISHER (maigdt) models, but algorithms {sorted(algorithms)} "
                          "trains none")
@@ -587,33 +597,36 @@ def layout_episodes(quick: bool, n_layouts: int) -> list[int]:
     return [max(1, total // n_layouts + (i < total % n_layouts)) for i in range(n_layouts)]
 
 
-def dagger_identity(spec: OfflineSpec, quick: bool, driver_digest: str, layout: str | None = None) -> dict:
+def dagger_identity(spec: OfflineSpec, quick: bool, driver_digest: str, layout: str | None = None,
+                    demo: str | None = None) -> dict:
     """What a complete relabelled dataset of ``spec``'s newest DAgger iteration (k = spec.dagger)
-    on the layouts of scenario ``layout`` (one of ``spec.dagger_layouts``; None: the first) holds
-    (:func:`fisher.data.dataset.holds_episodes`'s arguments): the episodes of iteration k's layouts,
-    driven by the model of iteration k - 1 whose policy file has ``driver_digest``, and labelled
-    through the CBF filter with the spec's AUV spacing: the driver's own actions, or the spec's
-    labeller's.  Spread over several scenarios, iteration k's seeds are cut into one block each."""
+    on the layouts of scenario ``layout`` (None: the first of ``spec.dagger_layouts``), its driver
+    reading scenario ``demo``'s first APF demonstration (None: the first of the chain's ``demos``, or,
+    without them, the default conditioning), holds (:func:`fisher.data.dataset.holds_episodes`'s
+    arguments): the episodes of iteration k's layouts, driven by the model of iteration k - 1 whose
+    policy file has ``driver_digest``, and labelled through the CBF filter with the spec's AUV spacing:
+    the driver's own actions, or the spec's labeller's.  Spread over several files
+    (``spec.dagger_units``), iteration k's seeds are cut into one block each."""
     k = spec.dagger
     if k < 1:
         raise ValueError(f"dagger_identity: {spec.name} is no DAgger iteration (dagger = {k})")
-    layouts = spec.dagger_layouts
-    layout = layouts[0] if layout is None else layout
-    if layout not in layouts:
-        raise ValueError(f"dagger_identity: layout must be one of {list(layouts)} for {spec.name}, got {layout!r}")
-    driver = spec.driver.name
-    counts = layout_episodes(quick, len(layouts))
-    i = layouts.index(layout)
+    units = spec.dagger_units
+    unit = (units[0][0] if layout is None else layout, units[0][1] if demo is None else demo)
+    if unit not in units:
+        raise ValueError(f"dagger_identity: (layout, demo) must be one of {list(units)} for {spec.name}, got {unit!r}")
+    counts = layout_episodes(quick, len(units))
+    i = units.index(unit)
     start, episodes = DAGGER_SEED + DAGGER_SEED_STRIDE * (k - 1) + sum(counts[:i]), counts[i]
-    return dict(episodes=episodes, seeds=range(start, start + episodes), scenario=layout,
-                n_agents=spec.n_agents, expert=spec.chain.labels_source(driver, driver_digest))
+    return dict(episodes=episodes, seeds=range(start, start + episodes), scenario=unit[0],
+                n_agents=spec.n_agents, expert=spec.chain.labels_source(spec.driver.name, driver_digest, unit[1]))
 
 
 def _offline_spec(doc: dict) -> OfflineSpec:
     """An OfflineSpec back from its ``dataclasses.asdict`` form (a task's argument)."""
     chain = doc["chain"]
     return OfflineSpec(**dict(doc, data=tuple(DataSpec(**d) for d in doc["data"]),
-                              chain=DaggerChain(**dict(chain, scenarios=tuple(chain["scenarios"])))))
+                              chain=DaggerChain(**dict(chain, scenarios=tuple(chain["scenarios"]),
+                                                       demos=tuple(chain["demos"])))))
 
 
 def dagger_labeller(spec: OfflineSpec, own_policy):
@@ -627,14 +640,16 @@ def dagger_labeller(spec: OfflineSpec, own_policy):
     return SafetyFilter(policy, SafetyFilterConfig(separation_m=c.label_separation_m))
 
 
-def collect_dagger_one(spec_doc: dict, quick: bool, out: str, layout: str | None = None) -> str:
+def collect_dagger_one(spec_doc: dict, quick: bool, out: str, layout: str | None = None,
+                       demo: str | None = None) -> str:
     """Record the relabelled episodes of the newest DAgger iteration k of the run ``spec_doc`` on the
-    layouts of scenario ``layout`` (one of its ``dagger_layouts``; None: the first) in ``OUT/datasets/``
+    layouts of scenario ``layout``, its driver reading scenario ``demo``'s demonstration (one of its
+    ``dagger_units``; None: as :func:`dagger_identity`) in ``OUT/datasets/``
     (:meth:`OfflineSpec.iteration_datasets`; skipped when the file already holds them all).
 
     The finished run of iteration k - 1 drives on iteration k's randomised layouts, conditioned on
-    the demonstration its run carries (on the run's own scenario) or on the first APF demonstration
-    of ``layout``; each visited state is labelled with the same
+    the first APF demonstration of ``demo``, or without one on the demonstration its run carries (on
+    the run's own scenario) or the first APF demonstration of ``layout``; each visited state is labelled with the same
     model's action through the CBF safety filter (:class:`fisher.experts.dagger.Relabelled`;
     its AUV spacing the chain's ``label_separation_m``), which differs from the applied one only where a barrier
     condition would fail, or with the chain's ``labeller``'s action through it.  The demonstration's
@@ -652,17 +667,19 @@ def collect_dagger_one(spec_doc: dict, quick: bool, out: str, layout: str | None
     driver = Path(out) / "runs" / spec.driver.name
     if not run_finished(driver):
         raise RuntimeError(f"DAgger iteration {spec.dagger} of {spec.name}: its driver {driver} has not finished")
-    layout = spec.dagger_layouts[0] if layout is None else layout
-    which = dagger_identity(spec, quick, file_digest(driver / POLICY_FILE), layout)
-    path = Path(out) / "datasets" / spec.iteration_datasets(spec.dagger)[spec.dagger_layouts.index(layout)]
+    units = spec.dagger_units
+    unit = (units[0][0] if layout is None else layout, units[0][1] if demo is None else demo)
+    which = dagger_identity(spec, quick, file_digest(driver / POLICY_FILE), *unit)
+    layout, demo = unit
+    path = Path(out) / "datasets" / spec.iteration_datasets(spec.dagger)[units.index(unit)]
 
     def conditioned():
-        if layout == spec.scenario:
+        if demo is None and layout == spec.scenario:
             return make_policy(f"maigdt:{driver}")
         from fisher.data.dataset import load_dataset
         from fisher.learn.maigdt import MAIGDTPolicy, load_maigdt
-        demo = load_dataset(_demo_file(Path(out), layout, spec.n_agents)).episodes[0]
-        return MAIGDTPolicy(load_maigdt(driver / POLICY_FILE)[0], demo, name=f"maigdt:{driver}")
+        shown = load_dataset(_demo_file(Path(out), demo or layout, spec.n_agents)).episodes[0]
+        return MAIGDTPolicy(load_maigdt(driver / POLICY_FILE)[0], shown, name=f"maigdt:{driver}")
 
     with task_lock(path):
         if holds_episodes(path, **which):
@@ -889,7 +906,7 @@ def run_experiment(experiment: str, out, quick: bool = False, backend: str = "lo
     # the choice library) and the normalised reward's references.
     needed = {(s.scenario, s.n_agents) for s in p.sources if s.algorithm == "madac"}
     needed |= {(o.scenario, o.n_agents) for o in p.offline if o.algorithm == "maigdt"}
-    needed |= {(s, o.n_agents) for o in p.offline for s in o.chain.scenarios}
+    needed |= {(s, o.n_agents) for o in p.offline for s in o.chain.scenarios + o.chain.demos}
     needed |= {(e.demo, e.n_agents) for e in p.evals if e.demo not in (None, "choice")}
     needed |= {(s, e.n_agents) for e in p.evals if e.demo == "choice" for s in TRAIN_SCENARIOS}
     for scen, n in tqdm(sorted(needed), desc="demonstrations", disable=not progress, leave=False):
@@ -909,7 +926,8 @@ def run_experiment(experiment: str, out, quick: bool = False, backend: str = "lo
         for k in range(p.dagger + 1):  # the offline runs, then each DAgger iteration's data and runs
             runs = [o for o in p.offline if o.dagger == k]
             if k:
-                tasks = [(dataclasses.asdict(o), quick, str(out), layout) for o in runs for layout in o.dagger_layouts]
+                tasks = [(dataclasses.asdict(o), quick, str(out), layout, demo) for o in runs
+                         for layout, demo in o.dagger_units]
                 _phase(collect_dagger_one, tasks, backend, workers, address, f"DAgger {k} data", progress, pool)
             offline_tasks = []
             for o in runs:

@@ -147,16 +147,18 @@ def _trajectory_figure(panels: list[tuple[str, list, list[str]]], path: Path, ti
         return
     cols = min(len(panels), 3)
     rows = int(math.ceil(len(panels) / cols))
+    # ~10 characters per inch of width at the title's size: the options' notes wrap instead of running off,
+    # and the figure grows by their lines (constrained layout takes the title's room from the panels)
+    lines = textwrap.wrap(title, width=int(10 * 5.0 * cols))
     # constrained layout leaves room under each panel for its legend
-    fig = new_figure(figsize=(5.0 * cols, 6.4 * rows), layout="constrained")
+    fig = new_figure(figsize=(5.0 * cols, 6.4 * rows + 0.2 * len(lines)), layout="constrained")
     axes = fig.subplots(rows, cols, squeeze=False).ravel()
     for ax, (name, records, labels) in zip(axes, panels):
         plot_trajectories(records, ax=ax, labels=labels, legend="below")
         ax.set_title(name)
     for ax in axes[len(panels):]:
         ax.set_visible(False)
-    # ~10 characters per inch of width at the title's size: the options' notes wrap instead of running off
-    fig.suptitle(textwrap.fill(title, width=int(10 * 5.0 * cols)), y=1.0, va="bottom")
+    fig.suptitle("\n".join(lines), y=1.0, va="bottom")
     with atomic_write(path) as f:
         fig.savefig(f, format="png", dpi=110, bbox_inches="tight")
 
@@ -304,12 +306,14 @@ def _dagger_note(p) -> str:
     n = dagger_episodes(p.quick)
     filtered = any(e.label.startswith("FISHER + DAgger") and e.safety_filter for e in p.evals)
     seeds = f"seeds {DAGGER_SEED} + {DAGGER_SEED_STRIDE} (k - 1) to {DAGGER_SEED} + {DAGGER_SEED_STRIDE} (k - 1) + "
-    if c.scenarios:
-        counts = layout_episodes(p.quick, len(c.scenarios))
-        where = (f"{sum(counts)} randomised layouts of scenarios {', '.join(c.scenarios)} "
-                 f"({', '.join(map(str, counts))} in that order, {seeds}{sum(counts) - 1}; each conditioned on its "
-                 "scenario's first APF "
-                 "demonstration)")
+    if c.scenarios or c.demos:
+        counts = layout_episodes(p.quick, len(c.units("4")))
+        where = (f"{sum(counts)} randomised layouts of scenario{'s' if len(c.layouts('4')) > 1 else ''} "
+                 f"{', '.join(c.layouts('4'))}"
+                 + (f", the driver reading the first APF demonstration of scenario{'s' if len(c.demos) > 1 else ''} "
+                    f"{', '.join(c.demos)}, shared out over each scenario's layouts" if c.demos else "")
+                 + f" ({', '.join(map(str, counts))} in that order, {seeds}{sum(counts) - 1}"
+                 + ("; each conditioned on its scenario's first APF demonstration)" if not c.demos else ")"))
     else:
         where = f"{n} randomised scenario-4 layouts ({seeds}{n - 1})"
     return (f" FISHER + DAgger (K = {p.dagger}; not in the paper): each FISHER model after {p.dagger} DAgger "
