@@ -78,11 +78,12 @@ def test_the_cw_task_reads_scenario_2s_files_because_it_is_scenario_2s_layout():
     assert policy._policy.meta["scenario"] == "2"
 
 
-def test_shipped_scenario4_maigdt_holds_the_fastest_target_clear_of_the_obstacles():
+@pytest.mark.parametrize("n", [3, 4])
+def test_shipped_scenario4_maigdt_holds_the_fastest_target_clear_of_the_obstacles(n):
     # Table II's layout 400003 (target at 1.47 m/s), which every model before the apf-feedback DAgger
-    # iterations lost; the shipped N = 4 model (float16) kept 12.91 m there, APF 12.1 m.
+    # iterations lost; the shipped models (float16) kept 11.9 m (N = 3) and 12.91 m (N = 4) there, APF 12.1 m.
     from fisher.eval.metrics import metrics
-    rec = rollout(make_env("4", 4, sim="sim2", randomize=True), make_policy("maigdt:pretrained"), seed=400_003)
+    rec = rollout(make_env("4", n, sim="sim2", randomize=True), make_policy("maigdt:pretrained"), seed=400_003)
     m = metrics(rec)
     assert rec.termination_reason == "time_limit" and m["danger_time_s"] == 0.0
-    assert 11.0 < m["min_distance_mean"] < 13.5 and m["consistency_mean"] > 45.0 * 4
+    assert 11.0 < m["min_distance_mean"] < 13.5 and m["consistency_mean"] > 45.0 * n
