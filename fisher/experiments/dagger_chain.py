@@ -163,22 +163,22 @@ def _check_labeller(labeller) -> str:
     return labeller
 
 
-def _check_scenarios(scenarios, quick: bool, scenario: str) -> tuple[str, ...]:
+def _training_scenarios(option: str, value, quick: bool, what: str) -> tuple[str, ...]:
+    """``value`` as a sorted tuple of distinct training scenarios, or a ValueError naming ``option``."""
     allowed = QUICK_TRAIN_SCENARIOS if quick else TRAIN_SCENARIOS
-    items = tuple(scenarios) if isinstance(scenarios, (list, tuple)) else None
+    items = tuple(value) if isinstance(value, (list, tuple)) else None
     if items is None or not all(isinstance(s, str) for s in items) or not set(items) <= set(allowed) or \
             len(set(items)) != len(items):
-        raise ValueError(f"dagger_scenarios must be distinct scenarios of {list(allowed)} (stage 2's training "
-                         f"scenarios{' in the quick profile' if quick else ''}), got {scenarios!r}")
-    return () if tuple(sorted(items)) == (scenario,) else tuple(sorted(items))
+        raise ValueError(f"{option} must be distinct scenarios of {list(allowed)} ({what}"
+                         f"{' in the quick profile' if quick else ''}), got {value!r}")
+    return tuple(sorted(items))
+
+
+def _check_scenarios(scenarios, quick: bool, scenario: str) -> tuple[str, ...]:
+    items = _training_scenarios("dagger_scenarios", scenarios, quick, "stage 2's training scenarios")
+    return () if items == (scenario,) else items
 
 
 def _check_demos(demos, quick: bool) -> tuple[str, ...]:
-    allowed = QUICK_TRAIN_SCENARIOS if quick else TRAIN_SCENARIOS
-    items = tuple(demos) if isinstance(demos, (list, tuple)) else None
-    if items is None or not all(isinstance(s, str) for s in items) or not set(items) <= set(allowed) or \
-            len(set(items)) != len(items):
-        raise ValueError(f"dagger_demos must be distinct scenarios of {list(allowed)} (whose first APF "
-                         f"demonstrations condition the DAgger episodes{'; quick profile' if quick else ''}), got "
-                         f"{demos!r}")
-    return tuple(sorted(items))
+    return _training_scenarios("dagger_demos", demos, quick,
+                               "whose first APF demonstrations condition the DAgger episodes")
